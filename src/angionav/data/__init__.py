@@ -1,0 +1,1 @@
+"""Angiogram datasets (phantom, ARCADE, CIMAT), augmentation and datamodules."""
