@@ -1,0 +1,5 @@
+"""Errors a user sees when a dataset is missing or malformed: one line that names the path."""
+
+
+class DatasetError(RuntimeError):
+    """A dataset folder or file is missing or unreadable."""
