@@ -1,0 +1,34 @@
+# Training entry config: python train.py [group=choice ...] [key=value ...]
+defaults:
+  - scale: cpu
+  - data: phantom
+  - model: scarunet
+  - task: segmentation
+  - loss: hybrid
+  - optimizer: adamw
+  - scheduler: warmup_cosine
+  - trainer: cpu
+  - logger: csv
+  - ablation: []
+  - optional experiment: null
+  - optional hparams_search: null
+  - _self_
+
+seed: 0
+num_threads: null          # torch threads; null keeps torch's default
+ckpt_path: null            # "last" resumes this run directory's checkpoints/last.ckpt
+checkpoint_every_n_steps: 50
+ablations: {}              # filled by conf/ablation/*: component -> false when switched off
+model_name: ???              # set by conf/model/*
+run_name: ${run_name:${model_name},${ablations}}
+run_dir: null              # set only when composing without Hydra's runtime (tests)
+callbacks: {}
+
+hydra:
+  run:
+    dir: runs/${task}/${data.source}/${run_name}/seed${seed}
+  sweep:
+    dir: runs/multirun/${task}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${run_name}/seed${seed}/${hydra:job.num}
+  job:
+    chdir: false

@@ -1,0 +1,15 @@
+accelerator: cpu
+devices: 1
+max_epochs: 10
+max_steps: -1
+precision: 32
+deterministic: true
+log_every_n_steps: 10
+enable_progress_bar: true
+enable_model_summary: false
+check_val_every_n_epoch: 1
+num_sanity_val_steps: 0
+fast_dev_run: false
+limit_train_batches: null
+limit_val_batches: null
+gradient_clip_val: null

@@ -1,0 +1,145 @@
+"""Segmentation datasets behind one LightningDataModule: ``source`` picks phantom, ARCADE or CIMAT.
+
+Every item is ``{"image": (1, S, S) float32 in [0, 1], "mask": (1, S, S) float32 {0, 1}, "name": str}``
+with S = ``image_size``. Images are resized with area interpolation; masks are area-resized and
+thresholded at 0.5 so thin vessels keep their width in proportion.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from angionav.data.arcade import list_arcade_names, load_arcade_sample
+from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
+from angionav.data.errors import DatasetError
+from angionav.data.transforms import build_augmentation
+
+PHANTOM_SEED_OFFSETS = {"train": 0, "val": 50_000, "test": 100_000}
+"""Phantom splits are disjoint seed ranges: split images are never generated twice."""
+
+
+def resize_pair(image: np.ndarray, mask: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) float image and bool mask -> (size, size) image and uint8 {0, 1} mask."""
+    if image.shape != (size, size):
+        image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
+        mask = cv2.resize(mask.astype(np.float32), (size, size), interpolation=cv2.INTER_AREA) >= 0.5
+    return image.astype(np.float32), mask.astype(np.uint8)
+
+
+def to_item(image: np.ndarray, mask: np.ndarray, name: str, transform: Callable | None) -> dict[str, Any]:
+    if transform is not None:
+        out = transform(image=image, mask=mask)
+        image, mask = out["image"], out["mask"]
+    return {
+        "image": torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None],
+        "mask": torch.from_numpy(np.ascontiguousarray(mask, dtype=np.float32))[None],
+        "name": name,
+    }
+
+
+class ArcadeSegmentationDataset(Dataset):
+    """ARCADE SYNTAX split; the mask is the union of the segment polygons."""
+
+    def __init__(self, root: str | Path, split: str, image_size: int = 512, transform: Callable | None = None,
+                 max_images: int | None = None) -> None:
+        self.root, self.split, self.image_size, self.transform = Path(root), split, image_size, transform
+        self.names = list_arcade_names(root, split)[: max_images or None]
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        sample = load_arcade_sample(self.root, self.split, self.names[i])
+        image, mask = resize_pair(sample.image, sample.mask, self.image_size)
+        return to_item(image, mask, f"arcade_{self.split}_{sample.name}", self.transform)
+
+
+class CimatSegmentationDataset(Dataset):
+    """CIMAT 80-angiogram set (see ``angionav.data.cimat`` for the splits)."""
+
+    def __init__(self, root: str | Path, split: str, image_size: int = 320, transform: Callable | None = None,
+                 max_images: int | None = None) -> None:
+        self.pairs = list_cimat_pairs(root, split)[: max_images or None]
+        self.split, self.image_size, self.transform = split, image_size, transform
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        image_path, mask_path = self.pairs[i]
+        image, mask = resize_pair(*load_cimat_pair(image_path, mask_path), self.image_size)
+        return to_item(image, mask, f"cimat_{self.split}_{image_path.stem}", self.transform)
+
+
+def make_dataset(source: str, split: str, image_size: int, transform: Callable | None, root: str | None,
+                 max_images: int | None, phantom: dict | None, num_samples: dict[str, int]) -> Dataset:
+    """Dataset of ``source`` ('phantom' | 'arcade' | 'cimat80') for ``split`` ('train' | 'val' | 'test')."""
+    if source == "phantom":
+        from angionav.data.phantom import PhantomSegmentationDataset
+
+        config = {**(phantom or {}), "size": image_size}
+        return PhantomSegmentationDataset(num_samples[split], seed=PHANTOM_SEED_OFFSETS[split], config=config,
+                                          transform=transform)
+    if root is None:
+        raise DatasetError(f"data.root must be set for source '{source}'")
+    if source == "arcade":
+        return ArcadeSegmentationDataset(root, split, image_size, transform, max_images)
+    if source == "cimat80":
+        return CimatSegmentationDataset(root, split, image_size, transform, max_images)
+    raise ValueError(f"unknown data source '{source}': choose phantom, arcade or cimat80")
+
+
+class SegmentationDataModule(L.LightningDataModule):
+    """Train/val/test loaders for one source. ``augment`` holds the probabilities of ``build_augmentation``;
+    ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x)."""
+
+    def __init__(self, source: str = "phantom", root: str | None = None, image_size: int = 256, batch_size: int = 4,
+                 num_workers: int = 0, augment: dict | None = None, train_repeats: int = 1,
+                 max_images: dict[str, int | None] | None = None, num_samples: dict[str, int] | None = None,
+                 phantom: dict | None = None, test_split: str = "test") -> None:
+        super().__init__()
+        self.source, self.root, self.image_size = source, root, image_size
+        self.batch_size, self.num_workers, self.train_repeats = batch_size, num_workers, train_repeats
+        self.augment = dict(augment or {})
+        self.max_images = dict(max_images or {})
+        self.num_samples = {"train": 64, "val": 16, "test": 16, **dict(num_samples or {})}
+        self.phantom = dict(phantom or {})
+        self.test_split = test_split
+        self.datasets: dict[str, Dataset] = {}
+
+    def dataset(self, split: str) -> Dataset:
+        if split not in self.datasets:
+            transform = build_augmentation(self.image_size, **self.augment) if split == "train" and self.augment else None
+            self.datasets[split] = make_dataset(self.source, split, self.image_size, transform, self.root,
+                                                self.max_images.get(split), self.phantom, self.num_samples)
+        return self.datasets[split]
+
+    def setup(self, stage: str | None = None) -> None:
+        if stage in (None, "fit"):
+            self.dataset("train")
+        if stage in (None, "fit", "validate"):
+            self.dataset("val")
+        if stage in (None, "test"):
+            self.dataset(self.test_split)
+
+    def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
+        return DataLoader(dataset, batch_size=self.batch_size, shuffle=shuffle, num_workers=self.num_workers,
+                          persistent_workers=self.num_workers > 0, drop_last=False)
+
+    def train_dataloader(self) -> DataLoader:
+        dataset = self.dataset("train")
+        if self.train_repeats > 1:
+            dataset = torch.utils.data.ConcatDataset([dataset] * self.train_repeats)
+        return self._loader(dataset, shuffle=True)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader(self.dataset("val"), shuffle=False)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader(self.dataset(self.test_split), shuffle=False)
