@@ -1,0 +1,171 @@
+"""Mask -> VesselGraph: the paper's graph construction plus the crossing evidence its features miss.
+
+``build_vessel_graph`` is a pure function on the planning hot path: closing, skeletonisation, spur pruning,
+key nodes, unique paths between them, the paper's edge and node features, junction groups and extras.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from angionav.graph.features import (
+    edge_geometry,
+    end_directions,
+    local_intensity,
+    node_aggregates,
+    pairwise_angle_range,
+    radius_at,
+)
+from angionav.graph.skeleton import close_mask, path_length_px, prune_spurs, skeleton_of
+from angionav.graph.types import JUNCTION, JunctionGroup, VesselGraph
+
+EDGE_FEATURE_NAMES = ("turning_angle", "length", "diameter", "mean_intensity", "chord_ratio", "is_bridge")
+"""Columns of ``VesselGraph.edge_features`` in the order the dataset stacks them."""
+
+NODE_FEATURE_NAMES = (
+    "mean_turning_angle",
+    "max_diameter",
+    "mean_length",
+    "degree",
+    "intensity",
+    "intensity_contrast",
+    "in_cluster",
+    "cluster_size",
+    "cluster_bridge_length",
+    "min_branch_angle",
+    "max_branch_angle",
+    "group_min_angle",
+    "group_max_angle",
+)
+"""Columns of ``VesselGraph.node_features``; the first three are the paper's theta_i, d_i, l_i."""
+
+
+def build_vessel_graph(
+    mask: np.ndarray,
+    spacing: tuple[float, float] = (1.0, 1.0),
+    closing_radius: int = 1,
+    min_spur_length: float = 10.0,
+    cluster_max_length: float = 12.0,
+    image: np.ndarray | None = None,
+    closing_shape: str = "disk",
+) -> VesselGraph:
+    """Vessel graph of a binary mask.
+
+    Args:
+        mask: (H, W) bool or {0, 1} vessel mask.
+        spacing: (s_row, s_col) mm per pixel; (1, 1) gives lengths and diameters in pixels.
+        closing_radius: radius in px of the closing element K (0: no closing).
+        min_spur_length: L_min in px; shorter endpoint branches with degree-2 inner pixels are pruned.
+        cluster_max_length: junctions joined by an edge at most this long (px) form one junction group.
+        image: optional (H, W) float image in [0, 1] (vessels dark) for intensity features.
+        closing_shape: "disk" or "square".
+    Returns:
+        VesselGraph with edge features ``EDGE_FEATURE_NAMES`` and node features ``NODE_FEATURE_NAMES``.
+        Intensity features are 0 when ``image`` is None.
+    """
+    mask = np.asarray(mask)
+    if mask.ndim != 2:
+        raise ValueError(f"mask must be (H, W), got shape {mask.shape}")
+    if image is not None and image.shape != mask.shape:
+        raise ValueError(f"image shape {image.shape} differs from mask shape {mask.shape}")
+    spacing = (float(spacing[0]), float(spacing[1]))
+    closed = close_mask(mask, closing_radius, closing_shape)
+    skel, raw, _ = prune_spurs(skeleton_of(closed), min_spur_length)
+    graph = VesselGraph(
+        shape=(int(mask.shape[0]), int(mask.shape[1])),
+        spacing=spacing,
+        node_rc=raw.node_rc,
+        node_kind=raw.node_kind,
+        edges=raw.edges,
+        edge_paths=raw.edge_paths,
+        skeleton=skel,
+        mask=closed,
+    )
+    pts = np.concatenate(raw.edge_paths) if raw.edge_paths else np.zeros((0, 2), dtype=np.int64)
+    geo = edge_geometry(raw.edge_paths, spacing, radius_at(closed, pts, spacing), image)
+    graph.groups = junction_groups(graph, cluster_max_length)
+    bridge = np.zeros(graph.num_edges)
+    for grp in graph.groups:
+        bridge[grp.internal_edges] = 1.0
+    geo["is_bridge"] = bridge
+    graph.edge_features = {k: geo[k] for k in EDGE_FEATURE_NAMES}
+    graph.node_features = _node_features(graph, image)
+    return graph
+
+
+def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[JunctionGroup]:
+    """Group junction nodes joined by short edges (arc length <= ``cluster_max_length`` px).
+
+    Every junction node is in exactly one group; internal edges have both ends in the group (bridges and
+    any self-loops), external edges exactly one. Groups are ordered by their smallest node index.
+    """
+    junc = np.flatnonzero(graph.node_kind == JUNCTION)
+    if len(junc) == 0:
+        return []
+    is_j = graph.node_kind == JUNCTION
+    e = graph.edges
+    short = np.array([path_length_px(p) <= cluster_max_length for p in graph.edge_paths], dtype=bool)
+    link = short & (e[:, 0] != e[:, 1]) & is_j[e[:, 0]] & is_j[e[:, 1]] if len(e) else np.zeros(0, bool)
+    local = np.full(graph.num_nodes, -1)
+    local[junc] = np.arange(len(junc))
+    g = coo_matrix((np.ones(int(link.sum())), (local[e[link, 0]], local[e[link, 1]])), shape=(len(junc),) * 2)
+    label = connected_components(g, directed=False)[1]
+    node_group = np.full(graph.num_nodes, -1)
+    node_group[junc] = label
+    gu = node_group[e[:, 0]] if len(e) else np.zeros(0, int)
+    gv = node_group[e[:, 1]] if len(e) else np.zeros(0, int)
+    groups = []
+    for lab in np.unique(label):  # labels are numbered by first appearance, i.e. smallest node
+        nodes = [int(n) for n in junc[label == lab]]
+        internal = np.flatnonzero((gu == lab) & (gv == lab))
+        external = np.flatnonzero((gu == lab) ^ (gv == lab))
+        groups.append(JunctionGroup(nodes, [int(x) for x in internal], [int(x) for x in external]))
+    return groups
+
+
+def transition_pairs(graph: VesselGraph) -> np.ndarray:
+    """(T, 3) int rows (group_index, edge_a, edge_b), edge_a < edge_b, for every unordered pair of a
+    group's external edges: the ways a route can pass through that junction or junction cluster."""
+    rows = []
+    for g, grp in enumerate(graph.groups):
+        ext = sorted(set(grp.external_edges))
+        for i, a in enumerate(ext):
+            for b in ext[i + 1:]:
+                rows.append((g, a, b))
+    return np.asarray(rows, dtype=np.int64).reshape(-1, 3)
+
+
+def _node_features(graph: VesselGraph, image: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The paper's node aggregates plus degree, intensity and crossing-cluster evidence, each (N,)."""
+    n = graph.num_nodes
+    ef = graph.edge_features
+    feats = node_aggregates(graph.edges, n, ef)
+    feats["intensity"] = local_intensity(image, graph.node_rc)
+    # Contrast with the incident vessels: overlapping contrast at a crossing is darker (negative).
+    ends = graph.edges.reshape(-1)
+    both = np.repeat(np.arange(graph.num_edges), 2)
+    vessel_int = np.bincount(ends, ef["mean_intensity"][both], n) / np.maximum(feats["degree"], 1)
+    feats["intensity_contrast"] = np.where(feats["degree"] > 0, feats["intensity"] - vessel_int, 0.0)
+    for name in ("in_cluster", "cluster_size", "cluster_bridge_length", "min_branch_angle",
+                 "max_branch_angle", "group_min_angle", "group_max_angle"):
+        feats[name] = np.zeros(n)
+    dirs = end_directions(graph)
+    # Direction of every edge end at every node: (node, direction) pairs.
+    end_node = graph.edges.reshape(-1)
+    end_dir = dirs.reshape(-1, 2)
+    order = np.argsort(end_node, kind="stable")
+    bounds = np.searchsorted(end_node[order], np.arange(n + 1))
+    for i in np.flatnonzero(feats["degree"] >= 2):
+        lo, hi = pairwise_angle_range(end_dir[order[bounds[i]:bounds[i + 1]]])
+        feats["min_branch_angle"][i], feats["max_branch_angle"][i] = lo, hi
+    for grp in graph.groups:
+        members = np.asarray(grp.nodes)
+        feats["cluster_size"][members] = len(members)
+        feats["in_cluster"][members] = float(len(members) > 1)
+        feats["cluster_bridge_length"][members] = float(ef["length"][grp.internal_edges].sum())
+        in_grp = np.isin(graph.edges[grp.external_edges], members)  # (X, 2): which end is in the group
+        ext_dirs = dirs[grp.external_edges][in_grp]
+        lo, hi = pairwise_angle_range(ext_dirs)
+        feats["group_min_angle"][members], feats["group_max_angle"][members] = lo, hi
+    return {k: np.asarray(feats[k], dtype=float) for k in NODE_FEATURE_NAMES}

@@ -1,0 +1,169 @@
+"""Geometric and intensity features of a traced vessel graph (the paper's Eqs. for theta_ij, l_ij, d_ij).
+
+Units: lengths and diameters are millimetres when ``spacing`` (s_row, s_col) mm/px is known, else pixels;
+angles are radians. Steps along a path are measured in the physical frame M u_k with M = diag(spacing),
+so turning and branch angles are true angles under anisotropic spacing (identical to the pixel-frame
+equation when the spacing is isotropic).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from angionav.graph.types import VesselGraph
+
+DIRECTION_PIXELS = 5
+"""How many pixels along an edge ``branch_direction`` looks to estimate a branch's direction."""
+
+
+def radius_at(mask: np.ndarray, rc: np.ndarray, spacing: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
+    """Distance transform D_M of ``mask`` sampled at pixels ``rc``: distance to the nearest background pixel.
+
+    Equals ``scipy.ndimage.distance_transform_edt(mask, sampling=spacing)[rc]`` but only visits the mask's
+    boundary: the nearest background pixel of any foreground pixel is 4-adjacent to the foreground.
+
+    Args:
+        mask: (H, W) bool. rc: (K, 2) int pixels inside the mask.
+    Returns:
+        (K,) float radius in mm (or px for unit spacing); +inf if the mask has no background.
+    """
+    m = np.asarray(mask, dtype=bool)
+    fg_nb = np.zeros_like(m)
+    fg_nb[1:] |= m[:-1]
+    fg_nb[:-1] |= m[1:]
+    fg_nb[:, 1:] |= m[:, :-1]
+    fg_nb[:, :-1] |= m[:, 1:]
+    border = np.argwhere(fg_nb & ~m)
+    if len(rc) == 0:
+        return np.zeros(0)
+    if len(border) == 0:
+        return np.full(len(rc), np.inf)
+    s = np.asarray(spacing, dtype=float)
+    return cKDTree(border * s).query(np.asarray(rc) * s)[0]
+
+
+def _concat(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All path pixels stacked (K, 2), the edge id of each, and each edge's start offset (E,)."""
+    sizes = np.array([len(p) for p in paths], dtype=np.int64)
+    pts = np.concatenate(paths) if paths else np.zeros((0, 2), dtype=np.int64)
+    return pts, np.repeat(np.arange(len(paths)), sizes), np.r_[0, np.cumsum(sizes)[:-1]]
+
+
+def edge_geometry(
+    paths: list[np.ndarray],
+    spacing: tuple[float, float],
+    radius_of_pixel: np.ndarray,
+    image: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Per-edge turning angle, arc length, diameter and mean intensity, vectorised over all paths.
+
+    theta_ij = 1/(|e|-2) sum_k arccos(<u_k, u_k+1> / |u_k||u_k+1|)   (0 when |e| <= 2)
+    l_ij = sum_k ||M u_k||;   d_ij = 2/|e| sum_p D_M(p).
+
+    Args:
+        paths: E arrays (K_e, 2) int of ordered pixels. radius_of_pixel: (sum K_e,) D_M at those pixels.
+        image: optional (H, W) float image for ``mean_intensity`` (0 when absent).
+    Returns:
+        name -> (E,) float: turning_angle (rad), length, diameter (mm or px), mean_intensity, chord_ratio
+        (straight end-to-end distance / length, 1 for a straight edge, 0 for a closed loop).
+    """
+    n = len(paths)
+    pts, eid, off = _concat(paths)
+    sizes = np.bincount(eid, minlength=n)
+    s = np.asarray(spacing, dtype=float)
+    step = np.diff(pts, axis=0) * s
+    same = eid[1:] == eid[:-1]  # steps inside one edge
+    step_len = np.hypot(step[:, 0], step[:, 1]) * same
+    length = np.bincount(eid[1:], step_len, minlength=n)
+    # Successive steps inside one edge: pairs (k, k+1) of in-edge steps.
+    pair = same[:-1] & same[1:]
+    norm = step_len[:-1] * step_len[1:]
+    cos = np.einsum("ij,ij->i", step[:-1], step[1:]) / np.where(norm > 0, norm, 1.0)
+    turn = np.arccos(np.clip(cos, -1.0, 1.0)) * pair * (norm > 0)
+    turn_sum = np.bincount(eid[1:-1], turn, minlength=n) if len(turn) else np.zeros(n)
+    theta = np.where(sizes > 2, turn_sum / np.maximum(sizes - 2, 1), 0.0)
+    diameter = 2.0 * np.bincount(eid, radius_of_pixel, minlength=n) / np.maximum(sizes, 1)
+    if image is not None and len(pts):
+        inten = np.bincount(eid, image[pts[:, 0], pts[:, 1]].astype(float), minlength=n) / np.maximum(sizes, 1)
+    else:
+        inten = np.zeros(n)
+    last = off + sizes - 1
+    chord = np.hypot(*((pts[last] - pts[off]) * s).T) if n else np.zeros(0)
+    return {
+        "turning_angle": theta,
+        "length": length,
+        "diameter": diameter,
+        "mean_intensity": inten,
+        "chord_ratio": np.where(length > 0, chord / np.where(length > 0, length, 1.0), 1.0),
+    }
+
+
+def branch_direction(graph: VesselGraph, edge: int, node: int, pixels: int = DIRECTION_PIXELS) -> np.ndarray:
+    """(2,) unit (drow, dcol) direction in which ``edge`` leaves ``node``, in the physical frame.
+
+    Estimated from the node's end of the path to the pixel ``pixels`` steps along it (or the far end of
+    a shorter edge). For a self-loop the direction leaving from the path's start is returned.
+    """
+    u, v = graph.edges[edge]
+    if node not in (u, v):
+        raise ValueError(f"edge {edge} ({u}, {v}) does not touch node {node}")
+    path = graph.edge_paths[edge]
+    path = path if u == node else path[::-1]
+    return _direction(path, pixels, graph.spacing)
+
+
+def _direction(path: np.ndarray, pixels: int, spacing: tuple[float, float]) -> np.ndarray:
+    """Unit vector from path[0] towards path[min(pixels, K-1)], physical frame; zero for one pixel."""
+    k = min(pixels, len(path) - 1)
+    d = (path[k] - path[0]).astype(float) * np.asarray(spacing, dtype=float)
+    nrm = np.hypot(*d)
+    return d / nrm if nrm > 0 else np.zeros(2)
+
+
+def end_directions(graph: VesselGraph, pixels: int = DIRECTION_PIXELS) -> np.ndarray:
+    """(E, 2, 2) directions leaving each edge's u end ([:, 0]) and v end ([:, 1])."""
+    out = np.zeros((graph.num_edges, 2, 2))
+    for e, path in enumerate(graph.edge_paths):
+        out[e, 0] = _direction(path, pixels, graph.spacing)
+        out[e, 1] = _direction(path[::-1], pixels, graph.spacing)
+    return out
+
+
+def pairwise_angle_range(dirs: np.ndarray) -> tuple[float, float]:
+    """(min, max) angle in rad between any two of the (K, 2) unit directions; (0, 0) when K < 2."""
+    if len(dirs) < 2:
+        return 0.0, 0.0
+    cos = np.clip(dirs @ dirs.T, -1.0, 1.0)
+    iu = np.triu_indices(len(dirs), 1)
+    ang = np.arccos(cos[iu])
+    return float(ang.min()), float(ang.max())
+
+
+def node_aggregates(edges: np.ndarray, n_nodes: int, edge_feats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """theta_i = mean theta_ij, d_i = max d_ij, l_i = mean l_ij over incident edges (a loop counts twice).
+
+    Returns name -> (N,) float, plus ``degree``; nodes without edges get 0.
+    """
+    ends = edges.reshape(-1)
+    both = np.repeat(np.arange(len(edges)), 2)
+    deg = np.bincount(ends, minlength=n_nodes).astype(float)
+    safe = np.maximum(deg, 1)
+    dmax = np.zeros(n_nodes)
+    np.maximum.at(dmax, ends, edge_feats["diameter"][both])
+    return {
+        "mean_turning_angle": np.bincount(ends, edge_feats["turning_angle"][both], n_nodes) / safe,
+        "max_diameter": dmax,
+        "mean_length": np.bincount(ends, edge_feats["length"][both], n_nodes) / safe,
+        "degree": deg,
+    }
+
+
+def local_intensity(image: np.ndarray | None, rc: np.ndarray, half: int = 1) -> np.ndarray:
+    """(N,) mean of ``image`` over the (2*half+1)^2 window at each pixel of ``rc`` (N, 2); 0 without image."""
+    if image is None or len(rc) == 0:
+        return np.zeros(len(rc))
+    h, w = image.shape
+    d = np.arange(-half, half + 1)
+    rr = np.clip(rc[:, 0, None, None] + d[None, :, None], 0, h - 1)
+    cc = np.clip(rc[:, 1, None, None] + d[None, None, :], 0, w - 1)
+    return image[rr, cc].reshape(len(rc), -1).mean(1).astype(float)
