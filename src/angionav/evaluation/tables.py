@@ -1,0 +1,207 @@
+"""Result tables: seed aggregation, Wilson intervals, and CSV + booktabs LaTeX writers.
+
+The CSV keeps raw numbers (fractions in [0, 1], FPS, pixel distances) for later analysis; the LaTeX
+shows formatted text (percentages, ``mean ± std``) as a ``tabular`` inside a ``table`` float, ready
+to ``\\input`` into a paper that loads ``booktabs``.
+"""
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+from collections import Counter
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+Row = Mapping[str, Any]
+_LATEX_SPECIALS = {
+    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+    "±": r"$\pm$", "×": r"$\times$", "–": "--", "<": r"\textless{}", ">": r"\textgreater{}",
+}
+
+
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (z = 1.96: 95 %), as fractions in [0, 1].
+
+    Unlike the normal approximation it stays inside [0, 1] and is not degenerate at k = 0 or k = n,
+    which matters for 20-case tables such as Table III.
+    """
+    if n <= 0:
+        raise ValueError(f"a rate needs at least one case, got n={n}")
+    if not 0 <= k <= n:
+        raise ValueError(f"successes must lie in [0, n], got k={k}, n={n}")
+    p = k / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_cell(k: int, n: int, z: float = 1.96) -> str:
+    """``19 / 20 (95.0%) [76.4, 99.1]``: successes / cases, rate and Wilson interval in percent."""
+    lo, hi = wilson_interval(k, n, z)
+    return f"{k} / {n} ({100 * k / n:.1f}%) [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def rate_row(name: str, successes: Mapping[str, int], n: int, z: float = 1.96) -> dict[str, Any]:
+    """One Table III row: for each metric (e.g. ``disambiguation``, ``arrival``) its count, rate and interval.
+
+    Returns ``{"method": name, "cases": n, "<m>_successes": k, "<m>_rate": k/n, "<m>_lo": lo, "<m>_hi": hi,
+    "<m>": rate_cell(k, n)}`` for every metric ``m`` of ``successes``; rates are fractions.
+    """
+    row: dict[str, Any] = {"method": name, "cases": n}
+    for metric, k in successes.items():
+        lo, hi = wilson_interval(k, n, z)
+        row.update({f"{metric}_successes": k, f"{metric}_rate": k / n, f"{metric}_lo": lo, f"{metric}_hi": hi,
+                    metric: rate_cell(k, n, z)})
+    return row
+
+
+def aggregate_seeds(rows: Sequence[Row], metrics: Sequence[str], by: str = "run_name",
+                    seed_key: str = "seed") -> list[dict[str, Any]]:
+    """Collapse rows that differ only in seed into one row per ``by`` value (first-appearance order).
+
+    Each output row keeps the first row's other fields, gets ``seeds`` (the count), ``<m>`` (mean) and
+    ``<m>_std`` (sample standard deviation, ddof = 1; NaN for a single seed) for every metric.
+    Two rows with the same ``by`` and seed are refused: they are the same run evaluated twice.
+    """
+    pairs = Counter((row[by], row.get(seed_key)) for row in rows)
+    duplicates = [f"{name} seed {seed}" for (name, seed), count in pairs.items() if count > 1]
+    if duplicates:
+        raise ValueError(f"the same run appears more than once: {', '.join(duplicates)}")
+    groups: dict[Any, list[Row]] = {}
+    for row in rows:
+        groups.setdefault(row[by], []).append(row)
+    out = []
+    for members in groups.values():
+        merged = {k: v for k, v in members[0].items() if k not in metrics and k != seed_key}
+        merged["seeds"] = len(members)
+        for metric in metrics:
+            values = np.array([float(m[metric]) for m in members if m.get(metric) is not None], dtype=float)
+            merged[metric] = float(values.mean()) if len(values) else math.nan
+            merged[f"{metric}_std"] = float(values.std(ddof=1)) if len(values) > 1 else math.nan
+        out.append(merged)
+    return out
+
+
+def format_mean_std(mean: float, std: float | None = None, scale: float = 1.0, digits: int = 1) -> str:
+    """``93.1 ± 0.4`` (``scale=100`` turns fractions into percent); the mean alone when std is NaN/None."""
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "–"
+    text = f"{mean * scale:.{digits}f}"
+    if std is not None and not math.isnan(std):
+        text += f" ± {std * scale:.{digits}f}"
+    return text
+
+
+def latex_escape(text: str) -> str:
+    """Escape LaTeX's special characters (and render ± and × in math mode)."""
+    return "".join(_LATEX_SPECIALS.get(ch, ch) for ch in str(text))
+
+
+def git_commit(repo_dir: str | Path = ".") -> str:
+    """Short commit hash of ``repo_dir``'s HEAD, ``+dirty`` when tracked files changed; "unknown" outside git."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=repo_dir, capture_output=True, text=True, check=True,
+                              timeout=10).stdout.strip()
+
+    try:
+        commit = git("rev-parse", "--short", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+def describe_constants(rows: Sequence[Row], keys: Mapping[str, str]) -> str:
+    """Sentence of the fields that are the same in every row, e.g. ``Dataset: arcade; split: val.``
+
+    ``keys`` maps a row field to its label. Fields that vary between rows are left out (they are
+    columns of the CSV).
+    """
+    parts = []
+    for key, label in keys.items():
+        values = {str(row.get(key)) for row in rows}
+        if len(values) == 1 and None not in {row.get(key) for row in rows}:
+            parts.append(f"{label}: {values.pop()}")
+    return ("; ".join(parts) + ".") if parts else ""
+
+
+def _default_format(value: Any) -> str:
+    if isinstance(value, (float, np.floating)):
+        return "–" if math.isnan(value) else f"{value:.3f}"
+    return str(value)
+
+
+def to_latex(rows: Sequence[Row], columns: Sequence[str], headers: Mapping[str, str] | None = None,
+             caption: str | None = None, label: str | None = None,
+             formatters: Mapping[str, Callable[[Row], str]] | None = None) -> str:
+    """A booktabs ``tabular`` (first column left, others centred) in a ``table`` float.
+
+    ``formatters[column](row)`` gives a cell's plain text (it may combine fields, e.g. mean and std);
+    other cells use ``str`` (floats: 3 decimals). Every header and cell is escaped.
+    """
+    headers, formatters = dict(headers or {}), dict(formatters or {})
+    spec = "l" + "c" * (len(columns) - 1)
+    lines = [r"\begin{table}[!htbp]", r"\centering"]
+    if caption:
+        lines.append(rf"\caption{{{latex_escape(caption)}}}")
+    if label:
+        lines.append(rf"\label{{{label}}}")
+    lines += [rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
+              " & ".join(latex_escape(headers.get(c, c)) for c in columns) + r" \\", r"\midrule"]
+    for row in rows:
+        cells = [formatters[c](row) if c in formatters else _default_format(row.get(c, "")) for c in columns]
+        lines.append(" & ".join(latex_escape(cell) for cell in cells) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
+    return "\n".join(lines)
+
+
+def write_table(rows: Sequence[Row], name: str, out_dir: str | Path = "experiments/results",
+                columns: Sequence[str] | None = None, headers: Mapping[str, str] | None = None,
+                caption: str | None = None, formatters: Mapping[str, Callable[[Row], str]] | None = None,
+                label: str | None = None) -> tuple[Path, Path]:
+    """Write ``<out_dir>/<name>.csv`` (every field of every row) and ``<name>.tex`` (``columns`` only).
+
+    Returns (csv_path, tex_path). ``columns`` defaults to every field; ``label`` to ``tab:<name>``.
+    """
+    if not rows:
+        raise ValueError(f"table '{name}' has no rows")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    frame = pd.DataFrame([dict(r) for r in rows])
+    csv_path, tex_path = out_dir / f"{name}.csv", out_dir / f"{name}.tex"
+    frame.to_csv(csv_path, index=False)
+    columns = list(columns) if columns is not None else list(frame.columns)
+    tex_path.write_text(to_latex(rows, columns, headers, caption, label or f"tab:{name}", formatters))
+    return csv_path, tex_path
+
+
+def tabular_cells(tex: str) -> list[list[str]]:
+    """Cells of every row of the single booktabs ``tabular`` in ``tex`` (header first), stripped.
+
+    Raises ``ValueError`` when the structure is broken: not exactly one tabular, rules out of order,
+    a row not ended by ``\\\\`` or with a cell count different from the column spec.
+    """
+    if tex.count(r"\begin{tabular}") != 1 or tex.count(r"\end{tabular}") != 1:
+        raise ValueError("expected exactly one tabular environment")
+    spec = re.search(r"\\begin\{tabular\}\{([^}]*)\}", tex)
+    rules = [tex.find(rule) for rule in (r"\toprule", r"\midrule", r"\bottomrule")]
+    if spec is None or min(rules) < 0 or rules != sorted(rules):
+        raise ValueError(r"expected a column spec and \toprule < \midrule < \bottomrule")
+    ncols = len(spec.group(1).replace(" ", "").replace("|", ""))
+    body = tex.split(r"\toprule", 1)[1].split(r"\bottomrule", 1)[0].replace(r"\midrule", "")
+    rows = []
+    for line in filter(None, (line.strip() for line in body.splitlines())):
+        if not line.endswith(r"\\"):
+            raise ValueError(f"row not ended by \\\\: {line}")
+        cells = [c.strip() for c in re.split(r"(?<!\\)&", line[: -2])]
+        if len(cells) != ncols:
+            raise ValueError(f"{len(cells)} cells for {ncols} columns: {line}")
+        rows.append(cells)
+    return rows
