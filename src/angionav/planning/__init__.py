@@ -1,1 +1,20 @@
+"""Route planning on the vessel graph: four planners over the same search, smoothing, cases, metrics.
 
+``plan_route(graph, source_rc, target_rc, planner=...)`` is the entry point; ``planner`` is one of
+``dijkstra`` (arc length), ``heuristic`` (explicit geometric rules), ``gat`` (paper: -log p_ij) and
+``gat_transitions`` (-log continuation probabilities over (junction, incoming edge) states).
+"""
+from __future__ import annotations
+
+from angionav.errors import AngionavError
+
+
+class PlanningError(AngionavError, ValueError):
+    """A route cannot be planned: a point is too far from any centreline, or source and target lie on
+    different connected components, or no route satisfies the planner's rules. One-line message."""
+
+
+from angionav.planning.planners import PLANNERS, PlannedRoute, plan_route  # noqa: E402
+from angionav.planning.scores import GraphScores, score_graph  # noqa: E402
+
+__all__ = ["PLANNERS", "GraphScores", "PlannedRoute", "PlanningError", "plan_route", "score_graph"]

@@ -1,0 +1,202 @@
+"""``plan_route``: the four planners over one vessel graph, each ending with the smoothing step.
+
+Planners (costs are unitless; lengths are divided by the image diagonal in graph units):
+
+* ``dijkstra``: shortest path by arc length on the skeleton graph (the paper's first baseline).
+* ``heuristic``: transition search with the explicit rules of ``heuristic.JunctionRules`` (direction
+  continuity, diameter consistency, crossing tests) plus ``length_weight`` * normalised length.
+* ``gat``: the paper's method: shortest path on ``-log p_ij`` (a split edge pays its length fraction),
+  plus optional geometric priors as additive edge costs: ``curvature_weight * theta_ij`` (rad) and
+  ``diameter_weight * |log(d_ij / median d)|``, and ``length_weight`` * normalised length.
+* ``gat_transitions``: search over (junction, incoming edge) states paying ``-log q(group, a, b)`` per
+  continuation, plus ``edge_weight * -log p_ij`` and ``length_weight`` * normalised length.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from angionav.graph.types import VesselGraph
+from angionav.planning import PlanningError
+from angionav.planning.heuristic import JunctionRules
+from angionav.planning.routing_graph import SearchGraph, prepare
+from angionav.planning.scores import GraphScores
+from angionav.planning.search import Step, node_search, transition_search
+from angionav.planning.smoothing import smooth_path
+
+PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions")
+_EPS = 1e-6
+
+
+@dataclass
+class PlannedRoute:
+    """A planned route.
+
+    Attributes:
+        planner: planner name; cost: total search cost (unitless, planner-specific).
+        nodes: key nodes passed, in order (virtual split points excluded).
+        edges: graph edges traversed, in order (a split edge appears once per traversal).
+        pixel_path: (K, 2) int skeleton pixels (row, col) from the snapped source to the snapped target.
+        smoothed_path: (M, 2) float (row, col) continuous trajectory inside the mask.
+        length: arc length of ``pixel_path`` in graph units (mm when spacing is known, else px).
+        decisions: one dict per junction group passed: group, rc (mean (row, col) of its nodes), edge_in,
+            edge_out, probability (model continuation or edge probability, None without scores),
+            is_crossing_predicted (node-type head when scored, else the crossing rule).
+        source_snap_px, target_snap_px: distance (px) from the given points to the snapped pixels.
+    """
+
+    planner: str
+    cost: float
+    nodes: list[int]
+    edges: list[int]
+    pixel_path: np.ndarray
+    smoothed_path: np.ndarray
+    length: float
+    decisions: list[dict] = field(default_factory=list)
+    source_snap_px: float = 0.0
+    target_snap_px: float = 0.0
+
+
+def _edge_costs(graph: VesselGraph, scores: GraphScores | None, planner: str, curvature_weight: float,
+                diameter_weight: float) -> np.ndarray:
+    """(E,) per-edge cost of the GAT planners before length scaling."""
+    if scores is None:
+        raise PlanningError(f"planner '{planner}' needs model scores (scores=score_graph(model, graph, data))")
+    p = np.clip(np.asarray(scores.edge_prob, dtype=np.float64), _EPS, 1 - _EPS)
+    if len(p) != graph.num_edges:
+        raise ValueError(f"scores cover {len(p)} edges but the graph has {graph.num_edges}")
+    cost = -np.log(p)
+    if curvature_weight:
+        cost = cost + curvature_weight * graph.edge_features["turning_angle"]
+    if diameter_weight:
+        d = np.maximum(graph.edge_features["diameter"], _EPS)
+        cost = cost + diameter_weight * np.abs(np.log(d / np.median(d)))
+    return cost
+
+
+def _transition_cost_fn(scores: GraphScores):
+    def cost(group: int, a: int, b: int) -> float:
+        q = scores.transition_prob.get((group, a, b))
+        if q is None:
+            raise ValueError(f"scores have no continuation probability for group {group}, edges {a} -> {b}")
+        return -float(np.log(np.clip(q, _EPS, 1 - _EPS)))
+    return cost
+
+
+def _component_summary(sg: SearchGraph, labels: np.ndarray, node: int) -> str:
+    """'N px, x a..b, y c..d' for the component holding ``node``."""
+    members = set(np.flatnonzero(labels == labels[node]).tolist())
+    pix = [sg.routing.pixels(pc, True) for pc in sg.pieces if pc.u in members]
+    pts = np.concatenate(pix) if pix else np.zeros((1, 2), dtype=int)
+    pts = np.unique(pts, axis=0)
+    (r0, c0), (r1, c1) = pts.min(0), pts.max(0)
+    return f"{len(pts)} px, x {c0}..{c1}, y {r0}..{r1}"
+
+
+def _assemble(sg: SearchGraph, steps: list[Step], rules: JunctionRules, scores: GraphScores | None,
+              planner: str) -> tuple[list[int], list[int], np.ndarray, list[dict]]:
+    """Nodes, edges, pixel path and junction decisions of a route given as directed pieces."""
+    graph, routing = sg.routing.graph, sg.routing
+    nodes, edges, chunks = [], [], []
+    for p, a, b in steps:
+        pc = sg.pieces[p]
+        forward = (pc.u == a and pc.v == b) if pc.u != pc.v else True
+        px = routing.pixels(pc, forward)
+        chunks.append(px if not chunks else px[1:])
+        if not edges or edges[-1] != pc.parent or (a < graph.num_nodes):
+            edges.append(pc.parent)
+        for n in (a, b):
+            if n < graph.num_nodes and (not nodes or nodes[-1] != n):
+                nodes.append(n)
+    decisions, i = [], 0
+    while i < len(steps):
+        g = sg.group_of(steps[i][2])
+        if g < 0 or i + 1 >= len(steps):
+            i += 1
+            continue
+        j = i + 1
+        while j < len(steps) and sg.pieces[steps[j][0]].parent in routing.groups[g].internal_edges:
+            j += 1
+        if j >= len(steps):
+            break
+        e_in, e_out = sg.pieces[steps[i][0]].parent, sg.pieces[steps[j][0]].parent
+        prob, crossing = None, rules.is_crossing(g)
+        if scores is not None:
+            prob = scores.transition_prob.get((g, e_in, e_out)) if planner == "gat_transitions" \
+                else float(scores.edge_prob[e_out])
+            pc_cross = scores.crossing_probability(routing.groups[g].nodes)
+            crossing = crossing if pc_cross is None else pc_cross > 0.5
+        rc = graph.node_rc[routing.groups[g].nodes].mean(0)
+        decisions.append(dict(group=g, rc=(float(rc[0]), float(rc[1])), edge_in=int(e_in), edge_out=int(e_out),
+                              probability=None if prob is None else float(prob), is_crossing_predicted=bool(crossing)))
+        i = j
+    pixel_path = np.concatenate(chunks).astype(np.int64) if chunks else np.zeros((0, 2), dtype=np.int64)
+    return nodes, edges, pixel_path, decisions
+
+
+def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
+               planner: str = "dijkstra", scores: GraphScores | None = None, snap_tolerance_px: float = 15.0,
+               length_weight: float = 1.0, angle_weight: float = 1.0, diameter_weight: float = 0.5,
+               straight_deg: float = 40.0, curvature_weight: float = 0.0, edge_weight: float = 1.0,
+               smoothing_sigma_px: float = 2.0) -> PlannedRoute:
+    """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
+
+    Both points snap to the nearest centreline pixel (an edge may be split there virtually).
+
+    Args:
+        planner: one of PLANNERS. scores: GraphScores, required by ``gat`` and ``gat_transitions``.
+        snap_tolerance_px: largest allowed distance (px) from a point to the centreline.
+        length_weight: weight of arc length / image diagonal (all planners but ``dijkstra``, whose cost is
+            the length itself). angle_weight, diameter_weight, straight_deg: heuristic rules (see
+            ``heuristic``); diameter_weight is also the ``gat`` diameter prior. curvature_weight: ``gat``
+            prior on theta_ij. edge_weight: weight of -log p_ij in ``gat_transitions``.
+        smoothing_sigma_px: Gaussian scale of the smoothing step (px).
+
+    Raises:
+        PlanningError: a point is beyond the tolerance, the points lie on different components (message
+            names both), or no route satisfies the planner's rules.
+        ValueError: unknown planner.
+    """
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
+    routing = prepare(graph)
+    src = routing.snap(source_rc, snap_tolerance_px, "source")
+    tgt = routing.snap(target_rc, snap_tolerance_px, "target")
+    sg = SearchGraph(routing, [src, tgt])
+    s, t = sg.point_nodes
+    labels = sg.components()
+    if labels[s] != labels[t]:
+        raise PlanningError(f"source and target lie on different vessel components: source on "
+                            f"({_component_summary(sg, labels, s)}), target on ({_component_summary(sg, labels, t)})")
+    rules = JunctionRules(graph, routing.groups, angle_weight, diameter_weight if planner == "heuristic" else 0.0,
+                          straight_deg)
+    frac = [routing.piece_length(pc) / max(routing.edge_length[pc.parent], _EPS) for pc in sg.pieces]
+    if routing.edge_length.max(initial=0.0) <= 0:
+        frac = [1.0] * len(sg.pieces)
+    norm_len = [routing.piece_length(pc) / routing.diag for pc in sg.pieces]
+    if s == t:
+        found = ([], 0.0)
+    elif planner == "dijkstra":
+        found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]))
+    elif planner == "heuristic":
+        found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
+    elif planner == "gat":
+        ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_weight)
+        found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
+    else:
+        ec = _edge_costs(graph, scores, planner, 0.0, 0.0)
+        found = transition_search(sg, s, t, lambda p: edge_weight * frac[p] * ec[sg.pieces[p].parent]
+                                  + length_weight * norm_len[p], _transition_cost_fn(scores))
+    if found is None:
+        raise PlanningError(f"planner '{planner}' found no route from source (x={source_rc[1]:g}, y={source_rc[0]:g}) "
+                            f"to target (x={target_rc[1]:g}, y={target_rc[0]:g}) that its rules allow")
+    steps, cost = found
+    nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, scores, planner)
+    if len(pixel_path) == 0:
+        pixel_path = np.array([src.rc], dtype=np.int64)
+    metric = np.asarray(graph.spacing, dtype=np.float64)
+    length = float(np.linalg.norm(np.diff(pixel_path, axis=0) * metric, axis=1).sum())
+    return PlannedRoute(planner=planner, cost=float(cost), nodes=nodes, edges=edges, pixel_path=pixel_path,
+                        smoothed_path=smooth_path(pixel_path, graph.mask, smoothing_sigma_px), length=length,
+                        decisions=decisions, source_snap_px=src.distance_px, target_snap_px=tgt.distance_px)

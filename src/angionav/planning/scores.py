@@ -1,0 +1,61 @@
+"""Probabilities a reasoning model assigns to one vessel graph, in the form the planners consume."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+
+@dataclass
+class GraphScores:
+    """Model outputs for one graph, as probabilities.
+
+    Attributes:
+        edge_prob: (E,) p_ij per undirected edge of the VesselGraph (edge order of ``graph.edges``).
+        transition_prob: (group, edge_a, edge_b) -> probability that a vessel continues from edge_a into
+            edge_b through junction group ``group``; stored for both orders (a, b) and (b, a).
+        node_type_prob: (N, C) class probabilities per node, or None.
+        crossing_class: column of ``node_type_prob`` that means "apparent crossing".
+    """
+
+    edge_prob: np.ndarray
+    transition_prob: dict[tuple[int, int, int], float] = field(default_factory=dict)
+    node_type_prob: np.ndarray | None = None
+    crossing_class: int = 2
+
+    def crossing_probability(self, nodes: list[int]) -> float | None:
+        """Mean probability that the given nodes (one junction group) are an apparent crossing."""
+        if self.node_type_prob is None or not nodes:
+            return None
+        return float(np.mean(self.node_type_prob[nodes, self.crossing_class]))
+
+
+@torch.no_grad()
+def score_graph(model: torch.nn.Module, graph, data, crossing_class: int = 2) -> GraphScores:
+    """Run a reasoning model on ``data`` (the PyG Data of ``graph``) and return GraphScores.
+
+    Args:
+        model: returns dict(edge_logit (E,), transition_logit (T,), node_type_logit (N, C)) as GATReasoner.
+        graph: the VesselGraph ``data`` was built from (its edge order is the model's undirected order).
+        data: torch_geometric Data with ``transitions`` (T, 3) [group, edge_a, edge_b].
+        crossing_class: node-type class index meaning "apparent crossing".
+    """
+    was_training = model.training
+    model.eval()
+    out = model(data)
+    model.train(was_training)
+    edge_prob = torch.sigmoid(out["edge_logit"]).double().cpu().numpy()
+    if len(edge_prob) != graph.num_edges:
+        raise ValueError(f"model scored {len(edge_prob)} edges but the graph has {graph.num_edges}")
+    trans = {}
+    if "transition_logit" in out and getattr(data, "transitions", None) is not None:
+        probs = torch.sigmoid(out["transition_logit"]).double().cpu().numpy()
+        for (g, a, b), q in zip(data.transitions.cpu().numpy().tolist(), probs.tolist()):
+            trans[(g, a, b)] = q
+            trans.setdefault((g, b, a), q)
+    node_prob = None
+    if "node_type_logit" in out:
+        node_prob = torch.softmax(out["node_type_logit"], dim=-1).double().cpu().numpy()
+    return GraphScores(edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_prob,
+                       crossing_class=crossing_class)

@@ -1,0 +1,173 @@
+"""Planners on hand-built graphs where each answer is known."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from planning_graphs import (BIF, CROSS, E_LAD_D, E_LAD_P, E_LCX_D, E_LCX_P, E_LM, LAD_END, OSTIUM,
+                             crossing_graph, make_graph)
+
+from angionav.graph.types import JunctionGroup
+from angionav.planning import GraphScores, PlanningError, plan_route
+
+SRC, TGT = (2, 32), (58, 42)  # ostium and LAD end of crossing_graph
+TRUE_EDGES = [E_LM, E_LAD_P, E_LAD_D]
+SHORTCUT_EDGES = [E_LM, E_LCX_P, E_LAD_D]
+
+
+def crossing_scores(straight=0.95, switch=0.05, edge_prob=None) -> GraphScores:
+    """Scores a correct model would give crossing_graph: go straight at X (group 1), anything at B (group 0)."""
+    q = {}
+    ext_b, ext_x = [E_LM, E_LAD_P, E_LCX_P], [E_LAD_P, E_LCX_P, E_LAD_D, E_LCX_D]
+    for a in ext_b:
+        for b in ext_b:
+            if a != b:
+                q[(0, a, b)] = 0.5
+    straight_pairs = {(E_LAD_P, E_LAD_D), (E_LCX_P, E_LCX_D)}
+    for a in ext_x:
+        for b in ext_x:
+            if a != b:
+                q[(1, a, b)] = straight if (a, b) in straight_pairs or (b, a) in straight_pairs else switch
+    prob = np.full(5, 0.9) if edge_prob is None else np.asarray(edge_prob, float)
+    node_type = np.tile([0.0, 1.0, 0.0], (5, 1))
+    node_type[CROSS] = [0.0, 0.1, 0.9]
+    return GraphScores(edge_prob=prob, transition_prob=q, node_type_prob=node_type, crossing_class=2)
+
+
+def test_dijkstra_takes_the_shortcut_through_the_crossing():
+    route = plan_route(crossing_graph(), SRC, TGT, planner="dijkstra")
+    assert route.edges == SHORTCUT_EDGES
+    assert route.nodes == [OSTIUM, BIF, CROSS, LAD_END]
+    g = crossing_graph()
+    expected = sum(np.linalg.norm(np.diff(g.edge_paths[e], axis=0), axis=1).sum() for e in SHORTCUT_EDGES)
+    assert route.length == pytest.approx(expected)
+    assert route.cost == pytest.approx(expected)
+
+
+def test_heuristic_never_turns_at_a_degree4_crossing():
+    route = plan_route(crossing_graph(), SRC, TGT, planner="heuristic")
+    assert route.edges == TRUE_EDGES
+    at_x = [d for d in route.decisions if d["group"] == 1][0]
+    assert at_x["is_crossing_predicted"] and (at_x["edge_in"], at_x["edge_out"]) == (E_LAD_P, E_LAD_D)
+
+
+def test_gat_with_uniform_edge_scores_cannot_tell_straight_from_across():
+    # Both routes have three edges of p = 0.9: -log p ties, the length prior picks the shortcut.
+    route = plan_route(crossing_graph(), SRC, TGT, planner="gat", scores=crossing_scores())
+    assert route.edges == SHORTCUT_EDGES
+    assert route.cost == pytest.approx(-3 * np.log(0.9) + route.length / np.hypot(64, 64))
+
+
+def test_gat_follows_low_edge_probability():
+    scores = crossing_scores(edge_prob=[0.9, 0.9, 0.1, 0.9, 0.9])
+    assert plan_route(crossing_graph(), SRC, TGT, planner="gat", scores=scores).edges == TRUE_EDGES
+
+
+def test_gat_transitions_with_correct_scores_passes_the_crossing_straight():
+    route = plan_route(crossing_graph(), SRC, TGT, planner="gat_transitions", scores=crossing_scores())
+    assert route.edges == TRUE_EDGES
+    assert [(d["group"], d["edge_in"], d["edge_out"]) for d in route.decisions] == [(0, E_LM, E_LAD_P),
+                                                                                  (1, E_LAD_P, E_LAD_D)]
+    assert route.decisions[1]["probability"] == pytest.approx(0.95)
+    assert route.decisions[1]["is_crossing_predicted"] and not route.decisions[0]["is_crossing_predicted"]
+    expected = -np.log(0.5) - np.log(0.95) - 3 * np.log(0.9) + route.length / np.hypot(64, 64)
+    assert route.cost == pytest.approx(expected)
+
+
+def test_gat_transitions_with_inverted_scores_switches():
+    route = plan_route(crossing_graph(), SRC, TGT, planner="gat_transitions",
+                       scores=crossing_scores(straight=0.05, switch=0.95))
+    assert route.edges == SHORTCUT_EDGES
+
+
+def test_gat_planners_need_scores():
+    with pytest.raises(PlanningError, match="needs model scores"):
+        plan_route(crossing_graph(), SRC, TGT, planner="gat")
+
+
+def test_unknown_planner_lists_valid_names():
+    with pytest.raises(ValueError, match="dijkstra, heuristic, gat, gat_transitions"):
+        plan_route(crossing_graph(), SRC, TGT, planner="astar")
+
+
+def test_source_far_from_centreline_is_a_clear_error():
+    g = crossing_graph()
+    sk = np.argwhere(g.skeleton)
+    dist = np.min(np.linalg.norm(sk - np.array([40, 62]), axis=1))
+    assert dist > 15
+    with pytest.raises(PlanningError, match=rf"source \(x=62, y=40\) is {dist:.1f} px .*tolerance 15 px"):
+        plan_route(g, (40, 62), TGT)
+
+
+def test_disconnected_components_are_named():
+    g = make_graph([(5, 5), (5, 30), (40, 10), (40, 50)], [(0, 1, []), (2, 3, [])])
+    with pytest.raises(PlanningError, match=r"different vessel components: source on \(26 px, x 5..30, y 5..5\), "
+                                            r"target on \(41 px, x 10..50, y 40..40\)"):
+        plan_route(g, (5, 6), (40, 49))
+
+
+def test_points_snap_onto_the_middle_of_an_edge():
+    g = crossing_graph()
+    route = plan_route(g, (31, 9), TGT, planner="dijkstra")
+    path = g.edge_paths[E_LAD_P]
+    k = int(np.argmin(np.linalg.norm(path - np.array([31, 9]), axis=1)))
+    assert tuple(route.pixel_path[0]) == tuple(path[k])
+    assert route.edges == [E_LAD_P, E_LAD_D] and route.nodes == [CROSS, LAD_END]
+    assert route.source_snap_px == pytest.approx(np.linalg.norm(path[k] - np.array([31, 9])))
+    # 8-connected, no repeated pixel at the joints.
+    steps = np.abs(np.diff(route.pixel_path, axis=0)).max(axis=1)
+    assert steps.min() == 1 and steps.max() == 1
+
+
+def test_source_and_target_on_one_edge():
+    g = crossing_graph()
+    path = g.edge_paths[E_LAD_P]
+    route = plan_route(g, tuple(path[5]), tuple(path[20]), planner="heuristic")
+    assert route.edges == [E_LAD_P] and route.nodes == []
+    np.testing.assert_array_equal(route.pixel_path, path[5:21])
+
+
+def test_smoothed_path_is_continuous_inside_the_mask_with_fixed_ends():
+    g = crossing_graph()
+    route = plan_route(g, SRC, TGT, planner="heuristic")
+    sm = route.smoothed_path
+    idx = np.rint(sm).astype(int)
+    assert g.mask[idx[:, 0], idx[:, 1]].all()
+    np.testing.assert_allclose(sm[0], route.pixel_path[0])
+    np.testing.assert_allclose(sm[-1], route.pixel_path[-1])
+    assert np.linalg.norm(np.diff(sm, axis=0), axis=1).max() <= 1.01
+
+
+def cluster_graph():
+    """A row-32 vessel crossed obliquely by another: two junctions J1, J2 joined by a 6 px bridge."""
+    nodes = [(32, 2), (32, 61), (4, 20), (60, 44), (32, 29), (32, 35)]
+    edges = [(0, 4, []), (4, 5, []), (5, 1, []), (2, 4, []), (5, 3, [])]
+    group = JunctionGroup(nodes=[4, 5], internal_edges=[1], external_edges=[0, 2, 3, 4])
+    return make_graph(nodes, edges, groups=[group])
+
+
+def test_heuristic_passes_a_bridge_cluster_straight():
+    g = cluster_graph()
+    route = plan_route(g, (32, 2), (32, 61), planner="heuristic")
+    assert route.edges == [0, 1, 2]
+    assert route.decisions == [dict(group=0, rc=(32.0, 32.0), edge_in=0, edge_out=2, probability=None,
+                                    is_crossing_predicted=True)]
+    assert len(route.pixel_path) == 60
+
+
+def test_heuristic_refuses_to_switch_vessel_at_a_cluster_crossing_but_dijkstra_does():
+    g = cluster_graph()
+    assert plan_route(g, (32, 2), (60, 44), planner="dijkstra").edges == [0, 1, 4]
+    with pytest.raises(PlanningError, match="no route"):
+        plan_route(g, (32, 2), (60, 44), planner="heuristic")
+
+
+def test_heuristic_prefers_the_straighter_and_matching_diameter_branch():
+    # A Y junction at (20, 32): the left branch bends 45 deg, the right 10 deg; the same length to one target
+    # would tie for dijkstra, so ask where the rules send a route that has to choose: both branches reunite.
+    nodes = [(2, 32), (20, 32), (56, 32), (40, 12), (40, 36)]
+    edges = [(0, 1, []), (1, 3, []), (1, 4, []), (3, 2, []), (4, 2, [])]
+    g = make_graph(nodes, edges, diameters=[5, 5, 5, 5, 5])
+    assert plan_route(g, (2, 32), (56, 32), planner="heuristic", length_weight=0.0).edges == [0, 2, 4]
+    thin = make_graph(nodes, edges, diameters=[5, 5, 1, 5, 1])
+    route = plan_route(thin, (2, 32), (56, 32), planner="heuristic", length_weight=0.0, diameter_weight=2.0)
+    assert route.edges == [0, 1, 3]
