@@ -1,0 +1,24 @@
+# @package _global_
+# Grid over the hybrid loss's Focal Tversky weights (main w2, auxiliary w4), SCAR-UNet on ARCADE at CPU scale:
+#   python train.py experiment=loss_sweep_cpu      # then: python evaluate.py table=sweep runs=runs/loss_sweep_cpu
+defaults:
+  - override /data: arcade
+  - override /scale: cpu
+
+ckpt_path: last
+trainer:
+  max_epochs: -1
+  max_steps: 300
+  check_val_every_n_epoch: null
+  val_check_interval: 150
+  log_every_n_steps: 25
+
+hydra:
+  mode: MULTIRUN
+  sweeper:
+    params:
+      loss.w2: 0.25,0.5,1.0
+      loss.w4: 0.25,0.5,1.0
+  sweep:
+    dir: runs/loss_sweep_cpu
+    subdir: w2=${loss.w2}_w4=${loss.w4}
