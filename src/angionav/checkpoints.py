@@ -1,0 +1,121 @@
+"""Trained models for the pipeline, rebuilt from a run directory's own saved config and checkpoint.
+
+A run directory (see docs/design.md) holds ``.hydra/config.yaml`` (or ``config.yaml``) and
+``checkpoints/best.ckpt``. Users may name the run directory or the ``.ckpt`` file inside it. The network
+is rebuilt with ``hydra.utils.instantiate(cfg.model)``, never re-chosen here. Every failure is a
+:class:`~angionav.errors.CheckpointError` with a one-line message.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from angionav.errors import CheckpointError, one_line
+
+
+def resolve_device(device: str | None) -> torch.device:
+    """"auto" -> cuda when available else cpu; anything else is passed to ``torch.device``."""
+    if device in (None, "", "auto"):
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+def find_run(path: str | Path) -> tuple[Path, Path, DictConfig]:
+    """(run_dir, checkpoint file, saved config) of a run directory or of a ``.ckpt`` inside one.
+
+    Raises:
+        CheckpointError: the path, the checkpoint or the saved config is missing or unreadable.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise CheckpointError(f"checkpoint not found: {p} (train one with train.py, or run python -m angionav.demo)")
+    if p.is_dir():
+        run_dir, ckpt = p, next((c for c in (p / "checkpoints" / "best.ckpt", p / "checkpoints" / "last.ckpt")
+                                 if c.is_file()), None)
+        if ckpt is None:
+            raise CheckpointError(f"run directory {p} has no checkpoints/best.ckpt or checkpoints/last.ckpt")
+    else:
+        ckpt, run_dir = p, p.parent.parent if p.parent.name == "checkpoints" else p.parent
+    cfg_file = next((c for c in (run_dir / ".hydra" / "config.yaml", run_dir / "config.yaml") if c.is_file()), None)
+    if cfg_file is None:
+        raise CheckpointError(f"no saved config (.hydra/config.yaml or config.yaml) in run directory {run_dir}")
+    try:
+        cfg = OmegaConf.load(cfg_file)
+    except Exception as exc:  # yaml and omegaconf raise several types
+        raise CheckpointError(f"saved config {cfg_file} is unreadable ({one_line(exc)})") from None
+    return run_dir, ckpt, cfg
+
+
+def load_network(path: str | Path, device: torch.device) -> tuple[torch.nn.Module, DictConfig, Path]:
+    """Rebuild ``cfg.model`` of a run and load the trained weights (the Lightning module's ``net.`` entries).
+
+    Returns:
+        (network in eval mode on ``device``, the run's config, the checkpoint file).
+    """
+    from hydra.utils import instantiate
+
+    run_dir, ckpt, cfg = find_run(path)
+    if "model" not in cfg:
+        raise CheckpointError(f"saved config of {run_dir} has no 'model' section")
+    try:
+        blob = torch.load(ckpt, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise CheckpointError(f"checkpoint {ckpt} is corrupt or not a PyTorch checkpoint ({one_line(exc)})") from None
+    state = blob.get("state_dict", blob) if isinstance(blob, dict) else None
+    if not isinstance(state, dict) or not state:
+        raise CheckpointError(f"checkpoint {ckpt} holds no model weights (state_dict)")
+    if any(k.startswith("net.") for k in state):
+        state = {k[4:]: v for k, v in state.items() if k.startswith("net.")}
+    try:
+        net = instantiate(cfg.model)
+    except Exception as exc:
+        raise CheckpointError(f"cannot rebuild the model of {run_dir} from its config ({one_line(exc)})") from None
+    try:
+        net.load_state_dict(state)
+    except RuntimeError as exc:
+        raise CheckpointError(f"checkpoint {ckpt} does not fit the model in its config ({one_line(exc)})") from None
+    return net.to(device).eval(), cfg, ckpt
+
+
+@dataclass
+class Segmenter:
+    """A trained segmentation network with the threshold and input size it was trained with.
+
+    Attributes:
+        net: network returning logits (B, 1, h, w) or {"main", "aux"}.
+        threshold: tau, mask = prob >= tau.
+        input_size: square side of its training images (the model grid), or None to keep the image size.
+        size_multiple: the network's size divisor (2**depth).
+    """
+
+    net: torch.nn.Module
+    threshold: float = 0.5
+    input_size: int | None = None
+    size_multiple: int = 1
+    device: torch.device = torch.device("cpu")
+
+    @classmethod
+    def from_run(cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None) -> Segmenter:
+        """Load from a segmentation run directory or checkpoint; ``threshold`` overrides the run's tau."""
+        dev = resolve_device(device)
+        net, cfg, _ = load_network(path, dev)
+        tau = threshold if threshold is not None else OmegaConf.select(cfg, "module.threshold", default=0.5)
+        size = OmegaConf.select(cfg, "data.image_size", default=None)
+        depth = int(getattr(net, "depth", 0) or OmegaConf.select(cfg, "model.depth", default=0) or 0)
+        return cls(net, float(tau), None if size is None else int(size), 2**depth, dev)
+
+    @torch.no_grad()
+    def predict_probs(self, image: np.ndarray) -> np.ndarray:
+        """(h, w) float image in [0, 1] -> (h, w) float32 vessel probabilities."""
+        x = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(self.device)
+        out = self.net(x)
+        logits = out["main"] if isinstance(out, dict) else out
+        return torch.sigmoid(logits)[0, 0].float().cpu().numpy()
+
+    def predict_mask(self, image: np.ndarray) -> np.ndarray:
+        """(h, w) float image -> (h, w) bool mask, prob >= threshold."""
+        return self.predict_probs(image) >= self.threshold

@@ -1,0 +1,299 @@
+"""Image -> mask -> vessel graph -> route: the one place the stages meet.
+
+``Pipeline.plan(image, source_xy, target_xy)`` runs segmentation (or takes a given mask), builds the vessel
+graph on the model's grid, scores it with the reasoning model when there is one, plans the route, and maps
+everything back to the image's own pixels. Users speak ``[x, y]`` (x = column); inside it is (row, col).
+Every user mistake raises an :class:`~angionav.errors.AngionavError` (or the planners' ``PlanningError``)
+with a one-line message; ``write_outputs`` writes the overlay PNG and the JSON record.
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import ndimage
+
+from angionav.checkpoints import Segmenter
+from angionav.data.io import load_image
+from angionav.data.resize import Resize, plan_resize
+from angionav.errors import ConfigError, InputImageError, NoVesselsError, PointError
+from angionav.graph.build import build_vessel_graph
+from angionav.graph.types import VesselGraph
+from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
+from angionav.visualize import DecisionMarker, draw_overlay, save_png
+
+if TYPE_CHECKING:
+    from angionav.checkpoints import Reasoner
+
+MIN_VESSEL_PIXELS = 20
+"""Fewer mask pixels than this (model grid) count as "no vessels found"."""
+
+
+@dataclass
+class CrossingDecision:
+    """What the route did at one junction group it passed.
+
+    Attributes:
+        rc: (row, col) image pixels of the junction group.
+        kind: "crossing" (apparent, the route should pass straight on) or "bifurcation".
+        decision: e.g. "straight on" or "branch left 35 deg".
+        probability: the model's probability for the continuation taken (None without a model).
+        uncertain: True when ``|probability - 0.5| < uncertain_margin``: an operator should look here.
+    """
+
+    rc: tuple[float, float]
+    kind: str
+    decision: str
+    probability: float | None
+    uncertain: bool
+
+
+@dataclass
+class PipelineResult:
+    """Everything one ``plan`` call produced; coordinates are the image's own (row, col) pixels.
+
+    Attributes:
+        image: (H, W) float32 in [0, 1]; mask: (H, W) bool vessel mask (given or segmented).
+        graph: the VesselGraph on the model grid (``resize`` maps between the grids).
+        route: the planner's PlannedRoute (model grid).
+        route_rc: (K, 2) float smoothed route; route_pixels_rc: (K', 2) int skeleton pixels of the route.
+        length: route arc length, in ``length_unit`` ("mm" when the spacing is known, else "px").
+        crossings: one CrossingDecision per junction group passed.
+        timings: stage -> seconds ("load", "segmentation", "graph", "patches", "gat", "planning", "total").
+    """
+
+    source: str
+    image: np.ndarray
+    mask: np.ndarray
+    graph: VesselGraph
+    route: PlannedRoute
+    route_rc: np.ndarray
+    route_pixels_rc: np.ndarray
+    source_rc: tuple[float, float]
+    target_rc: tuple[float, float]
+    length: float
+    length_unit: str
+    spacing: tuple[float, float] | None
+    spacing_source: str
+    resize: Resize
+    crossings: list[CrossingDecision]
+    frame: int = 0
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The JSON record: points as [x, y] image pixels, lengths in ``length_unit``."""
+        xy = lambda rc: [round(float(rc[1]), 2), round(float(rc[0]), 2)]  # noqa: E731
+        g = self.graph
+        return {
+            "image": self.source, "frame": self.frame, "image_size_wh": [self.image.shape[1], self.image.shape[0]],
+            "model_grid_wh": [self.resize.model_shape[1], self.resize.model_shape[0]],
+            "spacing_mm": None if self.spacing is None else list(self.spacing), "spacing_source": self.spacing_source,
+            "planner": self.route.planner, "source_xy": xy(self.source_rc), "target_xy": xy(self.target_rc),
+            "length": round(self.length, 3), "length_unit": self.length_unit,
+            "route_xy": [xy(p) for p in self.route_rc],
+            "route_pixels_xy": [[int(c), int(r)] for r, c in self.route_pixels_rc],
+            "nodes": [int(n) for n in self.route.nodes],
+            "nodes_xy": [xy(self.resize.rc_to_original(g.node_rc[n])) for n in self.route.nodes],
+            "crossings": [{"xy": xy(c.rc), "kind": c.kind, "decision": c.decision,
+                           "probability": None if c.probability is None else round(c.probability, 4),
+                           "uncertain": c.uncertain} for c in self.crossings],
+            "uncertain_crossings": sum(c.uncertain for c in self.crossings),
+            "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
+        }
+
+
+def _turn(path_rc: np.ndarray, rc: np.ndarray, reach: int) -> str:
+    """'straight on' or 'branch left/right N deg': direction change of the route around ``rc`` (row, col)."""
+    i = int(np.argmin(np.linalg.norm(path_rc - rc, axis=1)))
+    a, b = path_rc[max(0, i - reach)], path_rc[min(len(path_rc) - 1, i + reach)]
+    d_in, d_out = path_rc[i] - a, b - path_rc[i]
+    if np.linalg.norm(d_in) < 1e-6 or np.linalg.norm(d_out) < 1e-6:
+        return "straight on"
+    cos = float(np.dot(d_in, d_out) / (np.linalg.norm(d_in) * np.linalg.norm(d_out)))
+    angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    if angle < 20.0:
+        return "straight on"
+    # (row, col) with rows pointing down: a positive cross product (x right, y down) is a right turn.
+    cross = d_in[1] * d_out[0] - d_in[0] * d_out[1]
+    return f"branch {'right' if cross > 0 else 'left'} {angle:.0f} deg"
+
+
+class Pipeline:
+    """Angiogram -> route.
+
+    Args:
+        segmenter: a trained Segmenter, or None when every call brings its own mask.
+        graph_cfg: keyword arguments of ``build_vessel_graph`` (closing_radius, min_spur_length, ...).
+        reasoner: a Reasoner (patch embedder + GAT) that scores graphs; needed by the ``gat*`` planners.
+        planner: one of ``angionav.planning.PLANNERS``.
+        max_point_distance_px: farthest a source/target may lie from the vessel mask (image pixels).
+        uncertain_margin: a crossing is flagged when its probability is within this of 0.5.
+        planner_options: extra keyword arguments of ``plan_route``.
+        input_size: square side of the model grid; None: the segmenter's, else the image's own size.
+    """
+
+    def __init__(self, segmenter: Segmenter | None, graph_cfg: dict | None = None, reasoner: Reasoner | None = None,
+                 planner: str = "gat_transitions", max_point_distance_px: float = 15.0,
+                 uncertain_margin: float = 0.15, planner_options: dict | None = None,
+                 input_size: int | None = None) -> None:
+        if planner not in PLANNERS:
+            raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
+        if planner.startswith("gat") and reasoner is None:
+            raise ConfigError(f"planner '{planner}' needs a reasoning model: set reasoning_run=<run dir or .ckpt>, "
+                              "or choose planner=dijkstra or planner=heuristic")
+        self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
+        self.graph_cfg = dict(graph_cfg or {})
+        self.max_point_distance_px, self.uncertain_margin = float(max_point_distance_px), float(uncertain_margin)
+        self.planner_options = dict(planner_options or {})
+        self.input_size = input_size if input_size is not None else (segmenter.input_size if segmenter else None)
+
+    @classmethod
+    def from_config(cls, cfg) -> Pipeline:
+        """Build from ``conf/plan.yaml``'s keys (segmentation_run, reasoning_run, planner, graph, ...)."""
+        from angionav.checkpoints import Reasoner
+
+        device = str(cfg.get("device") or "cpu")
+        seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold")) if cfg.get("segmentation_run") \
+            else None
+        rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights")) \
+            if cfg.get("reasoning_run") and str(cfg.planner).startswith("gat") else None
+        graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
+        return cls(seg, graph_cfg, rsn, str(cfg.planner), cfg.max_point_distance_px, cfg.uncertain_margin,
+                   dict(cfg.get("planner_options") or {}), cfg.get("input_size"))
+
+    def _load(self, image, frame: int | None):
+        if isinstance(image, (str, Path)):
+            loaded = load_image(image, frame)
+            return loaded.image, loaded.spacing, loaded.spacing_source, str(image), loaded.frame
+        arr = np.asarray(image)
+        if arr.ndim != 2:
+            raise InputImageError(f"image array must be (H, W) greyscale, got shape {arr.shape}")
+        return arr.astype(np.float32), None, "none", "array", 0
+
+    def _mask(self, mask, shape: tuple[int, int]) -> np.ndarray:
+        m = load_image(mask).image >= 0.5 if isinstance(mask, (str, Path)) else np.asarray(mask).astype(bool)
+        if m.shape != shape:
+            raise InputImageError(f"mask is {m.shape[1]}x{m.shape[0]} pixels but the image is {shape[1]}x{shape[0]}")
+        return m
+
+    def _check_point(self, name: str, xy, image_shape: tuple[int, int], far: np.ndarray, resize: Resize):
+        try:
+            x, y = (float(v) for v in xy)
+        except (TypeError, ValueError):
+            raise PointError(f"{name} must be [x, y] in image pixels, got {xy!r}") from None
+        h, w = image_shape
+        if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
+            raise PointError(f"{name} [{x:g}, {y:g}] is outside the {w}x{h} image")
+        r, c = np.clip(np.round(resize.rc_to_model((y, x))).astype(int), 0, np.array(far.shape) - 1)
+        if far[r, c] > self.max_point_distance_px:
+            raise PointError(f"{name} [{x:g}, {y:g}] is {far[r, c]:.1f} px from the nearest vessel (limit "
+                             f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel")
+        return (y, x)
+
+    def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
+             spacing: tuple[float, float] | None = None) -> PipelineResult:
+        """Plan a route on one angiogram.
+
+        Args:
+            image: file path (PNG/JPEG/TIFF/DICOM) or (H, W) float array in [0, 1].
+            source_xy, target_xy: [x, y] image pixels (x = column).
+            mask: optional vessel mask (path or (H, W) array); replaces segmentation.
+            frame: frame of a multi-frame file (None: the darkest frame).
+            spacing: (s_row, s_col) mm per pixel; overrides the file's header.
+        Raises:
+            AngionavError subclasses (incl. PlanningError), each with a one-line message.
+        """
+        t = {"start": time.perf_counter()}
+        img, file_spacing, how, source, frame_used = self._load(image, frame)
+        spacing, how = (tuple(spacing), "given") if spacing is not None else (file_spacing, how)
+        multiple = self.segmenter.size_multiple if self.segmenter else 1
+        resize = plan_resize(img.shape, self.input_size, multiple)
+        img_model = resize.image_to_model(img)
+        t["load"] = time.perf_counter()
+        if mask is not None:
+            given = self._mask(mask, img.shape)
+            mask_model = resize.mask_to_model(given)
+        elif self.segmenter is None:
+            raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
+        else:
+            mask_model = self.segmenter.predict_mask(img_model)
+        t["segmentation"] = time.perf_counter()
+        if mask_model.sum() < MIN_VESSEL_PIXELS:
+            raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
+                                 "check that it is an angiogram with contrast-filled vessels")
+        f = resize.factor
+        far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
+        src_rc = self._check_point("source", source_xy, img.shape, far, resize)
+        tgt_rc = self._check_point("target", target_xy, img.shape, far, resize)
+        graph = build_vessel_graph(mask_model, resize.spacing_to_model(spacing), image=img_model, **self.graph_cfg)
+        t["graph"] = time.perf_counter()
+        if graph.num_edges == 0:
+            raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
+        scores, t["patches"] = None, t["graph"]
+        if self.reasoner is not None and self.planner.startswith("gat"):
+            data = self.reasoner.graph_data(graph, img_model)
+            t["patches"] = time.perf_counter()
+            scores = self.reasoner.score(graph, data)
+        t["gat"] = time.perf_counter()
+        radius = float(ndimage.distance_transform_edt(mask_model).max())
+        tolerance = self.max_point_distance_px * max(f) + radius + 1.5
+        src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
+        try:
+            route = plan_route(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])),
+                               planner=self.planner, scores=scores, snap_tolerance_px=tolerance,
+                               **self.planner_options)
+        except PlanningError as err:
+            if resize.is_identity:
+                raise
+            h, w = resize.model_shape
+            raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
+        t["planning"] = time.perf_counter()
+        route_rc = resize.rc_to_original(route.smoothed_path)
+        reach = max(4, int(round(12 * max(f))))
+        crossings = []
+        for d in route.decisions:
+            p = d.get("probability")
+            crossings.append(CrossingDecision(
+                rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
+                kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
+                decision=_turn(route.pixel_path.astype(np.float64), np.asarray(d["rc"]), reach),
+                probability=p, uncertain=p is not None and abs(p - 0.5) < self.uncertain_margin))
+        keys = ("load", "segmentation", "graph", "patches", "gat", "planning")
+        timings = {k: t[k] - t[prev] for prev, k in zip(("start", *keys), keys)}
+        timings["total"] = t["planning"] - t["start"]
+        return PipelineResult(source=source, image=img, mask=_mask_to_original(mask_model, resize, mask, img.shape,
+                                                                              self), graph=graph, route=route,
+                              route_rc=route_rc, route_pixels_rc=np.round(resize.rc_to_original(route.pixel_path))
+                              .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=route.length,
+                              length_unit="mm" if spacing is not None else "px", spacing=spacing,
+                              spacing_source=how, resize=resize, crossings=crossings, frame=frame_used,
+                              timings=timings)
+
+
+def _mask_to_original(mask_model: np.ndarray, resize: Resize, given, shape, pipe: Pipeline) -> np.ndarray:
+    if given is not None:
+        return pipe._mask(given, shape)
+    return Resize(resize.model_shape, resize.original_shape).mask_to_model(mask_model)
+
+
+def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route") -> tuple[Path, Path]:
+    """Write ``<stem>.png`` (overlay) and ``<stem>.json`` (route record) under ``out_dir``; returns both paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    g, rs = result.graph, result.resize
+    markers = [DecisionMarker(c.rc, f"{c.kind[0].upper()}: {c.decision}"
+                              + ("" if c.probability is None else f" p={c.probability:.2f}"), c.uncertain)
+               for c in result.crossings]
+    title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {len(result.crossings)} junctions"
+    flagged = sum(c.uncertain for c in result.crossings)
+    picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
+                           rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,
+                           markers, title + (f", {flagged} uncertain" if flagged else ""))
+    png = save_png(picture, out / f"{stem}.png")
+    js = out / f"{stem}.json"
+    js.write_text(json.dumps(result.to_json(), indent=1))
+    return png, js
