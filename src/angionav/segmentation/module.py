@@ -58,13 +58,13 @@ class SegmentationModule(L.LightningModule):
         terms = self.loss(outputs, batch["mask"])
         probs = torch.sigmoid(main_logits(outputs))
         metrics.update(probs.flatten(), batch["mask"].flatten().long())
-        self.log(f"{prefix}/loss", terms["loss"], on_epoch=True, batch_size=len(batch["image"]))
+        self.log(f"{prefix}/loss", terms["loss"], on_epoch=True, batch_size=len(batch["image"]), sync_dist=True)
 
     def validation_step(self, batch: dict, batch_idx: int) -> None:
         self._evaluate(batch, self.val_metrics, "val")
 
     def on_validation_epoch_end(self) -> None:
-        self.log_dict(self.val_metrics.compute(), prog_bar=True)
+        self.log_dict(self.val_metrics.compute(), prog_bar=True, sync_dist=True)
         self.val_metrics.reset()
 
     def test_step(self, batch: dict, batch_idx: int) -> None:
