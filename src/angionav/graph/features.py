@@ -12,8 +12,10 @@ from scipy.spatial import cKDTree
 
 from angionav.graph.types import VesselGraph
 
-DIRECTION_PIXELS = 5
-"""How many pixels along an edge ``branch_direction`` looks to estimate a branch's direction."""
+DIRECTION_SKIP, DIRECTION_PIXELS = 5, 10
+"""``branch_direction`` measures the chord from pixel ``DIRECTION_SKIP`` to ``DIRECTION_SKIP + DIRECTION_PIXELS``
+along the edge: the first few pixels bend towards the junction's skeleton point (an oblique crossing of two
+5 px tubes at 30/40/60/90 degrees measures 28/38/62/90 this way, but 75/62/62/82 from the node itself)."""
 
 
 def radius_at(mask: np.ndarray, rc: np.ndarray, spacing: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
@@ -98,24 +100,28 @@ def edge_geometry(
     }
 
 
-def branch_direction(graph: VesselGraph, edge: int, node: int, pixels: int = DIRECTION_PIXELS) -> np.ndarray:
+def branch_direction(
+    graph: VesselGraph, edge: int, node: int, pixels: int = DIRECTION_PIXELS, skip: int = DIRECTION_SKIP
+) -> np.ndarray:
     """(2,) unit (drow, dcol) direction in which ``edge`` leaves ``node``, in the physical frame.
 
-    Estimated from the node's end of the path to the pixel ``pixels`` steps along it (or the far end of
-    a shorter edge). For a self-loop the direction leaving from the path's start is returned.
+    The chord from the ``skip``-th to the ``skip + pixels``-th path pixel counted from ``node``; on a
+    shorter edge the window slides back towards the node (down to the whole edge). For a self-loop the
+    direction leaving from the path's start is returned.
     """
     u, v = graph.edges[edge]
     if node not in (u, v):
         raise ValueError(f"edge {edge} ({u}, {v}) does not touch node {node}")
     path = graph.edge_paths[edge]
     path = path if u == node else path[::-1]
-    return _direction(path, pixels, graph.spacing)
+    return _direction(path, pixels, graph.spacing, skip)
 
 
-def _direction(path: np.ndarray, pixels: int, spacing: tuple[float, float]) -> np.ndarray:
-    """Unit vector from path[0] towards path[min(pixels, K-1)], physical frame; zero for one pixel."""
-    k = min(pixels, len(path) - 1)
-    d = (path[k] - path[0]).astype(float) * np.asarray(spacing, dtype=float)
+def _direction(path: np.ndarray, pixels: int, spacing: tuple[float, float], skip: int = DIRECTION_SKIP) -> np.ndarray:
+    """Unit chord direction path[k0] -> path[k1] (see branch_direction), physical frame; zero for one pixel."""
+    k1 = min(skip + pixels, len(path) - 1)
+    k0 = max(0, min(skip, k1 - pixels))
+    d = (path[k1] - path[k0]).astype(float) * np.asarray(spacing, dtype=float)
     nrm = np.hypot(*d)
     return d / nrm if nrm > 0 else np.zeros(2)
 
