@@ -15,20 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from angionav.graph.features import branch_direction
 from angionav.graph.types import VesselGraph
-
-
-def branch_direction(graph: VesselGraph, edge: int, node: int, reach_px: float = 8.0) -> np.ndarray:
-    """(2,) unit (row, col) direction in which ``edge`` leaves ``node``, from the node's pixel to the first
-    path pixel at least ``reach_px`` away (or the far end of a shorter edge)."""
-    path = graph.edge_paths[edge].astype(np.float64)
-    if int(graph.edges[edge, 0]) != node:
-        path = path[::-1]
-    dist = np.linalg.norm(path - path[0], axis=1)
-    far = np.flatnonzero(dist >= reach_px)
-    vec = path[far[0] if len(far) else -1] - path[0]
-    norm = np.linalg.norm(vec)
-    return vec / norm if norm > 0 else np.zeros(2)
 
 
 def turn_angle(dir_in_at_node: np.ndarray, dir_out_at_node: np.ndarray) -> float:
