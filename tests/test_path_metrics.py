@@ -1,0 +1,87 @@
+"""Disambiguation success and target arrival on hand-built paths with hand-computed answers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from angionav.planning.metrics import (CaseCrossing, disambiguation_success, path_labels, route_coverage,
+                                       target_arrival)
+
+
+def row_path(row, c0, c1):
+    cols = np.arange(c0, c1 + 1) if c1 >= c0 else np.arange(c0, c1 - 1, -1)
+    return np.stack([np.full(len(cols), row), cols], 1)
+
+
+def col_path(col, r0, r1):
+    return row_path(col, r0, r1)[:, ::-1]
+
+
+def test_coverage_is_the_length_fraction_within_tolerance():
+    path = row_path(10, 0, 20)                       # 20 px long
+    true = np.array([[10.0, 0.0], [10.0, 10.0]])     # cols 0..12 lie within 2 px
+    # weights: col 0 -> 0.5, cols 1..12 -> 1 each: 12.5 of 20 px.
+    assert route_coverage(path, true, tol_px=2.0) == pytest.approx(12.5 / 20)
+    assert route_coverage(path, true, tol_px=10.0) == pytest.approx(1.0)
+
+
+def test_target_arrival_needs_both_reaching_and_90_percent_on_route():
+    true = np.array([[10.0, 0.0], [10.0, 40.0]])
+    on = row_path(11, 0, 40)                         # 1 px off the true route everywhere
+    assert target_arrival(on, true, (10, 40))
+    assert not target_arrival(on[:30], true, (10, 40))     # stops 11 px short
+    detour = np.concatenate([row_path(10, 0, 15), col_path(15, 11, 20), row_path(20, 16, 30),
+                             col_path(30, 19, 10), row_path(10, 31, 40)])
+    # Off the true route: rows 13..20 at col 15 and 30 plus row 20 -> well over 10 % of the length.
+    assert not target_arrival(detour, true, (10, 40))
+    near = np.concatenate([row_path(10, 0, 37), [[11, 38], [12, 39], [12, 40]]])
+    assert target_arrival(near, true, (10, 40))
+
+
+def crossing_world():
+    """Vessel 1 along row 32, vessel 2 along col 32; they cross at (32, 32). Vessel 3 (child of 1) leaves
+    vessel 1 at col 10 downwards."""
+    lab = np.full((64, 64), -1, dtype=np.int16)
+    lab[30:35, :] = 1
+    lab[:, 30:35] = 2
+    lab[35:, 8:13] = 3
+    cross = CaseCrossing(rc=(32.0, 32.0), radius_px=5.0, vessels=(1, 2), on_route=True)
+    return lab, cross
+
+
+def test_straight_through_the_crossing_succeeds_and_turning_fails():
+    lab, cross = crossing_world()
+    straight = row_path(32, 0, 63)
+    assert disambiguation_success(straight, lab, [cross], route_labels={1}, related=set())
+    turn = np.concatenate([row_path(32, 0, 32), col_path(32, 33, 63)])
+    assert not disambiguation_success(turn, lab, [cross], route_labels={1}, related=set())
+
+
+def test_a_route_that_misses_a_crossing_on_the_true_route_fails():
+    lab, cross = crossing_world()
+    assert not disambiguation_success(row_path(32, 0, 20), lab, [cross], route_labels={1}, related=set())
+
+
+def test_shortcut_through_an_off_route_crossing_fails_but_passing_it_straight_is_fine():
+    lab, cross = crossing_world()
+    off = CaseCrossing(rc=cross.rc, radius_px=5.0, vessels=(1, 2), on_route=False)
+    # True route: vessel 1 then its child 3 at col 10; the crossing is not on it.
+    to_child = np.concatenate([row_path(32, 0, 10), col_path(10, 33, 63)])
+    assert disambiguation_success(to_child, lab, [off], route_labels={1, 3}, related={frozenset((1, 3))})
+    shortcut = np.concatenate([col_path(32, 0, 32), row_path(32, 31, 0)])
+    assert not disambiguation_success(shortcut, lab, [off], route_labels={1}, related=set())
+    passing = col_path(32, 0, 63)
+    assert disambiguation_success(passing, lab, [off], route_labels={2}, related=set())
+
+
+def test_parent_child_change_at_a_crossing_of_those_two_vessels_is_a_switch():
+    lab, cross = crossing_world()
+    turn = np.concatenate([row_path(32, 0, 32), col_path(32, 33, 63)])
+    # Even when 1 and 2 are parent and child elsewhere, changing between them at their crossing is a shortcut.
+    assert not disambiguation_success(turn, lab, [cross], route_labels={1, 2}, related={frozenset((1, 2))})
+
+
+def test_unlabelled_pixels_take_the_nearest_label_within_reach():
+    lab, _ = crossing_world()
+    labels = path_labels(np.array([[28, 5], [26, 5], [40, 20]]), lab)
+    assert labels.tolist() == [1, -1, -1]   # 2 px from row 30 -> 1; 4 px -> none; far -> none
