@@ -154,13 +154,14 @@ class Pipeline:
     @classmethod
     def from_config(cls, cfg) -> Pipeline:
         """Build from ``conf/plan.yaml``'s keys (segmentation_run, reasoning_run, planner, graph, ...)."""
-        from angionav.checkpoints import Reasoner
-
         device = str(cfg.get("device") or "cpu")
         seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold")) if cfg.get("segmentation_run") \
             else None
-        rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights")) \
-            if cfg.get("reasoning_run") and str(cfg.planner).startswith("gat") else None
+        rsn = None
+        if cfg.get("reasoning_run") and str(cfg.planner).startswith("gat"):
+            from angionav.checkpoints import Reasoner
+
+            rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
         return cls(seg, graph_cfg, rsn, str(cfg.planner), cfg.max_point_distance_px, cfg.uncertain_margin,
                    dict(cfg.get("planner_options") or {}), cfg.get("input_size"))
@@ -214,13 +215,17 @@ class Pipeline:
         resize = plan_resize(img.shape, self.input_size, multiple)
         img_model = resize.image_to_model(img)
         t["load"] = time.perf_counter()
+        back = Resize(resize.model_shape, resize.original_shape)
         if mask is not None:
-            given = self._mask(mask, img.shape)
-            mask_model = resize.mask_to_model(given)
+            mask_image = self._mask(mask, img.shape)
+            mask_model = resize.mask_to_model(mask_image)
         elif self.segmenter is None:
             raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
         else:
-            mask_model = self.segmenter.predict_mask(img_model)
+            probs = self.segmenter.predict_probs(img_model)
+            mask_model = probs >= self.segmenter.threshold
+            # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
+            mask_image = back.image_to_model(probs) >= self.segmenter.threshold
         t["segmentation"] = time.perf_counter()
         if mask_model.sum() < MIN_VESSEL_PIXELS:
             raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
@@ -265,19 +270,12 @@ class Pipeline:
         keys = ("load", "segmentation", "graph", "patches", "gat", "planning")
         timings = {k: t[k] - t[prev] for prev, k in zip(("start", *keys), keys)}
         timings["total"] = t["planning"] - t["start"]
-        return PipelineResult(source=source, image=img, mask=_mask_to_original(mask_model, resize, mask, img.shape,
-                                                                              self), graph=graph, route=route,
+        return PipelineResult(source=source, image=img, mask=mask_image, graph=graph, route=route,
                               route_rc=route_rc, route_pixels_rc=np.round(resize.rc_to_original(route.pixel_path))
                               .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=route.length,
                               length_unit="mm" if spacing is not None else "px", spacing=spacing,
                               spacing_source=how, resize=resize, crossings=crossings, frame=frame_used,
                               timings=timings)
-
-
-def _mask_to_original(mask_model: np.ndarray, resize: Resize, given, shape, pipe: Pipeline) -> np.ndarray:
-    if given is not None:
-        return pipe._mask(given, shape)
-    return Resize(resize.model_shape, resize.original_shape).mask_to_model(mask_model)
 
 
 def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route") -> tuple[Path, Path]:
@@ -288,7 +286,8 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "rout
     markers = [DecisionMarker(c.rc, f"{c.kind[0].upper()}: {c.decision}"
                               + ("" if c.probability is None else f" p={c.probability:.2f}"), c.uncertain)
                for c in result.crossings]
-    title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {len(result.crossings)} junctions"
+    n = len(result.crossings)
+    title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {n} junction{'' if n == 1 else 's'}"
     flagged = sum(c.uncertain for c in result.crossings)
     picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
                            rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,

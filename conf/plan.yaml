@@ -1,0 +1,33 @@
+# Plan a guidewire route on one angiogram:
+#   python plan.py image=<file> source=[x,y] target=[x,y]
+# or on many (one JSON object per line: {"image": ..., "source": [x, y], "target": [x, y], "mask": ..., "frame": ...},
+# relative paths from the cases file's folder):
+#   python plan.py cases=<file.jsonl>
+# Points are image pixels, x = column, y = row. Errors print one line to stderr and exit with status 2.
+image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
+source: null                # [x, y]
+target: null                # [x, y]
+mask: null                  # optional vessel mask file (same size as the image): replaces segmentation
+frame: null                 # frame of a multi-frame DICOM/TIFF; null picks the darkest (most contrast) frame
+spacing: null               # [s_row, s_col] mm per pixel; null reads the DICOM header (else lengths in pixels)
+cases: null                 # JSONL cases file: batch mode
+out_dir: outputs/plan       # overlay PNGs and JSON records go here
+
+segmentation_run: runs/demo/segmentation   # run directory (or its .ckpt); null: every case brings a mask
+reasoning_run: runs/demo/reasoning         # GAT run directory (or .ckpt); needed by the gat planners
+patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
+planner: gat_transitions    # dijkstra | heuristic | gat | gat_transitions
+device: cpu                 # cpu | cuda | auto
+threshold: null             # mask = prob >= threshold; null: the segmentation run's own
+input_size: null            # model grid side; null: the segmentation run's training size
+max_point_distance_px: 15.0 # source/target may lie at most this far from the vessel mask (image pixels)
+uncertain_margin: 0.15      # flag a crossing whose probability is within this of 0.5
+graph: {}                   # build_vessel_graph options over the reasoning run's (closing_radius, min_spur_length, ...)
+planner_options: {}         # extra plan_route options (length_weight, smoothing_sigma_px, ...)
+
+hydra:
+  run:
+    dir: ${out_dir}
+  output_subdir: .hydra
+  job:
+    chdir: false

@@ -1,0 +1,111 @@
+"""Plan a guidewire route: ``python plan.py image=<file> source=[x,y] target=[x,y]`` (see conf/plan.yaml).
+
+Batch mode: ``python plan.py cases=<file.jsonl>``. A user error prints ``error: <one line>`` on stderr and
+exits with status 2; so does a config key that does not exist.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import hydra
+from omegaconf import DictConfig
+
+CONF = Path(__file__).resolve().parent / "conf"
+EXIT_USER_ERROR = 2
+
+
+def fail(message: str) -> None:
+    """Print ``error: <message>`` (one line) to stderr and exit with status 2."""
+    print(f"error: {' '.join(str(message).split())}", file=sys.stderr)
+    raise SystemExit(EXIT_USER_ERROR)
+
+
+def check_overrides(overrides: list[str]) -> None:
+    """Compose conf/plan.yaml with the command line's overrides; a bad key or syntax fails in one line."""
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    plain = [o for o in overrides if not o.startswith("-")]
+    try:
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            compose("plan", overrides=plain, return_hydra_config=True)
+    except (HydraException, OmegaConfBaseException) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        cause = str(exc.__cause__).splitlines()[0] if exc.__cause__ else ""
+        hint = f"valid keys are in {CONF.name}/plan.yaml"
+        fail(f"config: {first} {cause}".strip() + f" ({hint})")
+
+
+def _cases(cfg: DictConfig) -> list[dict]:
+    from angionav.errors import ConfigError
+
+    if cfg.cases is None:
+        if cfg.image is None or cfg.source is None or cfg.target is None:
+            raise ConfigError("give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
+        return [dict(image=cfg.image, source=list(cfg.source), target=list(cfg.target), mask=cfg.mask,
+                     frame=cfg.frame, name=Path(str(cfg.image)).stem)]
+    path = Path(str(cfg.cases))
+    if not path.is_file():
+        raise ConfigError(f"cases file not found: {path}")
+    cases = []
+    for n, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            case = json.loads(line)
+            for key in ("image", "source", "target"):
+                case[key]  # noqa: B018  (KeyError names the missing field)
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise ConfigError(f"cases file {path} line {n}: not a case object with image, source, target ({exc})")
+        for key in ("image", "mask"):
+            if case.get(key) and not Path(case[key]).is_absolute():
+                case[key] = str(path.parent / case[key])
+        case.setdefault("name", f"{len(cases):03d}_{Path(case['image']).stem}")
+        cases.append(case)
+    return cases
+
+
+def run(cfg: DictConfig) -> int:
+    """Plan every case of ``cfg``; returns the exit status (0 all planned, 2 when a case failed)."""
+    from angionav.errors import AngionavError
+    from angionav.pipeline import Pipeline, write_outputs
+
+    try:
+        cases = _cases(cfg)
+        pipeline = Pipeline.from_config(cfg)
+    except AngionavError as err:
+        fail(str(err))
+    failed = 0
+    for case in cases:
+        try:
+            result = pipeline.plan(case["image"], case["source"], case["target"], mask=case.get("mask"),
+                                   frame=case.get("frame", cfg.frame), spacing=cfg.spacing)
+        except AngionavError as err:
+            if len(cases) == 1:
+                fail(str(err))
+            print(f"error: case {case['name']}: {err}", file=sys.stderr)
+            failed += 1
+            continue
+        png, js = write_outputs(result, cfg.out_dir, case["name"])
+        flagged = [c for c in result.crossings if c.uncertain]
+        note = "".join(f"; uncertain {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] p={c.probability:.2f}" for c in flagged)
+        print(f"{case['name']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
+              f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}")
+    if len(cases) > 1:
+        print(f"planned {len(cases) - failed} of {len(cases)} cases; outputs in {cfg.out_dir}")
+    return EXIT_USER_ERROR if failed else 0
+
+
+@hydra.main(version_base="1.3", config_path="conf", config_name="plan")
+def main(cfg: DictConfig) -> None:
+    status = run(cfg)
+    if status:
+        raise SystemExit(status)
+
+
+if __name__ == "__main__":
+    check_overrides(sys.argv[1:])
+    main()
