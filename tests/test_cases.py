@@ -1,0 +1,103 @@
+"""Case files (JSON Lines) and case generation from the phantom and ARCADE."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from angionav.planning.case_generation import TEST_SEED_START, phantom_cases, phantom_label_map
+from angionav.planning.cases import Case, load_inputs, read_cases, write_cases
+from angionav.planning.metrics import CaseCrossing
+
+
+def test_jsonl_round_trip_keeps_every_field_and_uses_xy(tmp_path):
+    case = Case(id="c1", image="img.npy", source_rc=(10.0, 3.0), target_rc=(40.5, 60.0), mask="mask.npy",
+                true_route_rc=np.array([[10.0, 3.0], [11.0, 4.0]]),
+                crossings=[CaseCrossing(rc=(20.0, 30.0), radius_px=7.5, vessels=(1, 2), on_route=True)],
+                route_labels=[1, 3], related=[(1, 3)], spacing=(0.3, 0.3), meta={"note": "x"})
+    path = write_cases(tmp_path / "cases.jsonl", [case, case])
+    lines = path.read_text().splitlines()
+    assert len(lines) == 2
+    obj = json.loads(lines[0])
+    assert obj["source"] == [3.0, 10.0] and obj["target"] == [60.0, 40.5]   # [x, y]
+    assert obj["crossings"][0]["xy"] == [30.0, 20.0]
+    back = read_cases(path)[0]
+    assert back.source_rc == case.source_rc and back.target_rc == case.target_rc
+    np.testing.assert_allclose(back.true_route_rc, case.true_route_rc)
+    assert back.crossings == case.crossings and back.related_pairs() == {frozenset((1, 3))}
+    assert back.is_crossing_case and back.spacing == (0.3, 0.3) and back.meta == {"note": "x"}
+
+
+def test_minimal_user_case_and_its_files(tmp_path):
+    img = np.zeros((16, 16), np.float32)
+    np.save(tmp_path / "img.npy", img)
+    np.save(tmp_path / "mask.npy", img > -1)
+    (tmp_path / "c.jsonl").write_text('{"image": "img.npy", "mask": "mask.npy", "source": [1, 2], "target": [3, 4]}\n\n')
+    case = read_cases(tmp_path / "c.jsonl")[0]
+    assert case.source_rc == (2.0, 1.0) and not case.is_crossing_case and case.dataset == "user"
+    inputs = load_inputs(case, tmp_path)
+    assert inputs.mask.all() and inputs.label_map is None and inputs.spacing == (1.0, 1.0)
+
+
+def test_missing_key_and_bad_json_name_the_line(tmp_path):
+    (tmp_path / "a.jsonl").write_text('{"image": "x.png", "source": [1, 2]}\n')
+    with pytest.raises(ValueError, match=r"a.jsonl:1: missing required key 'target'"):
+        read_cases(tmp_path / "a.jsonl")
+    (tmp_path / "b.jsonl").write_text('{"image": "x.png", "source": [1, 2], "target": [1, 2]}\n{oops\n')
+    with pytest.raises(ValueError, match=r"b.jsonl:2: not valid JSON"):
+        read_cases(tmp_path / "b.jsonl")
+
+
+def test_phantom_cases_follow_the_phantom_truth():
+    from angionav.data.phantom.generate import generate_phantom
+
+    seed = TEST_SEED_START
+    cases = phantom_cases([seed])
+    sample = generate_phantom(seed)
+    crossing_routes = [r for r in sample.routes if r.crossings]
+    assert len(cases) == len(crossing_routes) > 0
+    for case, route in zip(cases, crossing_routes):
+        assert case.is_crossing_case and case.image == f"phantom:{seed}"
+        assert case.route_labels == route.vessels
+        assert [i for i, c in enumerate(case.crossings) if c.on_route] == route.crossings
+        np.testing.assert_allclose(case.source_rc, route.path_rc[0])
+        np.testing.assert_allclose(case.true_route_rc, route.path_rc, atol=0.01)
+    inputs = load_inputs(cases[0])
+    np.testing.assert_array_equal(inputs.mask, sample.mask)
+    # Label map: inside the mask only; on a vessel's own centreline pixel it names that vessel.
+    assert ((inputs.label_map >= 0) == sample.mask).all()
+    v = sample.vessels[cases[0].route_labels[-1]]
+    mid = np.rint(v.points_rc[len(v.points_rc) // 2]).astype(int)
+    assert inputs.label_map[mid[0], mid[1]] == v.id
+
+
+def test_phantom_label_map_picks_the_nearest_centreline():
+    class V:
+        def __init__(self, vid, pts):
+            self.id, self.points_rc = vid, np.asarray(pts, float)
+
+    class S:
+        mask = np.zeros((10, 10), bool)
+        mask[:, :] = True
+        vessels = [V(0, [[2, 0], [2, 9]]), V(1, [[7, 0], [7, 9]])]
+
+    lab = phantom_label_map(S())
+    assert (lab[:5] == 0).all() and (lab[5:] == 1).all()
+
+
+@pytest.mark.real_data
+def test_arcade_cases_are_syntax_chains(arcade_root):
+    from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT
+    from angionav.planning.case_generation import arcade_cases
+    from angionav.planning.metrics import path_labels
+
+    cases = arcade_cases(arcade_root, "val", names=["4"])
+    assert cases
+    seg = load_inputs(cases[0], arcade_root=arcade_root).label_map
+    for case in cases:
+        chain = [SYNTAX_NAMES[c] for c in case.route_labels]
+        assert chain[0] in ("1", "5") and chain == case.meta["chain"]
+        assert all(p in SYNTAX_PARENT[c] for p, c in zip(chain[:-1], chain[1:]))
+        labels = set(path_labels(case.true_route_rc, seg).tolist()) - {-1}
+        assert set(case.route_labels) <= labels
