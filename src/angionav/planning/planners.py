@@ -169,8 +169,10 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     if labels[s] != labels[t]:
         raise PlanningError(f"source and target lie on different vessel components: source on "
                             f"({_component_summary(sg, labels, s)}), target on ({_component_summary(sg, labels, t)})")
-    rules = JunctionRules(graph, routing.groups, angle_weight, diameter_weight if planner == "heuristic" else 0.0,
-                          straight_deg)
+    rule_key = (angle_weight, diameter_weight if planner == "heuristic" else 0.0, straight_deg)
+    if rule_key not in routing.rules_cache:
+        routing.rules_cache[rule_key] = JunctionRules(graph, routing.groups, *rule_key)
+    rules = routing.rules_cache[rule_key]
     frac = [routing.piece_length(pc) / max(routing.edge_length[pc.parent], _EPS) for pc in sg.pieces]
     if routing.edge_length.max(initial=0.0) <= 0:
         frac = [1.0] * len(sg.pieces)

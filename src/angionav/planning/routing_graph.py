@@ -97,6 +97,8 @@ class RoutingGraph:
         self._owner = np.concatenate(owner)
         self._index = np.concatenate(index)
         self._tree = cKDTree(self._pix)
+        self.component = _edge_components(graph)
+        self.rules_cache: dict = {}
 
     def snap(self, point_rc: tuple[float, float], tolerance_px: float, name: str = "point") -> SnapPoint:
         """Snap a (row, col) pixel point to the nearest centreline pixel.
@@ -189,11 +191,21 @@ class SearchGraph:
         return int(self.routing.node_group[node]) if node < len(self.routing.node_group) else -1
 
     def components(self) -> np.ndarray:
-        """(num_nodes,) connected-component label of every node."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
+        """(num_nodes,) connected-component label of every node (a split point takes its edge's)."""
+        labels = np.empty(self.num_nodes, dtype=np.int64)
+        labels[:len(self.routing.component)] = self.routing.component
+        for pc in self.pieces[self.routing.graph.num_edges:]:
+            for n in (pc.u, pc.v):
+                if n >= len(self.routing.component):
+                    labels[n] = self.routing.component[self.routing.graph.edges[pc.parent, 0]]
+        return labels
 
-        rows = [u for u, adj in enumerate(self.adjacency) for _ in adj]
-        cols = [v for adj in self.adjacency for _, v in adj]
-        mat = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.num_nodes, self.num_nodes))
-        return connected_components(mat, directed=False)[1]
+
+def _edge_components(graph: VesselGraph) -> np.ndarray:
+    """(N,) connected-component label of every key node."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    e = graph.edges.reshape(-1, 2)
+    mat = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(graph.num_nodes, graph.num_nodes))
+    return connected_components(mat, directed=False)[1]

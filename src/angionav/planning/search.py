@@ -105,16 +105,17 @@ def transition_search(sg: SearchGraph, source: int, target: int, piece_cost: Cal
     costs = [piece_cost(p) for p in range(len(sg.pieces))]
     target_group = sg.group_of(target)
     external: dict[int, list[tuple[int, int, int]]] = {}  # group -> (piece, node in group, far node)
-    for g, grp in enumerate(sg.routing.groups):
-        internal, rows = set(grp.internal_edges), []
-        for n in grp.nodes:
-            for p, other in sg.adjacency[n]:
-                if parent_of[p] not in internal:
-                    rows.append((p, n, other))
-        external[g] = rows
+
+    def external_of(g: int) -> list[tuple[int, int, int]]:
+        if g not in external:
+            grp = sg.routing.groups[g]
+            internal = set(grp.internal_edges)
+            external[g] = [(p, n, other) for n in grp.nodes for p, other in sg.adjacency[n]
+                           if parent_of[p] not in internal]
+        return external[g]
 
     def leave(group, p_in):
-        for p, n, far in external[group]:
+        for p, n, far in external_of(group):
             if p == p_in:
                 continue
             tc = 0.0 if p_in < 0 else transition_cost(group, parent_of[p_in], parent_of[p])
