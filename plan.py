@@ -46,7 +46,7 @@ def _cases(cfg: DictConfig) -> list[dict]:
         if cfg.image is None or cfg.source is None or cfg.target is None:
             raise ConfigError("give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
         return [dict(image=cfg.image, source=list(cfg.source), target=list(cfg.target), mask=cfg.mask,
-                     frame=cfg.frame, name=Path(str(cfg.image)).stem)]
+                     frame=cfg.frame, name=f"{Path(str(cfg.image)).stem}_route")]
     path = Path(str(cfg.cases))
     if not path.is_file():
         raise ConfigError(f"cases file not found: {path}")
@@ -70,11 +70,16 @@ def _cases(cfg: DictConfig) -> list[dict]:
 
 def run(cfg: DictConfig) -> int:
     """Plan every case of ``cfg``; returns the exit status (0 all planned, 2 when a case failed)."""
+    from angionav.data.io import sniff_format
     from angionav.errors import AngionavError
     from angionav.pipeline import Pipeline, write_outputs
 
     try:
         cases = _cases(cfg)
+        if len(cases) == 1:  # a wrong file name should not wait for the models to load
+            for key in ("image", "mask"):
+                if cases[0].get(key):
+                    sniff_format(cases[0][key])
         pipeline = Pipeline.from_config(cfg)
     except AngionavError as err:
         fail(str(err))
