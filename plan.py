@@ -40,32 +40,49 @@ def check_overrides(overrides: list[str]) -> None:
 
 
 def _cases(cfg: DictConfig) -> list[dict]:
+    """The cases to plan: the command line's one image, or every line of ``cfg.cases``."""
     from angionav.errors import ConfigError
 
     if cfg.cases is None:
         if cfg.image is None or cfg.source is None or cfg.target is None:
             raise ConfigError("give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
-        return [dict(image=cfg.image, source=list(cfg.source), target=list(cfg.target), mask=cfg.mask,
-                     frame=cfg.frame, name=f"{Path(str(cfg.image)).stem}_route")]
+        return [dict(name=f"{Path(str(cfg.image)).stem}_route", image=str(cfg.image), mask=cfg.mask,
+                     source=list(cfg.source), target=list(cfg.target), spacing=cfg.spacing)]
+    from angionav.planning.cases import read_cases
+
     path = Path(str(cfg.cases))
     if not path.is_file():
         raise ConfigError(f"cases file not found: {path}")
-    cases = []
-    for n, line in enumerate(path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
+    try:
+        cases = read_cases(path)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"cases file {path}: {exc}") from None
+    return [dict(name=c.id, image=c.image, mask=c.mask if cfg.use_case_masks else None, case=c,
+                 source=[c.source_rc[1], c.source_rc[0]], target=[c.target_rc[1], c.target_rc[0]],
+                 spacing=cfg.spacing or c.spacing) for c in cases]
+
+
+def _inputs(case: dict, cfg: DictConfig) -> dict:
+    """Keyword arguments of ``Pipeline.plan`` for one case (built-in ``phantom:`` / ``arcade:`` images load here)."""
+    image, mask = case["image"], case["mask"]
+    if "case" in case and image.split(":", 1)[0] in ("phantom", "arcade"):
+        from angionav.planning.cases import load_inputs
+
         try:
-            case = json.loads(line)
-            for key in ("image", "source", "target"):
-                case[key]  # noqa: B018  (KeyError names the missing field)
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise ConfigError(f"cases file {path} line {n}: not a case object with image, source, target ({exc})")
-        for key in ("image", "mask"):
-            if case.get(key) and not Path(case[key]).is_absolute():
-                case[key] = str(path.parent / case[key])
-        case.setdefault("name", f"{len(cases):03d}_{Path(case['image']).stem}")
-        cases.append(case)
-    return cases
+            loaded = load_inputs(case["case"], Path(str(cfg.cases)).parent, cfg.arcade_root)
+        except ValueError as exc:
+            from angionav.errors import ConfigError
+
+            raise ConfigError(str(exc)) from None
+        image, mask = loaded.image, loaded.mask if cfg.use_case_masks else None
+        if case["image"].startswith("phantom:"):  # a phantom knows its spacing in mm
+            case = {**case, "spacing": case["spacing"] or loaded.spacing}
+    elif "case" in case:
+        base = Path(str(cfg.cases)).parent
+        image = str(base / image)
+        mask = None if mask is None else str(base / mask)
+    return dict(image=image, source_xy=case["source"], target_xy=case["target"], mask=mask, frame=cfg.frame,
+                spacing=case["spacing"])
 
 
 def run(cfg: DictConfig) -> int:
@@ -76,7 +93,7 @@ def run(cfg: DictConfig) -> int:
 
     try:
         cases = _cases(cfg)
-        if len(cases) == 1:  # a wrong file name should not wait for the models to load
+        if cfg.cases is None:  # a wrong file name should not wait for the models to load
             for key in ("image", "mask"):
                 if cases[0].get(key):
                     sniff_format(cases[0][key])
@@ -86,8 +103,7 @@ def run(cfg: DictConfig) -> int:
     failed = 0
     for case in cases:
         try:
-            result = pipeline.plan(case["image"], case["source"], case["target"], mask=case.get("mask"),
-                                   frame=case.get("frame", cfg.frame), spacing=cfg.spacing)
+            result = pipeline.plan(**_inputs(case, cfg))
         except AngionavError as err:
             if len(cases) == 1:
                 fail(str(err))

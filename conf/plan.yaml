@@ -1,7 +1,8 @@
 # Plan a guidewire route on one angiogram:
 #   python plan.py image=<file> source=[x,y] target=[x,y]
-# or on many (one JSON object per line: {"image": ..., "source": [x, y], "target": [x, y], "mask": ..., "frame": ...},
-# relative paths from the cases file's folder):
+# or on many (the cases format of angionav.planning.cases: one JSON object per line,
+# {"id": ..., "image": ..., "source": [x, y], "target": [x, y], "mask": ..., "spacing": ...}, paths relative
+# to the cases file; "phantom:<seed>" and "arcade:<split>/<name>" images are built in):
 #   python plan.py cases=<file.jsonl>
 # Points are image pixels, x = column, y = row. Errors print one line to stderr and exit with status 2.
 image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
@@ -11,6 +12,8 @@ mask: null                  # optional vessel mask file (same size as the image)
 frame: null                 # frame of a multi-frame DICOM/TIFF; null picks the darkest (most contrast) frame
 spacing: null               # [s_row, s_col] mm per pixel; null reads the DICOM header (else lengths in pixels)
 cases: null                 # JSONL cases file: batch mode
+use_case_masks: false       # batch: plan on the cases' own masks instead of segmenting the images
+arcade_root: null           # where "arcade:" cases are read from (e.g. the ARCADE folder of the shared data)
 out_dir: outputs/plan       # overlay PNGs and JSON records go here
 
 segmentation_run: runs/demo/segmentation   # run directory (or its .ckpt); null: every case brings a mask

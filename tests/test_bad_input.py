@@ -179,3 +179,23 @@ def test_cli_plans_a_route(tmp_path: Path, cross_files) -> None:
     proc = _cli(*base(image, mask))
     assert proc.returncode == 0, proc.stderr
     assert (image.parent / "out" / "img_route.json").is_file() and "px," in proc.stdout
+
+
+def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files, capsys) -> None:
+    import json
+
+    image, mask = cross_files
+    lines = [{"id": "good", "image": image.name, "mask": mask.name, "source": [6, 32], "target": [49, 6]},
+             {"id": "far", "image": image.name, "mask": mask.name, "source": [60, 60], "target": [49, 6]},
+             {"id": "ph", "image": "phantom:3", "source": [0, 0], "target": [1, 1],
+              "meta": {"phantom_config": {"size": 64}}}]
+    cases = tmp_path / "cases.jsonl"
+    cases.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
+    code, err = run_plan([f"cases={cases}", "use_case_masks=true", "segmentation_run=null", "planner=dijkstra",
+                          f"out_dir={tmp_path / 'batch'}"], capsys)
+    assert code == 2 and "Traceback" not in err
+    errors = err.strip().splitlines()
+    assert len(errors) == 2 and errors[0].startswith("error: case far: source [60, 60]")
+    assert errors[1].startswith("error: case ph: source [0, 0]")
+    record = json.loads((tmp_path / "batch" / "good.json").read_text())
+    assert record["source_xy"] == [6, 32] and len(record["route_xy"]) > 10
