@@ -47,12 +47,25 @@ class Bifurcation:
 @dataclass
 class Crossing:
     """An apparent crossing: vessels ``a`` and ``b`` (not parent and child) overlap in 2D at ``rc``,
-    ``depth_separation_mm`` apart along the ray."""
+    ``depth_separation_mm`` apart along the ray.
+
+    "Not parent and child" is read as "not meeting in 3D there": the phantom drops 2D overlaps whose
+    3D centrelines touch (a branch point, or siblings leaving the same point) and keeps a parent/child
+    overlap far from their branch point, which looks like a junction in 2D just the same.
+
+    Added attributes: ``index_a`` / ``index_b`` are the centreline point indices of ``a`` and ``b`` nearest
+    ``rc``; ``angle_deg`` is the angle between their projected centrelines there (0-90 deg);
+    ``area_px`` is the number of pixels the two projected tubes share.
+    """
 
     rc: np.ndarray
     a: int
     b: int
     depth_separation_mm: float
+    index_a: int = -1
+    index_b: int = -1
+    angle_deg: float = float("nan")
+    area_px: int = 0
 
 
 @dataclass
