@@ -6,18 +6,15 @@ key nodes, unique paths between them, the paper's edge and node features, juncti
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-
 from angionav.graph.features import (
     edge_geometry,
     end_directions,
+    grouped_angle_range,
     local_intensity,
     node_aggregates,
-    pairwise_angle_range,
     radius_at,
 )
-from angionav.graph.skeleton import close_mask, path_length_px, prune_spurs, skeleton_of
+from angionav.graph.skeleton import close_mask, path_lengths_px, prune_spurs, skeleton_of, small_components
 from angionav.graph.types import JUNCTION, JunctionGroup, VesselGraph
 
 EDGE_FEATURE_NAMES = ("turning_angle", "length", "diameter", "mean_intensity", "chord_ratio", "is_bridge")
@@ -105,12 +102,11 @@ def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[Junct
         return []
     is_j = graph.node_kind == JUNCTION
     e = graph.edges
-    short = np.array([path_length_px(p) <= cluster_max_length for p in graph.edge_paths], dtype=bool)
+    short = path_lengths_px(graph.edge_paths) <= cluster_max_length
     link = short & (e[:, 0] != e[:, 1]) & is_j[e[:, 0]] & is_j[e[:, 1]] if len(e) else np.zeros(0, bool)
     local = np.full(graph.num_nodes, -1)
     local[junc] = np.arange(len(junc))
-    g = coo_matrix((np.ones(int(link.sum())), (local[e[link, 0]], local[e[link, 1]])), shape=(len(junc),) * 2)
-    label = connected_components(g, directed=False)[1]
+    label = small_components(len(junc), local[e[link, 0]], local[e[link, 1]])
     node_group = np.full(graph.num_nodes, -1)
     node_group[junc] = label
     gu = node_group[e[:, 0]] if len(e) else np.zeros(0, int)
@@ -147,25 +143,25 @@ def _node_features(graph: VesselGraph, image: np.ndarray | None) -> dict[str, np
     both = np.repeat(np.arange(graph.num_edges), 2)
     vessel_int = np.bincount(ends, ef["mean_intensity"][both], n) / np.maximum(feats["degree"], 1)
     feats["intensity_contrast"] = np.where(feats["degree"] > 0, feats["intensity"] - vessel_int, 0.0)
-    for name in ("in_cluster", "cluster_size", "cluster_bridge_length", "min_branch_angle",
-                 "max_branch_angle", "group_min_angle", "group_max_angle"):
+    n_grp = len(graph.groups)
+    dirs = end_directions(graph).reshape(-1, 2)  # edge end 2e is u's end, 2e + 1 is v's end
+    feats["min_branch_angle"], feats["max_branch_angle"] = grouped_angle_range(ends, dirs, n)
+    # Angles between a group's external branches, each measured at the member node it leaves.
+    node_group = np.full(n, -1)
+    size, bridge_len = np.zeros(max(n_grp, 1)), np.zeros(max(n_grp, 1))
+    for g, grp in enumerate(graph.groups):
+        node_group[grp.nodes] = g
+        size[g] = len(grp.nodes)
+        bridge_len[g] = ef["length"][grp.internal_edges].sum()
+    end_group = node_group[ends] if n else ends
+    other_group = node_group[graph.edges[:, ::-1].reshape(-1)] if n else ends
+    external = (end_group >= 0) & (end_group != other_group)
+    g_lo, g_hi = grouped_angle_range(end_group[external], dirs[external], max(n_grp, 1))
+    member = node_group >= 0
+    gi = node_group[member]
+    for name, values in (("cluster_size", size), ("cluster_bridge_length", bridge_len),
+                         ("group_min_angle", g_lo), ("group_max_angle", g_hi)):
         feats[name] = np.zeros(n)
-    dirs = end_directions(graph)
-    # Direction of every edge end at every node: (node, direction) pairs.
-    end_node = graph.edges.reshape(-1)
-    end_dir = dirs.reshape(-1, 2)
-    order = np.argsort(end_node, kind="stable")
-    bounds = np.searchsorted(end_node[order], np.arange(n + 1))
-    for i in np.flatnonzero(feats["degree"] >= 2):
-        lo, hi = pairwise_angle_range(end_dir[order[bounds[i]:bounds[i + 1]]])
-        feats["min_branch_angle"][i], feats["max_branch_angle"][i] = lo, hi
-    for grp in graph.groups:
-        members = np.asarray(grp.nodes)
-        feats["cluster_size"][members] = len(members)
-        feats["in_cluster"][members] = float(len(members) > 1)
-        feats["cluster_bridge_length"][members] = float(ef["length"][grp.internal_edges].sum())
-        in_grp = np.isin(graph.edges[grp.external_edges], members)  # (X, 2): which end is in the group
-        ext_dirs = dirs[grp.external_edges][in_grp]
-        lo, hi = pairwise_angle_range(ext_dirs)
-        feats["group_min_angle"][members], feats["group_max_angle"][members] = lo, hi
+        feats[name][member] = values[gi]
+    feats["in_cluster"] = (feats["cluster_size"] > 1).astype(float)
     return {k: np.asarray(feats[k], dtype=float) for k in NODE_FEATURE_NAMES}

@@ -7,11 +7,13 @@ equation when the spacing is isotropic).
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
 from angionav.graph.types import VesselGraph
 
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 DIRECTION_SKIP, DIRECTION_PIXELS = 5, 10
 """``branch_direction`` measures the chord from pixel ``DIRECTION_SKIP`` to ``DIRECTION_SKIP + DIRECTION_PIXELS``
 along the edge: the first few pixels bend towards the junction's skeleton point (an oblique crossing of two
@@ -29,26 +31,23 @@ def radius_at(mask: np.ndarray, rc: np.ndarray, spacing: tuple[float, float] = (
     Returns:
         (K,) float radius in mm (or px for unit spacing); +inf if the mask has no background.
     """
-    m = np.asarray(mask, dtype=bool)
-    fg_nb = np.zeros_like(m)
-    fg_nb[1:] |= m[:-1]
-    fg_nb[:-1] |= m[1:]
-    fg_nb[:, 1:] |= m[:, :-1]
-    fg_nb[:, :-1] |= m[:, 1:]
-    border = np.argwhere(fg_nb & ~m)
+    m = np.asarray(mask).astype(np.uint8)
+    w = m.shape[1]
+    border = np.divmod(np.flatnonzero(cv2.dilate(m, _CROSS) > m), w)
+    border = np.stack(border, 1)
     if len(rc) == 0:
         return np.zeros(0)
     if len(border) == 0:
         return np.full(len(rc), np.inf)
     s = np.asarray(spacing, dtype=float)
-    return cKDTree(border * s).query(np.asarray(rc) * s)[0]
+    return cKDTree(border * s, balanced_tree=False, compact_nodes=False).query(np.asarray(rc) * s)[0]
 
 
 def _concat(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """All path pixels stacked (K, 2), the edge id of each, and each edge's start offset (E,)."""
     sizes = np.array([len(p) for p in paths], dtype=np.int64)
     pts = np.concatenate(paths) if paths else np.zeros((0, 2), dtype=np.int64)
-    return pts, np.repeat(np.arange(len(paths)), sizes), np.r_[0, np.cumsum(sizes)[:-1]]
+    return pts, np.repeat(np.arange(len(paths)), sizes), np.cumsum(sizes) - sizes
 
 
 def edge_geometry(
@@ -126,23 +125,53 @@ def _direction(path: np.ndarray, pixels: int, spacing: tuple[float, float], skip
     return d / nrm if nrm > 0 else np.zeros(2)
 
 
-def end_directions(graph: VesselGraph, pixels: int = DIRECTION_PIXELS) -> np.ndarray:
-    """(E, 2, 2) directions leaving each edge's u end ([:, 0]) and v end ([:, 1])."""
-    out = np.zeros((graph.num_edges, 2, 2))
-    for e, path in enumerate(graph.edge_paths):
-        out[e, 0] = _direction(path, pixels, graph.spacing)
-        out[e, 1] = _direction(path[::-1], pixels, graph.spacing)
-    return out
+def end_directions(graph: VesselGraph, pixels: int = DIRECTION_PIXELS, skip: int = DIRECTION_SKIP) -> np.ndarray:
+    """(E, 2, 2) directions leaving each edge's u end ([:, 0]) and v end ([:, 1]), as ``branch_direction``."""
+    if graph.num_edges == 0:
+        return np.zeros((0, 2, 2))
+    pts, _, off = _concat(graph.edge_paths)
+    last = np.append(off[1:], len(pts)) - 1
+    k1 = np.minimum(skip + pixels, last - off)
+    k0 = np.maximum(0, np.minimum(skip, k1 - pixels))
+    s = np.asarray(graph.spacing, dtype=float)
+    fwd = (pts[off + k1] - pts[off + k0]) * s
+    bwd = (pts[last - k1] - pts[last - k0]) * s
+    out = np.stack([fwd, bwd], 1)
+    nrm = np.linalg.norm(out, axis=2, keepdims=True)
+    return np.where(nrm > 0, out / np.where(nrm > 0, nrm, 1.0), 0.0)
 
 
 def pairwise_angle_range(dirs: np.ndarray) -> tuple[float, float]:
     """(min, max) angle in rad between any two of the (K, 2) unit directions; (0, 0) when K < 2."""
-    if len(dirs) < 2:
-        return 0.0, 0.0
-    cos = np.clip(dirs @ dirs.T, -1.0, 1.0)
-    iu = np.triu_indices(len(dirs), 1)
-    ang = np.arccos(cos[iu])
-    return float(ang.min()), float(ang.max())
+    lo, hi = grouped_angle_range(np.zeros(len(dirs), dtype=np.int64), dirs, 1)
+    return float(lo[0]), float(hi[0])
+
+
+def grouped_angle_range(owner: np.ndarray, dirs: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per owner, (min, max) angle in rad between any two of its directions; 0 where it has fewer than two.
+
+    Args:
+        owner: (K,) int in [0, n), which owner each direction belongs to. dirs: (K, 2) unit vectors.
+    Returns:
+        two (n,) arrays.
+    """
+    lo, hi = np.zeros(n), np.zeros(n)
+    count = np.bincount(owner, minlength=n)
+    many = count >= 2
+    if not many.any():
+        return lo, hi
+    o = np.argsort(owner, kind="stable")
+    owner, dirs = owner[o], dirs[o]
+    slot = np.arange(len(owner)) - (np.cumsum(count) - count)[owner]
+    pad = np.full((n, int(count.max()), 2), np.nan)
+    pad[owner, slot] = dirs
+    ang = np.arccos(np.clip(np.einsum("nid,njd->nij", pad, pad), -1.0, 1.0))
+    k = pad.shape[1]
+    ang[:, np.arange(k), np.arange(k)] = np.nan
+    with np.errstate(invalid="ignore"):
+        lo[many] = np.nanmin(ang[many].reshape(int(many.sum()), -1), 1)
+        hi[many] = np.nanmax(ang[many].reshape(int(many.sum()), -1), 1)
+    return lo, hi
 
 
 def node_aggregates(edges: np.ndarray, n_nodes: int, edge_feats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

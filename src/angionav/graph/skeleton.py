@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, depth_first_order
 from skimage.morphology import skeletonize
 
@@ -54,47 +54,59 @@ class PixelGraph:
     """Skeleton pixels and their m-adjacency.
 
     Attributes:
-        rc: (P, 2) int pixel coordinates (raster order).
+        shape: (H, W) of the skeleton image.
+        flat: (P,) int raster index (row * W + col) of each skeleton pixel, increasing.
+        rc: (P, 2) int pixel coordinates.
         nbr: (P, 8) int index of the m-adjacent pixel in each of ``OFFSETS``, -1 where none.
         raw_nbr: (P, 8) int the same under plain 8-adjacency (used to merge junction blobs).
         degree: (P,) int number of m-adjacent skeleton pixels.
     """
 
+    shape: tuple[int, int]
+    flat: np.ndarray
     rc: np.ndarray
     nbr: np.ndarray
     raw_nbr: np.ndarray
     degree: np.ndarray
 
 
-def pixel_graph(skel: np.ndarray) -> PixelGraph:
-    """Build the m-adjacency of the skeleton pixels of ``skel`` ((H, W) bool); O(P) work."""
-    h, w = skel.shape
-    rc = np.argwhere(skel)
-    idx = np.full((h + 2, w + 2), -1, dtype=np.int64)
-    r, c = rc[:, 0] + 1, rc[:, 1] + 1
-    idx[r, c] = np.arange(len(rc))
-    raw = idx[r[:, None] + OFFSETS[:, 0], c[:, None] + OFFSETS[:, 1]]
+# For each diagonal offset, the two orthogonal offsets whose pixels would block it.
+_BLOCKERS = (np.array([0, 0, 3, 3]), np.array([1, 2, 1, 2]))
+
+
+def pixel_graph(skel: np.ndarray | None = None, flat: np.ndarray | None = None,
+                shape: tuple[int, int] | None = None) -> PixelGraph:
+    """m-adjacency of the skeleton pixels, from an (H, W) bool image or raster indices ``flat`` + ``shape``."""
+    if skel is not None:
+        shape = skel.shape
+        flat = np.flatnonzero(skel)
+    h, w = shape
+    r, c = np.divmod(flat, w)
+    idx = np.full((h + 2) * (w + 2), -1, dtype=np.int64)
+    pos = (r + 1) * (w + 2) + c + 1
+    idx[pos] = np.arange(len(flat))
+    raw = idx[pos[:, None] + (OFFSETS[:, 0] * (w + 2) + OFFSETS[:, 1])[None, :]]
     nbr = raw.copy()
-    for j in range(4, 8):
-        dr, dc = OFFSETS[j]
-        blocked = (idx[r + dr, c] >= 0) | (idx[r, c + dc] >= 0)
-        nbr[blocked, j] = -1
-    return PixelGraph(rc=rc, nbr=nbr, raw_nbr=raw, degree=(nbr >= 0).sum(1))
+    orth = raw[:, :4] >= 0
+    diag = nbr[:, 4:]
+    diag[orth[:, _BLOCKERS[0]] | orth[:, _BLOCKERS[1]]] = -1
+    return PixelGraph(shape=(h, w), flat=flat, rc=np.stack([r, c], 1), nbr=nbr, raw_nbr=raw,
+                      degree=(nbr >= 0).sum(1))
 
 
 @dataclass
 class RawGraph:
     """Key nodes and edge paths traced on a skeleton, before features.
 
-    ``edge_paths[e]`` runs from ``node_rc[u]`` to ``node_rc[v]``; ``edge_chain[e]`` holds the indices (into
-    the PixelGraph) of the pixels that belong to the edge alone (not to a junction blob).
+    ``edge_paths[e]`` runs from ``node_rc[u]`` to ``node_rc[v]``; ``edge_pixels[e]`` holds the same path as
+    indices into the PixelGraph (a junction's representative pixel included).
     """
 
     node_rc: np.ndarray
     node_kind: np.ndarray
     edges: np.ndarray
     edge_paths: list[np.ndarray]
-    edge_chain: list[np.ndarray]
+    edge_pixels: list[np.ndarray]
     node_pixels: np.ndarray  # (P,) node index of each key pixel, -1 for chain pixels
 
 
@@ -104,168 +116,238 @@ def _components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return connected_components(g, directed=False)[1]
 
 
+def small_components(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Component labels 0..C-1 of ``n`` vertices joined by pairs (a, b), numbered by smallest member.
+
+    Min-label propagation: cheap when components have a small diameter (junction blobs, clusters).
+    """
+    label = np.arange(n)
+    while len(a):
+        new = label.copy()
+        np.minimum.at(new, a, label[b])
+        np.minimum.at(new, b, label[a])
+        new = new[new]  # pointer jumping halves the remaining distance
+        if np.array_equal(new, label):
+            break
+        label = new
+    return np.unique(label, return_inverse=True)[1]
+
+
+def _chain_runs(pg: PixelGraph, is_key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Order the degree-2 pixels into runs (simple paths between key pixels, or rings).
+
+    One depth-first search from a virtual root linked to every path end visits each path in order;
+    rings (no end) are picked up by a second search from one pixel of each.
+
+    Returns:
+        (order (C,) pixel indices run after run, run_start (R,) offsets into order, is_ring (R,) bool).
+    """
+    cpix = np.flatnonzero(~is_key)
+    nc = len(cpix)
+    if nc == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool)
+    cl = np.full(len(is_key), -1, dtype=np.int64)
+    cl[cpix] = np.arange(nc)
+    sub = pg.nbr[cpix]
+    ci, cj = np.nonzero(sub >= 0)
+    cn = sub[ci, cj]
+    ok = ~is_key[cn]
+    a, b = ci[ok], cl[cn[ok]]
+    cdeg = np.bincount(a, minlength=nc)
+    ends = np.flatnonzero(cdeg < 2)
+    root = nc
+    # CSR straight from the neighbour table (rows ``a`` are already sorted); the root's row links the ends.
+    indptr = np.concatenate([[0], np.cumsum(cdeg), [len(a) + len(ends)]])
+    g = csr_matrix((np.ones(len(a) + len(ends), dtype=np.int8), np.concatenate([b, ends]), indptr),
+                   shape=(nc + 1, nc + 1))
+    order, pred = depth_first_order(g, root, directed=True, return_predecessors=True)
+    order = order[1:]
+    starts = [np.flatnonzero(pred[order] == root)]
+    ring = [np.zeros(len(starts[0]), bool)]
+    if len(order) < nc:  # rings: components with no end
+        left = np.ones(nc, bool)
+        left[order] = False
+        keep = left[a] & left[b]
+        lab = _components(nc, a[keep], b[keep])
+        firsts = _first_per_label(np.flatnonzero(left), lab)
+        g2 = coo_matrix((np.ones(int(keep.sum()) + len(firsts), dtype=np.int8),
+                         (np.concatenate([a[keep], np.full(len(firsts), root)]), np.concatenate([b[keep], firsts]))),
+                        shape=(nc + 1, nc + 1)).tocsr()
+        o2, p2 = depth_first_order(g2, root, directed=True, return_predecessors=True)
+        o2 = o2[1:]
+        starts.append(len(order) + np.flatnonzero(p2[o2] == root))
+        ring.append(np.ones(len(starts[-1]), bool))
+        order = np.concatenate([order, o2])
+    return cpix[order], np.concatenate(starts), np.concatenate(ring)
+
+
+def _first_per_label(items: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """The smallest of ``items`` in each component of ``label``."""
+    lab = label[items]
+    o = np.lexsort((items, lab))
+    return items[o][np.concatenate([[True], lab[o][1:] != lab[o][:-1]])]
+
+
 def trace_graph(pg: PixelGraph) -> RawGraph:
     """Key nodes (degree-1 endpoints, degree>=3 junction blobs, loop anchors) and the unique paths between them.
 
     Junction pixels that touch (8-adjacency) become one node placed at the blob pixel nearest its centroid.
     A closed ring with no key pixel gets a LOOP_ANCHOR node and a self-loop edge, so it is never dropped.
     """
-    p = len(pg.rc)
+    p = len(pg.flat)
     deg, nbr = pg.degree, pg.nbr
     is_key = deg != 2
     is_junc = deg >= 3
-    node_of = np.full(p, -1, dtype=np.int64)
 
-    # Junction blobs: components of junction pixels under 8-adjacency.
+    # Junction blobs: components of junction pixels under 8-adjacency. Blobs are a few pixels across,
+    # so propagating the smallest label over junction neighbours converges in a couple of sweeps.
     jpix = np.flatnonzero(is_junc)
-    jj, kk = np.nonzero(pg.raw_nbr[jpix] >= 0)
-    other = pg.raw_nbr[jpix][jj, kk]
-    keep = is_junc[other]
-    local = np.full(p, -1, dtype=np.int64)
+    jsub = pg.raw_nbr[jpix]
+    local = np.full(p + 1, -1, dtype=np.int64)  # index p: the "no neighbour" slot
     local[jpix] = np.arange(len(jpix))
-    blob = _components(len(jpix), jj[keep], local[other[keep]]) if len(jpix) else np.zeros(0, int)
+    jnb = local[np.where(jsub >= 0, jsub, p)]  # (J, 8) local index of junction neighbours, -1 none
+    blob = np.arange(len(jpix))
+    if (jnb >= 0).any():
+        while True:
+            cand = np.where(jnb >= 0, blob[np.maximum(jnb, 0)], len(jpix)).min(1)
+            new = np.minimum(blob, cand)
+            if np.array_equal(new, blob):
+                break
+            blob = new
+        _, blob = np.unique(blob, return_inverse=True)
     n_blob = int(blob.max()) + 1 if len(jpix) else 0
-    # Representative pixel of each blob: the one nearest the blob's centroid.
-    if n_blob:
+    blob_rep = jpix
+    if n_blob < len(jpix):  # representative: the blob pixel nearest the blob's centroid
         cnt = np.bincount(blob, minlength=n_blob)
         cen = np.stack([np.bincount(blob, pg.rc[jpix, k], n_blob) / cnt for k in (0, 1)], 1)
         d2 = ((pg.rc[jpix] - cen[blob]) ** 2).sum(1)
         order = np.lexsort((d2, blob))
-        first = order[np.r_[0, np.flatnonzero(np.diff(blob[order])) + 1]]
-        blob_rep = jpix[first]
-    else:
-        blob_rep = np.zeros(0, dtype=np.int64)
+        blob_rep = jpix[order[np.concatenate([[True], blob[order][1:] != blob[order][:-1]])]]
     epix = np.flatnonzero(deg <= 1)
-    # Nodes in raster order of their representative pixel.
     reps = np.concatenate([epix, blob_rep])
     kinds = np.concatenate([np.full(len(epix), ENDPOINT), np.full(n_blob, JUNCTION)])
-    rank = np.argsort(reps, kind="stable")
+    rank = np.argsort(reps, kind="stable")  # nodes in raster order of their representative
     new_id = np.empty(len(reps), dtype=np.int64)
     new_id[rank] = np.arange(len(reps))
+    node_of = np.full(p, -1, dtype=np.int64)
     node_of[epix] = new_id[: len(epix)]
     node_of[jpix] = new_id[len(epix) + blob]
     node_pix = reps[rank]
-    node_kind = list(kinds[rank])
-    node_rc = [tuple(x) for x in pg.rc[node_pix]]
+    node_kind = kinds[rank]
 
-    edges: list[tuple[int, int]] = []
-    paths: list[np.ndarray] = []
-    chains: list[np.ndarray] = []
-
-    def add_edge(u: int, v: int, pix: np.ndarray, chain: np.ndarray) -> None:
-        """Edge u -> v through skeleton pixels ``pix`` (attach pixels included), padded to the node pixels."""
-        pts = pg.rc[pix]
-        head, tail = np.asarray(node_rc[u])[None], np.asarray(node_rc[v])[None]
-        if not np.array_equal(pts[0], head[0]):
-            pts = np.concatenate([head, pts])
-        if not np.array_equal(pts[-1], tail[0]):
-            pts = np.concatenate([pts, tail])
-        if u == v and node_kind[u] == JUNCTION and len(pts) <= _TINY_LOOP_PIXELS:
-            return
-        edges.append((u, v))
-        paths.append(pts)
-        chains.append(chain)
-
-    # Chains: runs of degree-2 pixels, each a simple path or a ring.
-    cpix = np.flatnonzero(~is_key)
-    if len(cpix):
-        cl = np.full(p, -1, dtype=np.int64)
-        cl[cpix] = np.arange(len(cpix))
-        ci, cj = np.nonzero(nbr[cpix] >= 0)
-        cn = nbr[cpix][ci, cj]
-        ok = ~is_key[cn]
-        a, b = ci[ok], cl[cn[ok]]
-        nc = len(cpix)
-        label = _components(nc, a, b)
-        cdeg = np.bincount(a, minlength=nc)
-        is_end = cdeg < 2
-        n_lab = int(label.max()) + 1
-        start = np.full(n_lab, -1, dtype=np.int64)
-        ends = np.flatnonzero(is_end)
-        start[label[ends[::-1]]] = ends[::-1]  # the lowest-index end of each path
-        rings = start < 0
-        first_pix = np.full(n_lab, nc, dtype=np.int64)
-        np.minimum.at(first_pix, label, np.arange(nc))
-        start[rings] = first_pix[rings]
-        # One DFS from a virtual root linked to every chain start visits each chain in path order.
-        root = nc
-        g = coo_matrix(
-            (np.ones(len(a) + n_lab, dtype=np.int8), (np.r_[a, np.full(n_lab, root)], np.r_[b, start])),
-            shape=(nc + 1, nc + 1),
-        ).tocsr()
-        order = depth_first_order(g, root, directed=True, return_predecessors=False)[1:]
-        cut = np.r_[0, np.flatnonzero(np.diff(label[order])) + 1, len(order)]
-        for s, e in zip(cut[:-1], cut[1:]):
-            run = cpix[order[s:e]]
-            if rings[label[order[s]]]:
-                # A ring with no key pixel: anchor it at its first pixel.
-                anchor = len(node_rc)
-                node_rc.append(tuple(pg.rc[run[0]]))
-                node_kind.append(LOOP_ANCHOR)
-                add_edge(anchor, anchor, np.r_[run, run[0]], run)
-                continue
-            ends_nb = [nbr[run[0]], nbr[run[-1]]]
-            key_nb = [q[(q >= 0)] for q in ends_nb]
-            key_nb = [q[is_key[q]] for q in key_nb]
-            if len(run) == 1:
-                pu, pv = key_nb[0][0], key_nb[0][-1]
-            else:
-                pu, pv = key_nb[0][0], key_nb[1][0]
-            add_edge(int(node_of[pu]), int(node_of[pv]), np.r_[pu, run, pv], run)
-
-    # Key pixels adjacent to key pixels of another node (1-pixel spurs, 2-pixel pieces).
+    # Chain runs -> edge bodies [attach_u, run..., attach_v] (rings: [run..., run[0]]), as pixel indices.
+    order, run_start, is_ring = _chain_runs(pg, is_key)
+    run_end = np.append(run_start[1:], len(order)) - 1
+    n_ring = int(is_ring.sum())
+    key_nb = np.where((nbr >= 0) & is_key[np.maximum(nbr, 0)], nbr, -1)
+    path_runs = ~is_ring
+    f, l = order[run_start[path_runs]], order[run_end[path_runs]]
+    kf, kl = np.sort(key_nb[f], 1), np.sort(key_nb[l], 1)
+    pu = kf[:, -1]
+    pv = np.where(f == l, kf[:, -2], kl[:, -1])
+    ring_first = order[run_start[is_ring]]
+    ins_at = np.concatenate([np.stack([run_start[path_runs], run_end[path_runs] + 1], 1).ravel(), run_end[is_ring] + 1])
+    ins_val = np.concatenate([np.stack([pu, pv], 1).ravel(), ring_first])
+    body_len = np.where(is_ring, 1, 2) + run_end - run_start + 1
+    # Key pixels m-adjacent to key pixels of another node (1-pixel spurs, 2-pixel pieces).
     kpix = np.flatnonzero(is_key)
-    ki, kj = np.nonzero(nbr[kpix] >= 0)
-    kq = nbr[kpix][ki, kj]
+    ksub = nbr[kpix]
+    ki, kj = np.nonzero(ksub >= 0)
+    kq = ksub[ki, kj]
     kp = kpix[ki]
     sel = is_key[kq] & (kp < kq) & (node_of[kp] != node_of[kq])
-    for a_, b_ in zip(kp[sel], kq[sel]):
-        chain = np.array([x for x in (a_, b_) if not is_junc[x]], dtype=np.int64)
-        add_edge(int(node_of[a_]), int(node_of[b_]), np.r_[a_, b_], chain)
-
+    kp, kq = kp[sel], kq[sel]
+    # np.insert is stable for equal positions: a run's attach_v lands before the next run's attach_u.
+    body = np.concatenate([np.insert(order, ins_at, ins_val), np.stack([kp, kq], 1).ravel()])
+    body_len = np.concatenate([body_len, np.full(len(kp), 2)])  # runs: paths first, then rings
+    anchors = len(node_pix) + np.arange(n_ring)
+    node_pix = np.concatenate([node_pix, ring_first])
+    node_kind = np.concatenate([node_kind, np.full(n_ring, LOOP_ANCHOR)])
+    edges = np.concatenate([
+        np.stack([node_of[pu], node_of[pv]], 1),
+        np.stack([anchors, anchors], 1),
+        np.stack([node_of[kp], node_of[kq]], 1),
+    ]).astype(np.int64)
+    # Start and end every path on its nodes' representative pixels.
+    b_off = np.cumsum(body_len) - body_len
+    hu, hv = node_pix[edges[:, 0]], node_pix[edges[:, 1]]
+    add_head = body[b_off] != hu if len(edges) else np.zeros(0, bool)
+    add_tail = body[b_off + body_len - 1] != hv if len(edges) else np.zeros(0, bool)
+    at = np.stack([b_off, b_off + body_len], 1)
+    val = np.stack([hu, hv], 1)
+    use = np.stack([add_head, add_tail], 1)
+    seq_all = np.insert(body, at[use], val[use])
+    seq_len = body_len + add_head + add_tail
+    seqs = np.split(seq_all, np.cumsum(seq_len)[:-1]) if len(edges) else []
+    tiny = (edges[:, 0] == edges[:, 1]) & (node_kind[edges[:, 0]] == JUNCTION) & (seq_len <= _TINY_LOOP_PIXELS)
+    keep = np.flatnonzero(~tiny)
+    pixels = [seqs[k] for k in keep]
+    rc_all = pg.rc[seq_all]
+    paths = np.split(rc_all, np.cumsum(seq_len)[:-1]) if len(edges) else []
     return RawGraph(
-        node_rc=np.asarray(node_rc, dtype=np.int64).reshape(-1, 2),
-        node_kind=np.asarray(node_kind, dtype=np.int64),
-        edges=np.asarray(edges, dtype=np.int64).reshape(-1, 2),
-        edge_paths=paths,
-        edge_chain=chains,
+        node_rc=pg.rc[node_pix].reshape(-1, 2),
+        node_kind=node_kind.astype(np.int64),
+        edges=edges[keep].reshape(-1, 2),
+        edge_paths=[paths[k] for k in keep],
+        edge_pixels=pixels,
         node_pixels=node_of,
     )
 
 
-def path_length_px(path: np.ndarray) -> float:
-    """Arc length of a (K, 2) pixel path in pixels."""
-    return float(np.hypot(*np.diff(path, axis=0).T).sum()) if len(path) > 1 else 0.0
+def path_lengths_px(paths: list[np.ndarray]) -> np.ndarray:
+    """(E,) arc length in pixels of each (K, 2) path."""
+    if not paths:
+        return np.zeros(0)
+    sizes = np.array([len(x) for x in paths])
+    pts = np.concatenate(paths)
+    step = np.hypot(*np.diff(pts, axis=0).T.astype(float))
+    eid = np.repeat(np.arange(len(paths)), sizes)
+    return np.bincount(eid[1:], step * (eid[1:] == eid[:-1]), minlength=len(paths))
 
 
 def prune_spurs(skel: np.ndarray, min_length: float, max_passes: int = 8) -> tuple[np.ndarray, RawGraph, PixelGraph]:
     """Remove spurs: paths with an endpoint, arc length < ``min_length`` px and only degree-2 inner pixels.
 
     A spur is an edge from a degree-1 endpoint to a junction (or to another endpoint: an isolated short
-    piece, which the same rule removes). The junction pixels stay; passes repeat until nothing changes,
-    because removing a spur can leave a one-pixel stub of its junction blob.
+    piece, which the same rule removes). The junction pixels stay, except those left as one-pixel stubs
+    once their spur is gone; passes repeat until no spur is left.
 
     Returns:
         (pruned skeleton (H, W) bool, its traced RawGraph, its PixelGraph).
     """
-    skel = skel.copy()
-    for _ in range(max_passes):
-        pg = pixel_graph(skel)
-        raw = trace_graph(pg)
-        kind = raw.node_kind
-        if min_length <= 0:
-            return skel, raw, pg
-        drop: list[np.ndarray] = []
-        for e, (u, v) in enumerate(raw.edges):
-            if u != v and (kind[u] == ENDPOINT or kind[v] == ENDPOINT):
-                if path_length_px(raw.edge_paths[e]) < min_length:
-                    drop.append(raw.edge_chain[e])
-        lonely = np.setdiff1d(np.flatnonzero(kind == ENDPOINT), raw.edges.ravel())
-        if len(lonely):  # isolated single pixels: a path of length 0
-            drop.append(np.flatnonzero(np.isin(raw.node_pixels, lonely)))
-        if not drop:
-            return skel, raw, pg
-        gone = pg.rc[np.concatenate(drop)]
-        skel[gone[:, 0], gone[:, 1]] = False
+    shape = skel.shape
     pg = pixel_graph(skel)
-    return skel, trace_graph(pg), pg
+    for _ in range(max_passes):
+        raw = trace_graph(pg)
+        if min_length <= 0:
+            break
+        kind = raw.node_kind
+        e = raw.edges
+        spur = (e[:, 0] != e[:, 1]) & ((kind[e[:, 0]] == ENDPOINT) | (kind[e[:, 1]] == ENDPOINT))
+        spur &= path_lengths_px(raw.edge_paths) < min_length
+        lonely = np.setdiff1d(np.flatnonzero(kind == ENDPOINT), e.ravel())
+        if not spur.any() and not len(lonely):
+            break
+        junc = pg.degree >= 3
+        drop = [x[~junc[x]] for x, s in zip(raw.edge_pixels, spur) if s]
+        drop.append(np.flatnonzero(np.isin(raw.node_pixels, lonely)))
+        alive = np.ones(len(pg.flat), bool)
+        alive[np.concatenate(drop)] = False
+        touched = np.zeros(len(pg.flat), bool)  # junction pixels next to a removed spur
+        nb = pg.raw_nbr[~alive]
+        touched[nb[nb >= 0]] = True
+        touched &= junc & alive
+        pg = pixel_graph(flat=pg.flat[alive], shape=shape)
+        touched = touched[alive]
+        # Strip the stubs a removed spur leaves on its junction blob (a junction pixel now of degree <= 1).
+        while True:
+            stub = touched & (pg.degree <= 1)
+            if not stub.any():
+                break
+            touched = touched[~stub]
+            pg = pixel_graph(flat=pg.flat[~stub], shape=shape)
+    else:
+        raw = trace_graph(pg)
+    out = np.zeros(shape, bool)
+    out.ravel()[pg.flat] = True
+    return out, raw, pg

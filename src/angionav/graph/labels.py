@@ -1,0 +1,210 @@
+"""Supervision for a vessel graph from what is really known: the phantom's 3D truth or ARCADE's SYNTAX segments.
+
+Node types: 0 endpoint, 1 bifurcation, 2 crossing, 3 other (a junction that is neither, e.g. where the
+mask merges a vessel with clutter, and loop anchors). A transition (group, edge_a, edge_b) is 1 when a
+route may pass from edge_a to edge_b there: one vessel (or segment) continues, or the two are parent and
+child at a true bifurcation; 0 when the pair switches vessels (a projection crossing, or two siblings).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from angionav.data.phantom.types import PhantomSample
+from angionav.graph.build import transition_pairs
+from angionav.graph.features import radius_at
+from angionav.graph.types import ENDPOINT, VesselGraph
+
+ENDPOINT_TYPE, BIFURCATION_TYPE, CROSSING_TYPE, OTHER_TYPE = 0, 1, 2, 3
+_END_TRIM = 3  # pixels at each end of an edge that sit inside the junction's blob, ignored for the vote
+
+
+@dataclass
+class GraphLabels:
+    """Labels aligned with a VesselGraph.
+
+    Attributes:
+        edge_vessel: (E,) int vessel id (phantom) or YOLO segment class (ARCADE) covering most pixels, -1 none.
+        edge_valid: (E,) int {0, 1}: 1 if the edge lies on a real vessel, 0 for a spurious piece.
+        edge_is_bridge: (E,) bool: a cluster bridge shared by two vessels (valid, but of no single vessel).
+        node_type: (N,) int, see module docstring.
+        transitions: (T, 3) int rows (group, edge_a, edge_b) as ``transition_pairs``.
+        transition_label: (T,) int {0, 1}.
+    """
+
+    edge_vessel: np.ndarray
+    edge_valid: np.ndarray
+    edge_is_bridge: np.ndarray
+    node_type: np.ndarray
+    transitions: np.ndarray
+    transition_label: np.ndarray
+
+
+def _vote_pixels(path: np.ndarray) -> np.ndarray:
+    """The pixels of an edge that vote for its vessel: all but the ends when the edge is long enough."""
+    return path[_END_TRIM:-_END_TRIM] if len(path) > 4 * _END_TRIM else path
+
+
+def _edge_cover(graph: VesselGraph, pixel_cover) -> tuple[np.ndarray, np.ndarray]:
+    """Per edge: (V,) fraction of its voting pixels covered by each vessel, and fraction covered by any.
+
+    ``pixel_cover(rc)`` maps (K, 2) pixels to a (K, V) bool coverage matrix.
+    """
+    frac, any_frac = [], []
+    for path in graph.edge_paths:
+        cover = pixel_cover(_vote_pixels(path))
+        frac.append(cover.mean(0))
+        any_frac.append(cover.any(1).mean())
+    return np.asarray(frac).reshape(graph.num_edges, -1), np.asarray(any_frac, dtype=float)
+
+
+def _majority(frac: np.ndarray) -> np.ndarray:
+    """(E,) index of the best-covering vessel, -1 where nothing covers the edge."""
+    if frac.shape[1] == 0:
+        return np.full(len(frac), -1)
+    best = frac.argmax(1)
+    return np.where(frac.max(1) > 0, best, -1)
+
+
+def _group_pixels(graph: VesselGraph, g: int) -> np.ndarray:
+    """(K, 2) node pixels and bridge pixels of group ``g``."""
+    grp = graph.groups[g]
+    parts = [graph.node_rc[grp.nodes]] + [graph.edge_paths[e] for e in grp.internal_edges]
+    return np.concatenate(parts).astype(float)
+
+
+def _group_radius_px(graph: VesselGraph, g: int) -> float:
+    """Largest vessel radius in pixels at the group's nodes (distance transform of the graph's mask)."""
+    return float(radius_at(graph.mask, graph.node_rc[graph.groups[g].nodes]).max())
+
+
+def _node_types_from_groups(graph: VesselGraph, group_type: np.ndarray) -> np.ndarray:
+    node_type = np.full(graph.num_nodes, OTHER_TYPE)
+    node_type[graph.node_kind == ENDPOINT] = ENDPOINT_TYPE
+    for g, grp in enumerate(graph.groups):
+        node_type[grp.nodes] = group_type[g]
+    return node_type
+
+
+def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0) -> GraphLabels:
+    """Labels from the phantom's ground truth.
+
+    A pixel belongs to every vessel whose projected centreline passes within that vessel's projected
+    radius + ``tol_px`` (cKDTree over all vessels' ``points_rc``; the sample's ``vessel_id`` map adds the
+    front vessel). A group is a crossing or a bifurcation when a true one lies within ``tol_px`` + the
+    local vessel radius of its node or bridge pixels (a crossing wins over a bifurcation); a group with
+    neither is typed from its branches' vessels.
+    """
+    vessels = sample.vessels
+    n_v = len(vessels)
+    pts = np.concatenate([v.points_rc for v in vessels]) if vessels else np.zeros((0, 2))
+    owner = np.concatenate([np.full(len(v.points_rc), v.id) for v in vessels]) if vessels else np.zeros(0, int)
+    reach = np.concatenate([v.radius_px for v in vessels]) + tol_px if vessels else np.zeros(0)
+    tree = cKDTree(pts) if len(pts) else None
+    max_reach = float(reach.max()) if len(reach) else 0.0
+    id_map = sample.vessel_id
+
+    def pixel_cover(rc: np.ndarray) -> np.ndarray:
+        cover = np.zeros((len(rc), n_v), dtype=bool)
+        if tree is None or len(rc) == 0:
+            return cover
+        k = min(16, len(pts))
+        dist, idx = tree.query(rc.astype(float), k=k, distance_upper_bound=max_reach)
+        dist, idx = dist.reshape(len(rc), k), idx.reshape(len(rc), k)
+        hit = np.isfinite(dist)
+        hit[hit] &= dist[hit] <= reach[idx[hit]]
+        rows = np.nonzero(hit)[0]
+        cover[rows, owner[idx[hit]]] = True
+        front = id_map[rc[:, 0], rc[:, 1]]
+        cover[np.flatnonzero(front >= 0), front[front >= 0]] = True
+        return cover
+
+    frac, any_frac = _edge_cover(graph, pixel_cover)
+    edge_vessel = _majority(frac)
+    edge_valid = (any_frac >= 0.5).astype(np.int64)
+    internal = np.zeros(graph.num_edges, dtype=bool)
+    for grp in graph.groups:
+        internal[[e for e in grp.internal_edges if graph.edges[e, 0] != graph.edges[e, 1]]] = True
+    edge_is_bridge = internal & ((frac >= 0.5).sum(1) >= 2) if n_v else np.zeros(graph.num_edges, bool)
+
+    parent = {v.id: v.parent for v in vessels}
+    cross_rc = np.array([c.rc for c in sample.crossings], dtype=float).reshape(-1, 2)
+    bif_rc = np.array([b.rc for b in sample.bifurcations], dtype=float).reshape(-1, 2)
+    bif_pairs = [(b.parent, b.child) for b in sample.bifurcations]
+    transitions = transition_pairs(graph)
+    group_type = np.full(len(graph.groups), OTHER_TYPE)
+    group_bifs: list[set[tuple[int, int]]] = []
+    for g, grp in enumerate(graph.groups):
+        gp = cKDTree(_group_pixels(graph, g))
+        tol = tol_px + _group_radius_px(graph, g)
+        near_cross = len(cross_rc) and np.isfinite(gp.query(cross_rc, distance_upper_bound=tol)[0]).any()
+        near_bif = np.isfinite(gp.query(bif_rc, distance_upper_bound=tol)[0]) if len(bif_rc) else np.zeros(0, bool)
+        group_bifs.append({bif_pairs[i] for i in np.flatnonzero(near_bif)})
+        ext = {int(v) for v in edge_vessel[grp.external_edges] if v >= 0}
+        related = any(parent.get(a) == b for a in ext for b in ext)
+        unrelated = any(a != b and parent.get(a) != b and parent.get(b) != a for a in ext for b in ext)
+        if near_cross or (not near_bif.any() and unrelated and not related):
+            group_type[g] = CROSSING_TYPE
+        elif near_bif.any() or related:
+            group_type[g] = BIFURCATION_TYPE
+    labels = np.zeros(len(transitions), dtype=np.int64)
+    for t, (g, a, b) in enumerate(transitions):
+        va, vb = int(edge_vessel[a]), int(edge_vessel[b])
+        if va < 0 or vb < 0:
+            continue
+        labels[t] = int(va == vb or (va, vb) in group_bifs[g] or (vb, va) in group_bifs[g])
+    return GraphLabels(edge_vessel, edge_valid, edge_is_bridge, _node_types_from_groups(graph, group_type),
+                       transitions, labels)
+
+
+def label_arcade(
+    graph: VesselGraph,
+    segment_map: np.ndarray,
+    names: tuple[str, ...] | list[str],
+    parents: dict[str, tuple[str, ...]],
+) -> GraphLabels:
+    """Labels from ARCADE's SYNTAX segment map ((H, W) int, -1 background, else class index into ``names``).
+
+    Each edge takes the segment covering most of its pixels. A transition is 1 when both sides are the
+    same segment or parent and child in the SYNTAX tree (``parents``: name -> possible parent names).
+    A group is a crossing when two unrelated segments each pass through it (each on two of its branches),
+    a bifurcation when its branches hold a parent and child, else other. ARCADE has no crossing truth, so
+    a bridge is the internal edge of a group typed as a crossing.
+    """
+    n_seg = len(names)
+
+    def pixel_cover(rc: np.ndarray) -> np.ndarray:
+        seg = segment_map[rc[:, 0], rc[:, 1]]
+        cover = np.zeros((len(rc), n_seg), dtype=bool)
+        ok = (seg >= 0) & (seg < n_seg)
+        cover[np.flatnonzero(ok), seg[ok]] = True
+        return cover
+
+    frac, any_frac = _edge_cover(graph, pixel_cover)
+    edge_vessel = _majority(frac)
+    edge_valid = (any_frac >= 0.5).astype(np.int64)
+
+    def related(a: int, b: int) -> bool:
+        return a == b or names[a] in parents.get(names[b], ()) or names[b] in parents.get(names[a], ())
+
+    group_type = np.full(len(graph.groups), OTHER_TYPE)
+    bridge = np.zeros(graph.num_edges, dtype=bool)
+    for g, grp in enumerate(graph.groups):
+        segs = [int(s) for s in edge_vessel[grp.external_edges] if s >= 0]
+        through = [s for s in set(segs) if segs.count(s) >= 2]
+        if any(not related(a, b) for a in through for b in through):
+            group_type[g] = CROSSING_TYPE
+            bridge[[e for e in grp.internal_edges if graph.edges[e, 0] != graph.edges[e, 1]]] = True
+        elif any(a != b and related(a, b) for a in segs for b in segs):
+            group_type[g] = BIFURCATION_TYPE
+    transitions = transition_pairs(graph)
+    labels = np.array([int(edge_vessel[a] >= 0 and edge_vessel[b] >= 0 and related(edge_vessel[a], edge_vessel[b]))
+                       for _, a, b in transitions], dtype=np.int64)
+    return GraphLabels(edge_vessel, edge_valid, bridge, _node_types_from_groups(graph, group_type),
+                       transitions, labels)
+
+
+__all__ = ["GraphLabels", "label_phantom", "label_arcade", "ENDPOINT_TYPE", "BIFURCATION_TYPE",
+           "CROSSING_TYPE", "OTHER_TYPE"]
