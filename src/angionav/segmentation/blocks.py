@@ -82,15 +82,18 @@ class SimAM(nn.Module):
 
     def inverse_energy(self, x: Tensor) -> Tensor:
         """1 / e_t for every neuron, shape (B, C, H, W)."""
-        n = x.shape[-2] * x.shape[-1] - 1
-        if n < 1:
+        if x.shape[-2] * x.shape[-1] < 2:
             raise ValueError(f"SimAM needs at least 2 pixels per channel, got spatial size {tuple(x.shape[-2:])}")
-        sq_dev = (x - x.mean(dim=(2, 3), keepdim=True)).pow(2)
-        variance = sq_dev.sum(dim=(2, 3), keepdim=True) / n
-        return sq_dev / (4 * (variance + self.e_lambda)) + 0.5
+        n = x.shape[-2] * x.shape[-1] - 1
+        deviation = x - x.mean(dim=(2, 3), keepdim=True)
+        variance = torch.linalg.vector_norm(deviation, dim=(2, 3), keepdim=True).square() / n
+        # 1/e = d^2 + 1/2 with d = (t - mu) / (2 sqrt(sigma^2 + lambda)): fewer full-size passes than the
+        # literal formula (and than torch.var_mean, slow on CPU), which matters at 512 x 512
+        d = deviation * torch.rsqrt(4 * (variance + self.e_lambda))
+        return torch.addcmul(x.new_tensor(0.5), d, d)
 
     def forward(self, x: Tensor) -> Tensor:
-        return x * torch.sigmoid(self.inverse_energy(x))
+        return x * torch.sigmoid_(self.inverse_energy(x))
 
 
 class SqueezeExcitation(nn.Module):
