@@ -94,8 +94,9 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
     A pixel belongs to every vessel whose projected centreline passes within that vessel's projected
     radius + ``tol_px`` (cKDTree over all vessels' ``points_rc``; the sample's ``vessel_id`` map adds the
     front vessel). A group is a crossing or a bifurcation when a true one lies within ``tol_px`` + the
-    local vessel radius of its node or bridge pixels (a crossing wins over a bifurcation); a group with
-    neither is typed from its branches' vessels.
+    local vessel radius of its node or bridge pixels and both its vessels are on the group's branches (the
+    nearer wins); a group with neither is a bifurcation if its branches hold a parent and child, else
+    other (tubes that touch in 3D, or one vessel's kink).
     """
     vessels = sample.vessels
     n_v = len(vessels)
@@ -130,25 +131,31 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
     edge_is_bridge = internal & ((frac >= 0.5).sum(1) >= 2) if n_v else np.zeros(graph.num_edges, bool)
 
     parent = {v.id: v.parent for v in vessels}
-    cross_rc = np.array([c.rc for c in sample.crossings], dtype=float).reshape(-1, 2)
-    bif_rc = np.array([b.rc for b in sample.bifurcations], dtype=float).reshape(-1, 2)
-    bif_pairs = [(b.parent, b.child) for b in sample.bifurcations]
+    crossings = [(np.asarray(c.rc, float), {c.a, c.b}) for c in sample.crossings]
+    bifs = [(np.asarray(x.rc, float), (x.parent, x.child)) for x in sample.bifurcations]
     transitions = transition_pairs(graph)
     group_type = np.full(len(graph.groups), OTHER_TYPE)
     group_bifs: list[set[tuple[int, int]]] = []
     for g, grp in enumerate(graph.groups):
         gp = cKDTree(_group_pixels(graph, g))
         tol = tol_px + _group_radius_px(graph, g)
-        near_cross = len(cross_rc) and np.isfinite(gp.query(cross_rc, distance_upper_bound=tol)[0]).any()
-        near_bif = np.isfinite(gp.query(bif_rc, distance_upper_bound=tol)[0]) if len(bif_rc) else np.zeros(0, bool)
-        group_bifs.append({bif_pairs[i] for i in np.flatnonzero(near_bif)})
-        ext = {int(v) for v in edge_vessel[grp.external_edges] if v >= 0}
-        related = any(parent.get(a) == b for a in ext for b in ext)
-        unrelated = any(a != b and parent.get(a) != b and parent.get(b) != a for a in ext for b in ext)
-        if near_cross or (not near_bif.any() and unrelated and not related):
+        # Vessels present on the group's branches (a minority share counts: a branch may start in a blob).
+        present = {int(v) for v in np.flatnonzero((frac[grp.external_edges] >= 0.3).any(0))} if n_v else set()
+        present |= {int(v) for v in edge_vessel[grp.external_edges] if v >= 0}
+        d_cross = [gp.query(rc)[0] for rc, pair in crossings if pair <= present]
+        near_bifs = [(gp.query(rc)[0], pair) for rc, pair in bifs if set(pair) <= present]
+        near_bifs = [(d, pair) for d, pair in near_bifs if d <= tol]
+        group_bifs.append({pair for _, pair in near_bifs})
+        best_cross = min(d_cross, default=np.inf)
+        best_bif = min((d for d, _ in near_bifs), default=np.inf)
+        if best_cross <= tol and best_cross <= best_bif:
             group_type[g] = CROSSING_TYPE
-        elif near_bif.any() or related:
+        elif best_bif <= tol:
             group_type[g] = BIFURCATION_TYPE
+        else:  # no true event nearby: judge by the vessels on the branches
+            ext = {int(v) for v in edge_vessel[grp.external_edges] if v >= 0}
+            if any(parent.get(x) == y for x in ext for y in ext):
+                group_type[g] = BIFURCATION_TYPE
     labels = np.zeros(len(transitions), dtype=np.int64)
     for t, (g, a, b) in enumerate(transitions):
         va, vb = int(edge_vessel[a]), int(edge_vessel[b])
