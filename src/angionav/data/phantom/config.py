@@ -45,7 +45,7 @@ class PhantomConfig:
     """
 
     size: int = 512
-    detector_size_mm: float = 200.0
+    detector_size_mm: float = 170.0
     source_detector_mm: float = 1100.0
     source_isocentre_mm: float = 750.0
     primary_angle_deg: tuple[float, float] = (-40.0, 55.0)
@@ -109,7 +109,7 @@ class PhantomConfig:
     def image_params(self) -> dict[str, float]:
         """Contrast, noise, blur and texture after applying ``difficulty`` and explicit overrides."""
         presets = {  # at difficulty 0, 0.5 and 1
-            "contrast_per_mm": (0.18, 0.13, 0.09),
+            "contrast_per_mm": (0.16, 0.11, 0.08),
             "noise_poisson": (2e-4, 6e-4, 1.5e-3),
             "noise_gaussian": (0.006, 0.012, 0.02),
             "blur_sigma_px": (0.6, 0.8, 1.1),

@@ -14,7 +14,7 @@ from angionav.data.phantom.trees import left_tree, right_tree
 from angionav.data.phantom.truth import bifurcations, find_crossings, true_routes
 from angionav.data.phantom.types import PhantomSample, Vessel
 
-ROOT_RADIUS_MM = {"left": (1.8, 2.2), "right": (1.6, 2.0)}
+ROOT_RADIUS_MM = {"left": (1.7, 2.1), "right": (1.6, 1.95)}
 CATHETER_RADIUS_MM = 1.0  # 6 F
 CATHETER_CONTRAST = 0.8  # contrast-filled lumen seen through the catheter wall, relative to a vessel
 

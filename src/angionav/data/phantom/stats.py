@@ -1,0 +1,113 @@
+"""Phantom statistics for ``data/README.md``: crossings per image, routes through crossings, realism vs ARCADE.
+
+    python -m angionav.data.phantom.stats --num 200 --arcade ../shared/data/arcade --out experiments/results
+
+writes ``phantom_crossings.csv`` (one row per image) and ``phantom_realism.csv`` (phantom vs ARCADE val).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any, Mapping
+
+import cv2
+import numpy as np
+
+from angionav.data.phantom.config import PhantomConfig, as_config
+from angionav.data.phantom.generate import generate_phantom
+from angionav.data.phantom.realism import summarise, yolo_polygon_mask
+
+
+def crossing_rows(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any] | None = None) -> list[dict]:
+    """One dict per image: tree, C-arm angles, crossings, routes and routes that pass a crossing."""
+    cfg = as_config(config)
+    rows = []
+    for seed in seeds:
+        s = generate_phantom(seed, cfg)
+        rows.append({
+            "seed": seed, "tree": s.geometry["tree"], "primary_deg": round(s.geometry["primary_deg"], 1),
+            "secondary_deg": round(s.geometry["secondary_deg"], 1), "vessels": len(s.vessels),
+            "bifurcations": len(s.bifurcations), "crossings": len(s.crossings),
+            "routes": len(s.routes), "routes_through_crossing": sum(bool(r.crossings) for r in s.routes),
+            "median_depth_separation_mm": float(np.median([c.depth_separation_mm for c in s.crossings]))
+            if s.crossings else float("nan"),
+            "vessel_fraction": float(s.mask.mean()),
+        })
+    return rows
+
+
+def crossing_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Mean / median crossings per image, share of images with one or more, share of routes through one."""
+    crossings = np.array([r["crossings"] for r in rows])
+    out = {"images": len(rows), "crossings_mean": float(crossings.mean()),
+           "crossings_median": float(np.median(crossings)), "images_with_crossing": float((crossings > 0).mean()),
+           "routes_through_crossing": float(sum(r["routes_through_crossing"] for r in rows)
+                                            / max(sum(r["routes"] for r in rows), 1))}
+    for tree in ("left", "right"):
+        sub = [r for r in rows if r["tree"] == tree]
+        if sub:
+            out[f"{tree}_images"] = len(sub)
+            out[f"{tree}_crossings_mean"] = float(np.mean([r["crossings"] for r in sub]))
+            out[f"{tree}_routes_through_crossing"] = float(
+                sum(r["routes_through_crossing"] for r in sub) / max(sum(r["routes"] for r in sub), 1))
+    return out
+
+
+def arcade_images(root: str | Path, split: str = "val", limit: int | None = None
+                  ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """ARCADE SYNTAX images (float32 [0, 1]) and union-of-polygon masks; empty lists if the folder is absent."""
+    folder = Path(root) / "syntax" / split
+    images, masks = [], []
+    paths = sorted((folder / "images").glob("*.png"), key=lambda p: int(p.stem)) if folder.exists() else []
+    for path in paths[:limit]:
+        image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        label = folder / "labels" / f"{path.stem}.txt"
+        if image is None or not label.exists():
+            continue
+        images.append(image.astype(np.float32) / 255.0)
+        masks.append(yolo_polygon_mask(label, image.shape))
+    return images, masks
+
+
+def realism_rows(num: int, arcade_root: str | Path | None, config: PhantomConfig | None = None) -> list[dict]:
+    """Vessel fraction, width percentiles and contrast for ``num`` phantoms and (if found) ARCADE val."""
+    cfg = as_config(config)
+    samples = [generate_phantom(seed, cfg) for seed in range(num)]
+    rows = [{"source": f"phantom (difficulty {cfg.difficulty:g})",
+             **summarise([s.image for s in samples], [s.mask for s in samples])}]
+    if arcade_root is not None:
+        images, masks = arcade_images(arcade_root, "val")
+        if images:
+            rows.append({"source": "ARCADE syntax val", **summarise(images, masks)})
+    return rows
+
+
+def _write(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Compute both tables, write CSVs, print the summaries."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--num", type=int, default=200)
+    parser.add_argument("--arcade", default=None, help="ARCADE root (with syntax/val); omitted: phantom only")
+    parser.add_argument("--out", type=Path, default=Path("experiments/results"))
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = crossing_rows(range(args.num))
+    _write(rows, args.out / "phantom_crossings.csv")
+    print(crossing_summary(rows))
+    realism = realism_rows(args.num, args.arcade)
+    _write(realism, args.out / "phantom_realism.csv")
+    for row in realism:
+        print(row)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
