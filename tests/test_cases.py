@@ -62,7 +62,11 @@ def test_phantom_cases_follow_the_phantom_truth():
         assert case.route_labels == route.vessels
         assert [i for i, c in enumerate(case.crossings) if c.on_route] == route.crossings
         np.testing.assert_allclose(case.source_rc, route.path_rc[0])
-        np.testing.assert_allclose(case.true_route_rc, route.path_rc, atol=0.01)
+        # The stored route is a simplified polyline within 0.25 px of the phantom's.
+        from angionav.planning.metrics import densify
+        from scipy.spatial import cKDTree
+        gap, _ = cKDTree(densify(case.true_route_rc, 0.05)).query(route.path_rc)
+        assert gap.max() <= 0.26 and len(case.true_route_rc) < len(route.path_rc)
     inputs = load_inputs(cases[0])
     np.testing.assert_array_equal(inputs.mask, sample.mask)
     # Label map: inside the mask only; on a vessel's own centreline pixel it names that vessel.

@@ -22,6 +22,15 @@ from angionav.planning.metrics import CaseCrossing, densify, path_labels
 
 TEST_SEED_START = 100000
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
+ROUTE_SIMPLIFY_PX = 0.25
+"""True routes are stored as polylines simplified to within this many pixels (Douglas-Peucker)."""
+
+
+def simplify(polyline_rc: np.ndarray) -> np.ndarray:
+    """(K, 2) polyline with collinear runs merged, within ROUTE_SIMPLIFY_PX of the original, rounded to 0.01 px."""
+    from skimage.measure import approximate_polygon
+
+    return np.round(approximate_polygon(np.asarray(polyline_rc, dtype=np.float64), ROUTE_SIMPLIFY_PX), 2)
 
 
 def phantom_label_map(sample) -> np.ndarray:
@@ -76,7 +85,7 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
                                       on_route=i in route.crossings) for i, c in enumerate(s.crossings)]
             cases.append(Case(
                 id=f"phantom-{seed}-{r}", image=f"phantom:{seed}", source_rc=tuple(map(float, route.path_rc[0])),
-                target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=np.round(route.path_rc, 2),
+                target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc),
                 crossings=crossings, route_labels=list(route.vessels), related=related,
                 spacing=tuple(s.spacing), dataset="phantom",
                 meta={"phantom_config": config} if config else {}))
@@ -186,7 +195,33 @@ def arcade_cases(root, split: str = "val", names: list[str] | None = None, **gra
                                                    on_route=bool(near and (pair[0] in chain or pair[1] in chain))))
             cases.append(Case(
                 id=f"arcade-{split}-{name}-{syntax_names[chain[-1]]}", image=f"arcade:{split}/{name}",
-                source_rc=tuple(map(float, src)), target_rc=tuple(map(float, tgt)), true_route_rc=true.astype(float),
+                source_rc=tuple(map(float, src)), target_rc=tuple(map(float, tgt)), true_route_rc=simplify(true),
                 crossings=case_crossings, route_labels=chain, related=related, dataset="arcade",
                 meta={"chain": [syntax_names[c] for c in chain]}))
     return cases
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m angionav.planning.case_generation phantom|arcade OUT.jsonl [...]``: write a case file."""
+    import argparse
+
+    from angionav.planning.cases import write_cases
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("source", choices=("phantom", "arcade"))
+    parser.add_argument("out")
+    parser.add_argument("--min-cases", type=int, default=300, help="phantom: apparent-crossing cases to reach")
+    parser.add_argument("--first-seed", type=int, default=TEST_SEED_START)
+    parser.add_argument("--arcade-root", default="../shared/data/arcade")
+    parser.add_argument("--split", default="val")
+    args = parser.parse_args(argv)
+    if args.source == "phantom":
+        cases = phantom_cases(range(args.first_seed, args.first_seed + 100 * args.min_cases), min_cases=args.min_cases)
+    else:
+        cases = arcade_cases(args.arcade_root, args.split)
+    path = write_cases(args.out, cases)
+    print(f"{len(cases)} cases ({sum(c.is_crossing_case for c in cases)} apparent-crossing) -> {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -84,3 +84,57 @@ def as_reasoning_data(data, graph: VesselGraph | None = None) -> ReasoningData:
     if graph is not None and getattr(data, "transition_attr", None) is None and trans is not None:
         out.transition_attr = torch.from_numpy(transition_attr(graph, trans.cpu().numpy()))
     return out
+
+
+def from_vessel_graph(graph: VesselGraph, labels=None, patch_features: np.ndarray | None = None,
+                      patch_names: list[str] | None = None) -> ReasoningData:
+    """ReasoningData straight from a VesselGraph (and optional GraphLabels / (N, P) patch embeddings).
+
+    x = the graph's node features (``NODE_FEATURE_NAMES`` order) then the patch columns; ``feature_names``
+    lists them. Labels: edge_y = edge_valid, node_y = node_type, transition_y = transition_label.
+    """
+    from angionav.graph.build import NODE_FEATURE_NAMES, transition_pairs
+
+    names = [n for n in NODE_FEATURE_NAMES if n in graph.node_features]
+    cols = [np.asarray(graph.node_features[n], dtype=np.float32) for n in names]
+    x = np.stack(cols, axis=1) if cols else np.zeros((graph.num_nodes, 0), np.float32)
+    if patch_features is not None:
+        patch_names = patch_names or [f"patch_{k}" for k in range(patch_features.shape[1])]
+        x = np.concatenate([x, np.asarray(patch_features, np.float32)], axis=1)
+        names = names + list(patch_names)
+    edges = torch.as_tensor(graph.edges, dtype=torch.long).reshape(-1, 2)
+    trans = transition_pairs(graph)
+    ng = torch.full((graph.num_nodes,), -1, dtype=torch.long)
+    for g, grp in enumerate(graph.groups):
+        ng[grp.nodes] = g
+    members = torch.nonzero(ng >= 0).flatten()
+    data = ReasoningData(
+        x=torch.from_numpy(x), pos=torch.as_tensor(graph.node_rc, dtype=torch.float32),
+        edge_index=torch.cat([edges.T, edges.flip(1).T], dim=1),
+        edge_id=torch.arange(graph.num_edges).repeat(2),
+        transitions=torch.as_tensor(trans, dtype=torch.long).reshape(-1, 3),
+        transition_attr=torch.from_numpy(transition_attr(graph, trans)),
+        group_node=torch.stack([ng[members], members]),
+        num_groups=len(graph.groups), num_undirected_edges=graph.num_edges, num_nodes=graph.num_nodes)
+    data.feature_names = names
+    if labels is not None:
+        data.edge_y = torch.as_tensor(labels.edge_valid, dtype=torch.float32)
+        data.node_y = torch.as_tensor(labels.node_type, dtype=torch.long)
+        data.transition_y = torch.as_tensor(labels.transition_label, dtype=torch.float32)
+    return data
+
+
+def select_features(data: ReasoningData, use_geometry: bool = True, use_patches: bool = True) -> ReasoningData:
+    """Keep the geometry columns and/or the patch columns (names starting with ``patch``) of ``data.x``."""
+    if not (use_geometry or use_patches):
+        raise ValueError("at least one feature group (geometry or patches) must be on")
+    names = list(data.feature_names)
+    keep = [k for k, n in enumerate(names) if (n.startswith("patch") and use_patches)
+            or (not n.startswith("patch") and use_geometry)]
+    if not keep:
+        raise ValueError(f"no node features left: use_geometry={use_geometry}, use_patches={use_patches}, "
+                         f"columns {names}")
+    out = data.clone()
+    out.x = data.x[:, keep]
+    out.feature_names = [names[k] for k in keep]
+    return out

@@ -1,0 +1,68 @@
+"""python train.py task=graph: config composition, feature groups, GCN variant, and a fast_dev_run fit."""
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+import angionav.config  # noqa: F401
+from angionav.reasoning.datamodule import GraphDataModule
+from angionav.train import run
+from conftest import REPO
+
+TINY = ["data.num_samples.train=2", "data.num_samples.val=1", "data.batch_size=2", "model.hidden=8",
+        "trainer.enable_progress_bar=false", "num_threads=1"]
+
+
+def cfg_for(tmp_path, overrides):
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return compose("train", overrides=["task=graph", *TINY, f"run_dir={tmp_path}", *overrides])
+
+
+def test_task_graph_composes_the_gat_on_phantom_graphs(tmp_path):
+    cfg = cfg_for(tmp_path, [])
+    assert cfg.model._target_ == "angionav.reasoning.gat.GATReasoner" and cfg.model.conv == "gat"
+    assert cfg.model.negative_slope == 0.2 and cfg.data.source == "phantom"
+    assert cfg.module._target_ == "angionav.reasoning.module.GraphReasoningModule"
+    assert cfg.monitor == "val/transition_acc" and cfg.monitor_mode == "max"
+    assert cfg.data.features == {"use_geometry": True, "use_patches": True}
+
+
+@pytest.mark.parametrize("features,expected", [("no_patches", (True, False)), ("no_geometry", (False, True))])
+def test_feature_groups_reach_the_datamodule(tmp_path, features, expected):
+    cfg = cfg_for(tmp_path, [f"features={features}"])
+    dm = instantiate(cfg.data)
+    assert (dm.features["use_geometry"], dm.features["use_patches"]) == expected
+
+
+def test_fast_dev_run_fits_the_gat(tmp_path):
+    metrics = run(cfg_for(tmp_path, ["trainer.fast_dev_run=true", "features=no_patches"]))
+    assert torch.isfinite(torch.tensor(metrics["val/loss"]))
+    assert 0.0 <= metrics["val/transition_acc"] <= 1.0 and 0.0 <= metrics["val/node_type_acc"] <= 1.0
+
+
+def test_gcn_variant_composes_and_runs(tmp_path):
+    cfg = cfg_for(tmp_path, ["model=gcn", "trainer.fast_dev_run=true", "features=no_patches"])
+    assert cfg.model.conv == "gcn"
+    metrics = run(cfg)
+    assert torch.isfinite(torch.tensor(metrics["val/loss"]))
+
+
+def test_phantom_graphs_are_labelled_and_never_use_evaluation_seeds():
+    dm = GraphDataModule(num_samples={"train": 1, "val": 1}, seeds={"train": 7, "val": 50000},
+                         features={"use_geometry": True, "use_patches": False})
+    dm.setup()
+    data = dm.datasets["train"][0]
+    n_und = int(data.num_undirected_edges)
+    assert data.edge_y.shape == (n_und,) and data.transition_y.shape == (data.transitions.shape[0],)
+    assert data.x.shape == (data.num_nodes, len(data.feature_names)) and data.transition_attr.shape[1] == 2
+    assert set(data.node_y.tolist()) <= {0, 1, 2, 3}
+    with pytest.raises(ValueError, match="reach the evaluation seeds"):
+        GraphDataModule(num_samples={"train": 10, "val": 1}, seeds={"train": 99995, "val": 0})
+
+
+def test_patch_only_features_without_patches_is_a_clear_error():
+    dm = GraphDataModule(num_samples={"train": 1, "val": 1}, features={"use_geometry": False, "use_patches": True})
+    with pytest.raises(ValueError, match="only patch embeddings"):
+        dm.setup()
