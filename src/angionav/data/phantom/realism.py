@@ -6,6 +6,7 @@ vessels and a ring of background around them.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -52,14 +53,22 @@ def vessel_contrast(image: np.ndarray, mask: np.ndarray, inner_px: int = 3, oute
     return (bg - float(np.mean(image[mask]))) / max(bg, 1e-6)
 
 
-def summarise(images: list[np.ndarray], masks: list[np.ndarray]) -> dict[str, float]:
-    """Mean vessel fraction, width percentiles (px) and mean contrast over a set of images in [0, 1]."""
-    widths = np.concatenate([vessel_widths_px(m) for m in masks])
+def summarise(pairs: Iterable[tuple[np.ndarray, np.ndarray]]) -> dict[str, float]:
+    """Mean vessel fraction, width percentiles (px) and mean contrast over (image in [0, 1], mask) pairs.
+
+    ``pairs`` may be a generator: one image at a time is held in memory.
+    """
+    fractions, widths, contrasts = [], [], []
+    for image, mask in pairs:
+        fractions.append(vessel_fraction(mask))
+        widths.append(vessel_widths_px(mask))
+        contrasts.append(vessel_contrast(image, mask))
+    all_widths = np.concatenate(widths)
     return {
-        "images": len(images),
-        "vessel_fraction": float(np.mean([vessel_fraction(m) for m in masks])),
-        "width_p10_px": float(np.percentile(widths, 10)),
-        "width_median_px": float(np.median(widths)),
-        "width_p90_px": float(np.percentile(widths, 90)),
-        "contrast": float(np.nanmean([vessel_contrast(i, m) for i, m in zip(images, masks)])),
+        "images": len(fractions),
+        "vessel_fraction": float(np.mean(fractions)),
+        "width_p10_px": float(np.percentile(all_widths, 10)),
+        "width_median_px": float(np.median(all_widths)),
+        "width_p90_px": float(np.percentile(all_widths, 90)),
+        "contrast": float(np.nanmean(contrasts)),
     }

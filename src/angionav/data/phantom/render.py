@@ -144,7 +144,7 @@ def background(rng: np.random.Generator, size: int, texture: float, heart_rc: np
         y0, tilt, curve = rng.uniform(0, low), rng.uniform(-0.4, 0.4), rng.uniform(-0.01, 0.01)
         centre = y0 + tilt * cols + curve * (cols - low / 2) ** 2
         base += rng.uniform(0.01, 0.03) * np.exp(-((rows - centre) / rng.uniform(1.0, 2.0)) ** 2)
-    for cells, weight in ((4, 0.5), (10, 0.3), (28, 0.15)):
+    for cells, weight in ((3, 0.6), (8, 0.25), (24, 0.08)):
         base += texture * weight * _smooth_field(rng, low, cells)
     image = cv2.resize(base, (size, size), interpolation=cv2.INTER_CUBIC)
     fine = rng.standard_normal((size // 4, size // 4)).astype(np.float32)

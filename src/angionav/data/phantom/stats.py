@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -55,32 +55,34 @@ def crossing_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     return out
 
 
-def arcade_images(root: str | Path, split: str = "val", limit: int | None = None
-                  ) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """ARCADE SYNTAX images (float32 [0, 1]) and union-of-polygon masks; empty lists if the folder is absent."""
+def arcade_pairs(root: str | Path, split: str = "val", limit: int | None = None
+                 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """ARCADE SYNTAX (image float32 [0, 1], union-of-polygon mask) pairs, one at a time; none if absent."""
     folder = Path(root) / "syntax" / split
-    images, masks = [], []
     paths = sorted((folder / "images").glob("*.png"), key=lambda p: int(p.stem)) if folder.exists() else []
     for path in paths[:limit]:
         image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
         label = folder / "labels" / f"{path.stem}.txt"
-        if image is None or not label.exists():
-            continue
-        images.append(image.astype(np.float32) / 255.0)
-        masks.append(yolo_polygon_mask(label, image.shape))
-    return images, masks
+        if image is not None and label.exists():
+            yield image.astype(np.float32) / 255.0, yolo_polygon_mask(label, image.shape)
 
 
-def realism_rows(num: int, arcade_root: str | Path | None, config: PhantomConfig | None = None) -> list[dict]:
+def phantom_pairs(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any] | None = None
+                  ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(image, mask) of phantoms with the given seeds, one at a time."""
+    cfg = as_config(config)
+    for seed in seeds:
+        sample = generate_phantom(seed, cfg)
+        yield sample.image, sample.mask
+
+
+def realism_rows(num: int, arcade_root: str | Path | None, config: PhantomConfig | None = None,
+                 arcade_limit: int | None = None) -> list[dict]:
     """Vessel fraction, width percentiles and contrast for ``num`` phantoms and (if found) ARCADE val."""
     cfg = as_config(config)
-    samples = [generate_phantom(seed, cfg) for seed in range(num)]
-    rows = [{"source": f"phantom (difficulty {cfg.difficulty:g})",
-             **summarise([s.image for s in samples], [s.mask for s in samples])}]
-    if arcade_root is not None:
-        images, masks = arcade_images(arcade_root, "val")
-        if images:
-            rows.append({"source": "ARCADE syntax val", **summarise(images, masks)})
+    rows = [{"source": f"phantom (difficulty {cfg.difficulty:g})", **summarise(phantom_pairs(range(num), cfg))}]
+    if arcade_root is not None and (Path(arcade_root) / "syntax" / "val").exists():
+        rows.append({"source": "ARCADE syntax val", **summarise(arcade_pairs(arcade_root, "val", arcade_limit))})
     return rows
 
 
