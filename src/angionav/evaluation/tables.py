@@ -205,3 +205,25 @@ def tabular_cells(tex: str) -> list[list[str]]:
             raise ValueError(f"{len(cells)} cells for {ncols} columns: {line}")
         rows.append(cells)
     return rows
+
+
+RATE_HEADERS = {"method": "Method", "dataset": "Data", "masks": "Masks",
+                "disambiguation": "Disambiguation success (successes / cases)",
+                "arrival": "Target arrival (successes / cases)"}
+
+
+def write_rate_table(rows: Sequence[Row], name: str = "table3", out_dir: str | Path = "experiments/results",
+                     metrics: Sequence[str] = ("disambiguation", "arrival"),
+                     keys: Sequence[str] = ("method", "dataset", "masks"),
+                     headers: Mapping[str, str] | None = None) -> tuple[Path, Path]:
+    """Table III: rows of :func:`rate_row` (plus any ``dataset`` / ``masks`` fields) as CSV and LaTeX.
+
+    The LaTeX shows ``keys`` present in the rows, then each metric's ``k / n (rate%) [lo, hi]`` cell.
+    """
+    if not rows:
+        raise ValueError(f"table '{name}' has no rows")
+    columns = [k for k in keys if k in rows[0]] + [m for m in metrics if m in rows[0]]
+    caption = ("Successful cases / total cases (rate) with 95% Wilson intervals. "
+               + describe_constants(rows, {"commit": "commit"})).strip()
+    return write_table(rows, name, out_dir, columns=columns, headers={**RATE_HEADERS, **dict(headers or {})},
+                       caption=caption)

@@ -1,0 +1,28 @@
+# Evaluation entry config: rebuild each run from its own saved config, score one split, write a table.
+#   python evaluate.py table=table1 runs='runs/table1_cpu/*/*'
+#   python evaluate.py table=table2 runs='runs/table2_cpu/*/*'
+#   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
+#   python evaluate.py table=table3 table3.<arg>=...      (planners; see angionav.planning.table3)
+# Writes <out_dir>/<name or table>.csv and .tex (booktabs).
+runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
+table: table1              # table1 | table2 | sweep | table3
+name: null                 # output file stem; null: the table name
+split: val                 # val | test (a datamodule's test may be another split: ARCADE's is val)
+checkpoint: best           # best | last | a path to a .ckpt
+device: auto               # auto (cuda if available) | cpu | cuda; FPS is measured on it too
+max_images: null           # score only the first N images of the split
+data_override: {}          # merged into every run's data config, e.g. +data_override.root=../shared/data/arcade
+out_dir: experiments/results
+fps:
+  enabled: true
+  warmup: 3
+  repeats: 10
+  rounds: 3                # interleaved rounds over all models; each model keeps its median round
+  reference: unet          # run_name the FPS ratio is taken against
+table3: {}                 # keyword arguments of angionav.planning.table3.run_table3
+
+hydra:
+  run:
+    dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
+  job:
+    chdir: false

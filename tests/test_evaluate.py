@@ -1,0 +1,253 @@
+"""evaluate.py on real tiny training runs: discovery, reloading, agreement with training's val scores,
+tables I / II / sweep / III, FPS bookkeeping, and the one-line errors a user sees."""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from angionav.evaluation import entry
+from angionav.evaluation.runs import RunError, find_runs, load_run, logged_metrics, read_overrides
+from angionav.evaluation.segmentation_eval import evaluate_segmentation, write_segmentation_table
+from angionav.evaluation.speed import compare_fps, device_name, measure_fps
+from angionav.evaluation.tables import rate_row, tabular_cells
+from conftest import REPO
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
+TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",
+        "data.num_samples.val=2", "trainer.enable_progress_bar=false", "num_threads=1", "trainer.max_epochs=2"]
+FAST_FPS = ["fps.warmup=1", "fps.repeats=2", "fps.rounds=2", "device=cpu"]
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    """A Hydra multirun of a tiny U-Net and a tiny SCAR-UNet: <sweep>/<run_name>/seed0/<job number>."""
+    sweep_dir = tmp_path_factory.mktemp("runs") / "sweep"
+    done = subprocess.run([sys.executable, str(REPO / "train.py"), "-m", "model=unet,scarunet", *TINY,
+                           f"hydra.sweep.dir={sweep_dir}"], cwd=REPO, env=ENV, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return sweep_dir
+
+
+@pytest.fixture(scope="module")
+def rows(sweep):
+    return evaluate_segmentation(sweep, fps=False)
+
+
+def evaluate_cli(cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "evaluate.py"), *overrides, f"hydra.run.dir={cwd / 'hydra'}"],
+                          cwd=cwd, env=ENV, capture_output=True, text=True)
+
+
+def best_logged(run_dir: str | Path, key: str) -> float:
+    """``key`` at the validation where val/dice peaked first: the epoch best.ckpt was saved at."""
+    val = logged_metrics(run_dir).dropna(subset=["val/dice"]).reset_index(drop=True)
+    return float(val.loc[val["val/dice"].idxmax(), key])
+
+
+def test_find_runs_in_a_sweep_a_glob_and_a_run(sweep):
+    runs = find_runs(sweep)
+    assert [r.relative_to(sweep).parts[0] for r in runs] == ["scarunet", "unet"]
+    assert find_runs(str(sweep / "*" / "seed0" / "*")) == runs
+    assert find_runs([runs[1], runs[0], runs[1]]) == [runs[1], runs[0]]  # as given, duplicates dropped
+    assert read_overrides(runs[1])["model"] == "unet"
+
+
+def test_find_runs_errors(tmp_path):
+    with pytest.raises(RunError, match="no such run directory"):
+        find_runs(tmp_path / "missing")
+    with pytest.raises(RunError, match="no path matches the glob"):
+        find_runs(str(tmp_path / "nothing*"))
+    (tmp_path / "empty" / "checkpoints").mkdir(parents=True)  # checkpoints but no config: not a run
+    with pytest.raises(RunError, match="no run directories"):
+        find_runs(tmp_path / "empty")
+
+
+def test_load_run_restores_the_checkpoint_weights(sweep):
+    for run_dir in find_runs(sweep):
+        cfg, module = load_run(run_dir)
+        saved = torch.load(run_dir / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["state_dict"]
+        assert set(module.state_dict()) == set(saved)
+        assert all(torch.equal(module.state_dict()[k], v) for k, v in saved.items())
+        assert not module.training and cfg.run_name == run_dir.relative_to(sweep).parts[0]
+
+
+def test_evaluate_reproduces_the_logged_val_scores(rows):
+    """Same data, threshold and global aggregation as training's val/dice, at the best checkpoint."""
+    assert len(rows) == 2
+    for row in rows:
+        for key in ("dice", "precision", "recall"):
+            assert row[key] == pytest.approx(best_logged(row["run_dir"], f"val/{key}"), abs=1e-4), key
+        assert row["n_images"] == 2 and row["split"] == "val" and row["dataset"] == "phantom"
+        assert 0.0 <= row["cldice"] <= 1.0 and row["betti0"] >= 0 and row["hd95"] >= 0
+
+
+def test_load_run_errors(sweep, tmp_path):
+    source = find_runs(sweep)[1]
+    no_ckpt = tmp_path / "no_ckpt"
+    (no_ckpt / "checkpoints").mkdir(parents=True)
+    shutil.copy(source / "config.yaml", no_ckpt / "config.yaml")
+    with pytest.raises(RunError, match="checkpoint not found"):
+        load_run(no_ckpt)
+    with pytest.raises(RunError, match="no config.yaml or .hydra/config.yaml"):
+        load_run(tmp_path)
+    wider = tmp_path / "wider"
+    shutil.copytree(source, wider, ignore=shutil.ignore_patterns(".hydra"))
+    cfg = OmegaConf.load(wider / "config.yaml")
+    cfg.model.base_width = 8  # the config no longer describes the saved weights
+    OmegaConf.save(cfg, wider / "config.yaml")
+    with pytest.raises(RunError, match="cannot load .*best.ckpt"):
+        load_run(wider)
+
+
+def test_evaluate_cli_writes_table1(sweep, tmp_path, rows):
+    done = evaluate_cli(tmp_path, f"runs={sweep}", "table=table1", "out_dir=results", *FAST_FPS)
+    assert done.returncode == 0, done.stderr[-3000:]
+    table = pd.read_csv(tmp_path / "results" / "table1.csv")
+    assert table["method"].tolist() == ["U-Net", "SCAR-UNet"]  # Table I's order, not the folders'
+    for column in ("dice", "precision", "recall", "cldice", "betti0", "hd95", "fps", "fps_ratio", "dataset",
+                   "split", "seeds", "commit", "device"):
+        assert column in table.columns, column
+    assert table["seeds"].tolist() == [1, 1] and set(table["split"]) == {"val"}
+    assert table["device"][0].startswith("CPU")
+    by_name = {r["run_name"]: r for r in rows}
+    for _, got in table.iterrows():
+        assert got["dice"] == pytest.approx(by_name[got["run_name"]]["dice"], abs=1e-12)
+    assert table["fps_ratio"][0] == pytest.approx(1.0)
+    assert table["fps_ratio"][1] == pytest.approx(table["fps"][1] / table["fps"][0])
+    cells = tabular_cells((tmp_path / "results" / "table1.tex").read_text())
+    assert len(cells) == 3 and cells[0][0] == "Method" and cells[0][-1] == "FPS / U-Net"
+    assert [c[0] for c in cells[1:]] == ["U-Net", "SCAR-UNet"]
+
+
+def test_cli_errors_are_one_line(tmp_path):
+    done = evaluate_cli(tmp_path, f"runs={tmp_path / 'nowhere'}", "fps.enabled=false")
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [f"evaluate.py: error: no such run directory: {tmp_path / 'nowhere'}"]
+    assert "Traceback" not in done.stderr + done.stdout
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ([], "no runs given"),
+    (["runs=x", "table=table9"], "unknown table 'table9'"),
+    (["runs=x", "split=train"], "unknown split 'train'"),
+    (["runs=[{tmp}/a*]"], "no path matches the glob"),
+])
+def test_entry_refuses_bad_requests(tmp_path, capsys, overrides, message):
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("evaluate", overrides=[o.format(tmp=tmp_path) for o in overrides])
+    with pytest.raises(SystemExit) as exit_info:
+        entry.main(cfg)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("evaluate.py: error:") and message in err[0]
+
+
+def test_sweep_table_has_the_swept_overrides_as_columns(rows, tmp_path):
+    csv_path, tex_path = write_segmentation_table(rows, "sweep", tmp_path)
+    table = pd.read_csv(csv_path)
+    assert table[["run_name", "model"]].values.tolist() == [["scarunet", "scarunet"], ["unet", "unet"]]
+    assert "scale.image_size" not in table.columns  # the same in every run: not swept
+    cells = tabular_cells(tex_path.read_text())
+    assert cells[0][:3] == ["Run", "model", "Seed"] and len(cells) == 3
+
+
+def test_table2_orders_ablations_labels_them_and_aggregates_seeds(tmp_path):
+    def row(ablations: str, seed: int, dice: float) -> dict:
+        return {"run_name": "scarunet" + "".join(f"-no_{a}" for a in filter(None, ablations.split(","))),
+                "model_name": "scarunet", "ablations": ablations, "seed": seed, "dataset": "arcade", "split": "val",
+                "n_images": 200, "dice": dice, "precision": 0.9, "recall": 0.9, "dice_img": dice, "cldice": 0.8,
+                "betti0": 1.0, "hd95": 3.0, "commit": "abc1234"}
+
+    rows = [row("", 0, 0.93), row("simam", 0, 0.92), row("", 1, 0.91), row("coordatt", 0, 0.90),
+            row("hybrid_loss", 0, 0.89)]
+    csv_path, tex_path = write_segmentation_table(rows, "table2", tmp_path)
+    table = pd.read_csv(csv_path)
+    assert table["method"].tolist() == ["w/o CoordAttention", "w/o SimAM", "w/o Hybrid Loss (Dice only)",
+                                        "Full SCAR-UNet"]
+    full = table.iloc[-1]
+    assert full["seeds"] == 2 and full["dice"] == pytest.approx(0.92)
+    assert full["dice_std"] == pytest.approx(0.0141421, abs=1e-6)  # sample std of 0.93, 0.91
+    cells = tabular_cells(tex_path.read_text())
+    assert cells[0][0] == "Model Variant" and "FPS" not in cells[0]  # nothing was timed
+    assert cells[-1][:2] == ["Full SCAR-UNet", r"92.0 $\pm$ 1.4"]
+
+
+def test_table3_is_written_from_the_planning_rows(tmp_path, capsys, monkeypatch):
+    calls = []
+
+    def run_table3(**kwargs):
+        calls.append(kwargs)
+        return [{**rate_row("GAT", {"disambiguation": 19, "arrival": 18}, 20), "dataset": "phantom",
+                 "masks": "ground truth"}]
+
+    monkeypatch.setitem(sys.modules, "angionav.planning.table3", types.SimpleNamespace(run_table3=run_table3))
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={tmp_path}", "+table3.cases=20"])
+    entry.main(cfg)
+    assert calls == [{"cases": 20}]
+    cells = tabular_cells((tmp_path / "table3.tex").read_text())
+    assert cells[0][:3] == ["Method", "Data", "Masks"]
+    assert cells[1] == ["GAT", "phantom", "ground truth", r"19 / 20 (95.0\%) [76.4, 99.1]",
+                        r"18 / 20 (90.0\%) [69.9, 97.2]"]
+    assert "commit" in pd.read_csv(tmp_path / "table3.csv").columns
+
+
+class Recorder(torch.nn.Module):
+    def __init__(self, name: str, log: list[str]) -> None:
+        super().__init__()
+        self.name, self.log = name, log
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        self.log.append(self.name)
+        return x
+
+
+def test_compare_fps_interleaves_rounds_and_takes_ratios():
+    log: list[str] = []
+    models = {n: Recorder(n, log) for n in ("unet", "scarunet", "other")}
+    result = compare_fps(models, (1, 1, 8, 8), warmup=2, repeats=3, rounds=3)
+    warm = ["unet"] * 2 + ["scarunet"] * 2 + ["other"] * 2
+    order = [["unet", "scarunet", "other"], ["scarunet", "other", "unet"], ["other", "unet", "scarunet"]]
+    assert log == warm + [n for r in order for n in r for _ in range(3)]
+    assert result["unet"]["ratio"] == 1.0
+    assert result["other"]["ratio"] == pytest.approx(result["other"]["fps"] / result["unet"]["fps"])
+    assert result["scarunet"]["fps"] == pytest.approx(1000.0 / result["scarunet"]["ms"])
+    assert torch.isnan(torch.tensor(compare_fps({"a": models["other"]}, (1, 1, 8, 8), 0, 1, 1)["a"]["ratio"]))
+
+
+def test_measure_fps_units():
+    # sleep lasts at least its argument, so 5 ms per forward is a floor, not a timing claim.
+    result = measure_fps(lambda x: time.sleep(0.005), input_size=(4, 1, 8, 8), warmup=1, repeats=3)
+    assert result["ms"] >= 5.0
+    assert result["fps"] == pytest.approx(4 * 1000.0 / result["ms"])  # batch 4: images per second
+    assert result["device_name"] == device_name("cpu") and result["device_name"].startswith("CPU")
+    with pytest.raises(ValueError, match="repeats >= 1"):
+        measure_fps(lambda x: x, repeats=0)
+
+
+@pytest.mark.slow
+def test_a_trained_run_with_mixed_predictions_agrees(tmp_path):
+    """40 steps: enough for predictions that are neither all vessel nor all background."""
+    from angionav.train import run
+
+    overrides = ["model=unet", "scale.image_size=64", "scale.unet_width=8", "model.depth=3", "scale.batch_size=4",
+                 "data.num_samples.train=16", "data.num_samples.val=4", "trainer.max_epochs=10", "optimizer.lr=0.001",
+                 "scheduler=none", "augment@data.augment=none", "trainer.enable_progress_bar=false", "num_threads=1",
+                 f"run_dir={tmp_path}"]
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        run(compose("train", overrides=overrides))
+    (row,) = evaluate_segmentation(tmp_path, fps=False)
+    assert 0.0 < row["precision"] < 1.0 and 0.0 < row["recall"] < 1.0
+    for key in ("dice", "precision", "recall"):
+        assert row[key] == pytest.approx(best_logged(tmp_path, f"val/{key}"), abs=1e-4), key
