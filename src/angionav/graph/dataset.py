@@ -1,0 +1,216 @@
+"""Cached vessel-graph datasets (PyG ``InMemoryDataset``) built from the phantom or from ARCADE.
+
+Cache folder: ``<root>/<source>_<split>_<hash>``, the hash covering the graph-construction config, the
+source arguments and ``CODE_VERSION``, so a changed setting can never load a stale graph. Splits are by
+image: phantom splits use disjoint seed ranges (test seeds start at 100000, never trained on); ARCADE
+splits are its own image splits.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch_geometric.data import InMemoryDataset
+from tqdm import tqdm
+
+from angionav.graph.build import build_vessel_graph
+from angionav.graph.graph_data import VesselData, graph_to_data, patch_feature_names
+from angionav.graph.labels import label_arcade, label_phantom
+
+CODE_VERSION = "graph-v1"
+"""Bump when graph construction, features or labels change meaning: every cache is then rebuilt."""
+
+SOURCES = ("phantom", "arcade")
+SPLITS = ("train", "val", "test")
+PHANTOM_SEED_BASE = {"train": 0, "val": 50_000, "test": 100_000}
+DEFAULT_GRAPH_CFG: dict[str, Any] = {
+    "closing_shape": "disk",
+    "closing_radius": 1,
+    "min_spur_length": 10.0,
+    "cluster_max_length": 12.0,
+    "patch_sizes": [32, 64, 96],
+    "encoder": "resnet18",
+    "spacing": "pixels",
+}
+"""Keys of ``conf/graph/default.yaml``; ``spacing``: "pixels" (all lengths in px, comparable across sources)
+or "sample" (mm where the source knows its pixel spacing: the phantom; ARCADE stays in px)."""
+
+
+def graph_settings(graph_cfg: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Defaults completed by ``graph_cfg``; unknown keys other than ``code_version`` raise ValueError."""
+    cfg = dict(DEFAULT_GRAPH_CFG)
+    extra = set(graph_cfg or {}) - set(cfg) - {"code_version"}
+    if extra:
+        raise ValueError(f"unknown graph settings {sorted(extra)}; valid: {sorted(cfg)}")
+    cfg.update(graph_cfg or {})
+    if cfg["spacing"] not in ("pixels", "sample"):
+        raise ValueError(f"graph spacing {cfg['spacing']!r} unknown; valid: ['pixels', 'sample']")
+    return cfg
+
+
+def build_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``build_vessel_graph`` keyword arguments in a graph config."""
+    return {"closing_radius": int(cfg["closing_radius"]), "closing_shape": str(cfg["closing_shape"]),
+            "min_spur_length": float(cfg["min_spur_length"]),
+            "cluster_max_length": float(cfg["cluster_max_length"])}
+
+
+def cache_key(payload: Mapping[str, Any]) -> str:
+    """12-hex-digit hash of a JSON-able mapping plus CODE_VERSION."""
+    text = json.dumps({"payload": payload, "code_version": CODE_VERSION}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+_embedder = None  # one PatchEmbedder per worker process
+
+
+def _embed(image: np.ndarray, node_rc: np.ndarray, cfg: Mapping[str, Any], weights: str | None) -> np.ndarray:
+    global _embedder
+    from angionav.graph.patches import PatchEmbedder
+
+    if _embedder is None:
+        torch.set_num_threads(1)
+        _embedder = PatchEmbedder("resnet18", tuple(cfg["patch_sizes"]), weights_path=weights)
+    return _embedder.embed(image, node_rc)
+
+
+def build_item(job: dict[str, Any]) -> VesselData:
+    """One cached graph: load the image, build its graph, label it, embed its nodes (runs in workers)."""
+    cfg = job["cfg"]
+    if job["source"] == "phantom":
+        from angionav.data.phantom.generate import generate_phantom
+
+        sample = generate_phantom(job["seed"], job["phantom_cfg"])
+        image, mask, name, known = sample.image, sample.mask, f"phantom_{job['seed']}", sample.spacing
+        spacing = known if cfg["spacing"] == "sample" else (1.0, 1.0)
+        graph = build_vessel_graph(mask, spacing, image=image, **build_kwargs(cfg))
+        labels = label_phantom(graph, sample)
+    else:
+        from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT, load_arcade_sample
+
+        sample = load_arcade_sample(job["data_root"], job["arcade_split"], job["name"])
+        image, name = sample.image, f"arcade_{job['arcade_split']}_{sample.name}"
+        graph = build_vessel_graph(sample.mask, (1.0, 1.0), image=image, **build_kwargs(cfg))
+        labels = label_arcade(graph, sample.segment_map, SYNTAX_NAMES, SYNTAX_PARENT)
+    patches, names = None, None
+    if job["patch_encoder"] == "resnet18":
+        patches = _embed(image, graph.node_rc, cfg, job["patch_weights"])
+        names = patch_feature_names(cfg["patch_sizes"], patches.shape[1] // len(cfg["patch_sizes"]))
+    data = graph_to_data(graph, labels, patches, names, name=name)
+    data.spacing = torch.tensor(graph.spacing, dtype=torch.float32).view(1, 2)
+    return data
+
+
+def _worker_init() -> None:
+    torch.set_num_threads(1)
+
+
+class VesselGraphDataset(InMemoryDataset):
+    """Vessel graphs of one source and split, cached on disk (see module docstring).
+
+    Args:
+        root: cache root; the dataset lives in ``<root>/<source>_<split>_<hash>/processed``.
+        source: "phantom" or "arcade".
+        split: "train", "val" or "test".
+        num_samples: phantom images to generate; for ARCADE the first ``num_samples`` images by number
+            (None: all).
+        seed: first phantom seed inside the split's seed range.
+        graph_cfg: graph-construction settings (``DEFAULT_GRAPH_CFG`` keys).
+        patch_encoder: "resnet18" or "none" (None: ``graph_cfg["encoder"]``).
+        data_root: ARCADE root (the folder holding ``syntax/``); required for ARCADE.
+        workers: processes used to build the cache (1: in this process).
+        phantom_cfg: ``generate_phantom`` config (dict).
+        patch_weights: local ResNet-18 state dict for the patch encoder (None: random, with a warning).
+    """
+
+    def __init__(
+        self,
+        root: str | Path = "data/cache",
+        source: str = "phantom",
+        split: str = "train",
+        num_samples: int | None = 100,
+        seed: int = 0,
+        graph_cfg: Mapping[str, Any] | None = None,
+        patch_encoder: str | None = None,
+        data_root: str | Path | None = None,
+        workers: int = 2,
+        phantom_cfg: Mapping[str, Any] | None = None,
+        patch_weights: str | Path | None = None,
+    ) -> None:
+        if source not in SOURCES:
+            raise ValueError(f"source {source!r} unknown; valid: {list(SOURCES)}")
+        if split not in SPLITS:
+            raise ValueError(f"split {split!r} unknown; valid: {list(SPLITS)}")
+        self.cfg = graph_settings(graph_cfg)
+        encoder = self.cfg["encoder"] if patch_encoder is None else patch_encoder
+        if encoder not in ("resnet18", "none"):
+            raise ValueError(f"cached datasets embed patches with 'resnet18' or 'none', got {encoder!r}; "
+                             "embed with a segmentation encoder through PatchEmbedder + graph_to_data")
+        if source == "arcade" and data_root is None:
+            raise ValueError("source='arcade' needs data_root (the folder that holds syntax/)")
+        if source == "phantom" and num_samples is None:
+            raise ValueError("source='phantom' needs num_samples")
+        if source == "phantom" and (seed < 0 or seed + num_samples > 50_000):
+            raise ValueError("phantom seed + num_samples must stay below 50000 so splits never share seeds")
+        self.source, self.split, self.workers = source, split, max(1, int(workers))
+        self.num_samples, self.seed, self.patch_encoder = num_samples, int(seed), encoder
+        self.data_root = None if data_root is None else str(data_root)
+        self.phantom_cfg = dict(phantom_cfg or {})
+        self.patch_weights = None if patch_weights is None else str(patch_weights)
+        key = cache_key({
+            "graph_cfg": self.cfg, "source": source, "split": split, "num_samples": num_samples,
+            "seed": self.seed if source == "phantom" else None, "patch_encoder": encoder,
+            "phantom_cfg": self.phantom_cfg if source == "phantom" else None,
+            "patch_weights": Path(self.patch_weights).name if self.patch_weights else None,
+        })
+        self.cache_dir = Path(root) / f"{source}_{split}_{key}"
+        super().__init__(str(self.cache_dir))
+        try:
+            self.load(self.processed_paths[0], data_cls=VesselData)
+        except Exception as err:  # an unreadable cache: rebuild rather than fail
+            warnings.warn(f"graph cache {self.processed_paths[0]} is unreadable ({type(err).__name__}: {err}); "
+                          "rebuilding it", stacklevel=2)
+            Path(self.processed_paths[0]).unlink(missing_ok=True)
+            self.process()
+            self.load(self.processed_paths[0], data_cls=VesselData)
+
+    @property
+    def raw_file_names(self) -> list[str]:
+        return []
+
+    @property
+    def processed_file_names(self) -> list[str]:
+        return ["graphs.pt"]
+
+    def download(self) -> None:
+        """Nothing to download: images are generated (phantom) or read from ``data_root`` (ARCADE)."""
+
+    def jobs(self) -> list[dict[str, Any]]:
+        """One build job per image of this split."""
+        common = {"source": self.source, "cfg": self.cfg, "patch_encoder": self.patch_encoder,
+                  "patch_weights": self.patch_weights}
+        if self.source == "phantom":
+            base = PHANTOM_SEED_BASE[self.split] + self.seed
+            return [{**common, "seed": base + i, "phantom_cfg": self.phantom_cfg} for i in range(self.num_samples)]
+        from angionav.data.arcade import list_arcade_names
+
+        names = sorted(list_arcade_names(self.data_root, self.split), key=lambda s: (len(s), s))
+        names = names if self.num_samples is None else names[: self.num_samples]
+        return [{**common, "name": n, "data_root": self.data_root, "arcade_split": self.split} for n in names]
+
+    def process(self) -> None:
+        jobs = self.jobs()
+        desc = f"graphs {self.source}/{self.split}"
+        if self.workers == 1 or len(jobs) <= 1:
+            data_list = [build_item(j) for j in tqdm(jobs, desc=desc)]
+        else:
+            with mp.get_context("spawn").Pool(self.workers, initializer=_worker_init) as pool:
+                data_list = list(tqdm(pool.imap(build_item, jobs), total=len(jobs), desc=desc))
+        self.save(data_list, self.processed_paths[0])
