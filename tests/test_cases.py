@@ -69,6 +69,9 @@ def test_phantom_cases_follow_the_phantom_truth():
         assert gap.max() <= 0.26 and len(case.true_route_rc) < len(route.path_rc)
     inputs = load_inputs(cases[0])
     np.testing.assert_array_equal(inputs.mask, sample.mask)
+    stale = Case(**{**cases[0].__dict__, "meta": {"mask_sha1": "0" * 16}})
+    with pytest.raises(ValueError, match="generator changed"):
+        load_inputs(stale)
     # Label map: inside the mask only; on a vessel's own centreline pixel it names that vessel.
     assert ((inputs.label_map >= 0) == sample.mask).all()
     v = sample.vessels[cases[0].route_labels[-1]]

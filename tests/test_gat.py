@@ -3,25 +3,27 @@ from __future__ import annotations
 
 import pytest
 import torch
-from torch_geometric.data import Batch, Data
+from torch_geometric.data import Batch
 
-from angionav.reasoning.data import as_reasoning_data
+from angionav.graph.graph_data import VesselData
 
-from angionav.reasoning.gat import BilinearEdgeScorer, GATReasoner, undirected_ends
+from angionav.reasoning.gat import BilinearEdgeScorer, GATReasoner, pair_features
 
 
-def tiny_data(seed: int = 0) -> Data:
+def tiny_data(seed: int = 0) -> VesselData:
     """Star of 4 branches around a one-node group (node 0) plus a tail: 6 nodes, 5 undirected edges."""
     g = torch.Generator().manual_seed(seed)
     und = torch.tensor([[0, 1], [0, 2], [0, 3], [0, 4], [4, 5]])
-    edge_index = torch.cat([und.T, und.flip(1).T], dim=1)
-    edge_id = torch.arange(5).repeat(2)
-    transitions = torch.tensor([[0, a, b] for a in range(4) for b in range(a + 1, 4)])
-    return as_reasoning_data(Data(x=torch.randn(6, 7, generator=g), edge_index=edge_index, edge_id=edge_id,
-                pos=torch.tensor([[10., 10.], [0., 10.], [20., 10.], [10., 0.], [10., 20.], [10., 30.]]),
-                node_group=torch.tensor([0, -1, -1, -1, -1, -1]), transitions=transitions,
-                edge_y=torch.tensor([1., 1., 0., 1., -1.]), transition_y=torch.tensor([1., 0., 0., 0., 0., 1.]),
-                node_y=torch.tensor([2, 0, 0, 0, 3, 0])))
+    edge_attr = torch.rand(5, 3, generator=g) + 0.5
+    return VesselData(
+        x=torch.randn(6, 7, generator=g), pos=torch.tensor([[10., 10.], [0., 10.], [20., 10.], [10., 0.], [10., 20.],
+                                                          [10., 30.]]),
+        edge_index=torch.cat([und.T, und.flip(1).T], dim=1), edge_attr=torch.cat([edge_attr, edge_attr]),
+        edge_id=torch.arange(5).repeat(2), edge_nodes=und, group_index=torch.tensor([[0], [0]]), num_groups=1,
+        transitions=torch.tensor([[0, a, b] for a in range(4) for b in range(a + 1, 4)]), num_nodes=6,
+        feature_names=[f"f{k}" for k in range(7)], edge_feature_names=["length", "diameter", "turning_angle"],
+        edge_y=torch.tensor([1, 1, 0, 1, -1]), transition_y=torch.tensor([1, 0, 0, 0, 0, 1]),
+        node_y=torch.tensor([2, 0, 0, 0, 3, 0]))
 
 
 def test_bilinear_scorer_is_the_papers_equation_symmetrised():
@@ -54,11 +56,14 @@ def test_output_shapes_and_backward(conv, layers):
     assert out["edge_logit"].shape == (5,) and out["transition_logit"].shape == (6,)
     assert out["node_type_logit"].shape == (6, 4) and out["embedding"].shape == (6, 8)
     sum(v.sum() for v in out.values()).backward()
+    assert not torch.isnan(out["transition_logit"]).any()
     assert all(p.grad is not None for p in net.parameters())
 
 
 def test_edge_score_is_the_bilinear_of_the_two_end_embeddings():
-    net = GATReasoner(in_dim=7, hidden=8, heads=2).eval()
+    net = GATReasoner(in_dim=7, hidden=8, heads=2)
+    net(tiny_data(1))
+    net.eval()
     data = tiny_data()
     out = net(data)
     h = out["embedding"]
@@ -83,16 +88,16 @@ def test_batched_graphs_score_like_single_graphs():
     torch.testing.assert_close(out["transition_logit"][6:], net(b)["transition_logit"])
 
 
-def test_batching_offsets_groups_edges_and_transitions():
-    batch = Batch.from_data_list([tiny_data(0), tiny_data(1)])
-    assert batch.group_node.tolist() == [[0, 1], [0, 6]]
-    assert batch.transitions[6].tolist() == [1, 5, 6] and batch.edge_id.max().item() == 9
-
-
-def test_undirected_ends_recover_the_edges():
+def test_pair_features_measure_the_turn_and_the_diameter_ratio():
     data = tiny_data()
-    ends = undirected_ends(data.edge_index, data.edge_id).sort(dim=1).values
-    assert ends.tolist() == [[0, 1], [0, 2], [0, 3], [0, 4], [4, 5]]
+    raw = data.edge_attr[:5]
+    centre = data.pos[0:1].repeat(2, 1)
+    # Edge 0 goes up to node 1, edge 1 down to node 2 (straight on: cos 1); edge 2 goes left (a right angle).
+    feats = pair_features(data, torch.tensor([1, 1]), torch.tensor([2, 3]), centre, torch.tensor([0, 0]),
+                          torch.tensor([1, 2]), raw)
+    assert feats[:, 0].tolist() == pytest.approx([1.0, 0.0], abs=1e-6)
+    d = raw[:, 1]
+    assert feats[:, 1].tolist() == pytest.approx([abs(float(torch.log(d[0] / d[1]))), abs(float(torch.log(d[0] / d[2])))])
 
 
 def test_unknown_conv_lists_valid_names():

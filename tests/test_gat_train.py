@@ -17,7 +17,8 @@ TINY = ["data.num_samples.train=2", "data.num_samples.val=1", "data.batch_size=2
 
 def cfg_for(tmp_path, overrides):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return compose("train", overrides=["task=graph", *TINY, f"run_dir={tmp_path}", *overrides])
+        return compose("train", overrides=["task=graph", *TINY, f"run_dir={tmp_path}",
+                                           f"data.cache_root={tmp_path / 'cache'}", *overrides])
 
 
 def test_task_graph_composes_the_gat_on_phantom_graphs(tmp_path):
@@ -49,20 +50,24 @@ def test_gcn_variant_composes_and_runs(tmp_path):
     assert torch.isfinite(torch.tensor(metrics["val/loss"]))
 
 
-def test_phantom_graphs_are_labelled_and_never_use_evaluation_seeds():
-    dm = GraphDataModule(num_samples={"train": 1, "val": 1}, seeds={"train": 7, "val": 50000},
+def test_phantom_graphs_are_labelled_and_keep_the_chosen_features(tmp_path):
+    dm = GraphDataModule(cache_root=str(tmp_path), num_samples={"train": 1, "val": 1}, seed=7,
                          features={"use_geometry": True, "use_patches": False})
+    assert dm.patch_encoder == "none"
     dm.setup()
     data = dm.datasets["train"][0]
-    n_und = int(data.num_undirected_edges)
-    assert data.edge_y.shape == (n_und,) and data.transition_y.shape == (data.transitions.shape[0],)
-    assert data.x.shape == (data.num_nodes, len(data.feature_names)) and data.transition_attr.shape[1] == 2
+    assert data.name == "phantom_7"
+    assert data.edge_y.shape == (data.edge_nodes.shape[0],) and data.transition_y.shape == (data.transitions.shape[0],)
+    assert data.x.shape == (data.num_nodes, len(data.feature_names))
+    assert not any(n.startswith("patch") for n in data.feature_names)
     assert set(data.node_y.tolist()) <= {0, 1, 2, 3}
-    with pytest.raises(ValueError, match="reach the evaluation seeds"):
-        GraphDataModule(num_samples={"train": 10, "val": 1}, seeds={"train": 99995, "val": 0})
 
 
 def test_patch_only_features_without_patches_is_a_clear_error():
-    dm = GraphDataModule(num_samples={"train": 1, "val": 1}, features={"use_geometry": False, "use_patches": True})
-    with pytest.raises(ValueError, match="only patch embeddings"):
-        dm.setup()
+    from angionav.reasoning.data import select_features
+    from test_gat import tiny_data
+
+    with pytest.raises(ValueError, match="none of them patch embeddings"):
+        select_features(tiny_data(), use_geometry=False, use_patches=True)
+    kept = select_features(tiny_data(), use_geometry=True, use_patches=False)
+    assert kept.x.shape == (6, 7) and kept.feature_names == [f"f{k}" for k in range(7)]

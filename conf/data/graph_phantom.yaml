@@ -1,11 +1,16 @@
-# Labelled vessel graphs of phantom ground-truth masks; seeds stay below 100000 (the evaluation images)
+# Labelled vessel graphs of phantom ground-truth masks (cached); seeds: train 0.., val 50000.. (evaluation
+# cases use 100000.., never trained on)
 _target_: angionav.reasoning.datamodule.GraphDataModule
 source: phantom
-root: null
+cache_root: data/cache
+data_root: null
 num_samples: {train: 64, val: 16}
-seeds: {train: 0, val: 50000}
+seed: 0
+graph: {}                  # graph.dataset.DEFAULT_GRAPH_CFG keys (closing_radius, min_spur_length, ...)
+patch_encoder: resnet18    # resnet18 | none (features=no_patches skips the embedding)
+patch_weights: null        # local torchvision resnet18 state dict; null: random init (warned)
+features: ${features}
 batch_size: 8
 num_workers: 0
-features: ${features}
-graph: {closing_radius: 1, min_spur_length: 10.0, cluster_max_length: 12.0}
+build_workers: 1
 phantom: {}                # PhantomConfig fields

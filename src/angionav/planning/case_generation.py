@@ -11,6 +11,7 @@ the chain's own mask; crossings are the junction groups ``label_arcade`` types a
 """
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable
 
 import numpy as np
@@ -49,11 +50,24 @@ def phantom_label_map(sample) -> np.ndarray:
     return labels
 
 
-def phantom_inputs(seed: int, config: dict | None = None) -> CaseInputs:
-    """Image, mask, label map and spacing of phantom ``seed``."""
+def mask_digest(mask: np.ndarray) -> str:
+    """16-hex-digit SHA-1 of a bool mask: a case file records it to notice a changed phantom generator."""
+    return hashlib.sha1(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).hexdigest()[:16]
+
+
+def phantom_inputs(seed: int, config: dict | None = None, expected_digest: str | None = None) -> CaseInputs:
+    """Image, mask, label map and spacing of phantom ``seed``.
+
+    Raises:
+        ValueError: ``expected_digest`` is given and the regenerated mask differs (the generator changed since
+            the case file was written: regenerate the cases).
+    """
     from angionav.data.phantom.generate import generate_phantom
 
     s = generate_phantom(seed, config)
+    if expected_digest is not None and mask_digest(s.mask) != expected_digest:
+        raise ValueError(f"phantom seed {seed} no longer matches its case file (the generator changed); "
+                         "regenerate the cases: python -m angionav.planning.case_generation phantom <out.jsonl>")
     return CaseInputs(s.image, s.mask, phantom_label_map(s), tuple(s.spacing))
 
 
@@ -88,7 +102,7 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
                 target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc),
                 crossings=crossings, route_labels=list(route.vessels), related=related,
                 spacing=tuple(s.spacing), dataset="phantom",
-                meta={"phantom_config": config} if config else {}))
+                meta={"mask_sha1": mask_digest(s.mask), **({"phantom_config": config} if config else {})}))
         if min_cases is not None and len(cases) >= min_cases:
             break
     return cases

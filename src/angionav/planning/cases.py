@@ -11,8 +11,8 @@ One JSON object per line. Points are ``[x, y]`` pixels (x = column, y = row), as
      "spacing": [0.3, 0.3], "dataset": "user", "meta": {}}
 
 Only ``image``, ``source`` and ``target`` are required. Built-in sources: ``"image": "phantom:<seed>"``
-regenerates a phantom (``meta.phantom_config`` holds non-default generator settings; mask and label map
-come with it) and ``"image": "arcade:<split>/<name>"`` reads ARCADE from a root given at load time.
+regenerates a phantom (``meta.phantom_config`` holds non-default generator settings, ``meta.mask_sha1``
+the mask digest that detects a changed generator; mask and label map come with it) and ``"image": "arcade:<split>/<name>"`` reads ARCADE from a root given at load time.
 An *apparent-crossing case* is one with at least one crossing with ``on_route`` true.
 """
 from __future__ import annotations
@@ -164,7 +164,8 @@ def load_inputs(case: Case, base_dir: str | Path = ".", arcade_root: str | Path 
     if case.image.startswith("phantom:"):
         from angionav.planning.case_generation import phantom_inputs
 
-        return phantom_inputs(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
+        return phantom_inputs(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"),
+                              case.meta.get("mask_sha1"))
     if case.image.startswith("arcade:"):
         if arcade_root is None:
             raise ValueError(f"case {case.id} is an ARCADE case: pass arcade_root")

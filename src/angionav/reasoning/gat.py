@@ -5,10 +5,10 @@ Paper, Sec. "Topology-Aware Path Planning": attention ``alpha_ij = softmax_j(Lea
 (slope 0.2), update ``phi~_i = ReLU(sum_j alpha_ij W phi_j)``, multi-head by concatenation or averaging, and
 edge likelihood ``p_ij = sigmoid(phi~_i^T W_e phi~_j + b_e)``.
 
-Data fields read (one graph or a PyG batch): ``x`` (N, F) node features, ``edge_index`` (2, 2E) both
-directions, ``edge_id`` (2E,) undirected edge id, ``transitions`` (T, 3) [group, edge_a, edge_b],
-group membership ``group_node`` (2, M) (see ``reasoning.data``), ``pos`` (N, 2) (row, col) px, and
-``transition_attr`` (T, P) pair features (estimated from positions when absent).
+Data fields read (``angionav.graph.graph_data.VesselData``, one graph or a batch): ``x`` (N, F) node
+features, ``edge_index`` (2, 2E) both directions, ``edge_attr`` (2E, Fe), ``edge_id`` (2E,), ``edge_nodes``
+(E, 2), ``group_index`` (2, M) [node; group], ``transitions`` (T, 3) [group, edge_a, edge_b], ``pos`` (N, 2)
+(row, col) px, ``edge_feature_names``; an optional ``transition_attr`` (T, 2) replaces the pair features.
 """
 from __future__ import annotations
 
@@ -16,12 +16,10 @@ import torch
 from torch import nn
 from torch_geometric.nn import GATConv, GCNConv
 
-from angionav.reasoning.data import node_group_of
-
 CONVS = ("gat", "gcn")
 PAIR_FEATURES = ("cos_turn", "abs_log_diameter_ratio")
-"""Columns of ``transition_attr``: cosine of the turn from edge_a into edge_b (1 = straight on) and
-|log(d_a / d_b)|."""
+"""Geometric pair features of a transition: cosine of the turn from edge_a into edge_b, measured on the
+chords from the group centre to the two far end nodes (1 = straight on), and |log(d_a / d_b)|."""
 
 
 class BilinearEdgeScorer(nn.Module):
@@ -39,22 +37,25 @@ class BilinearEdgeScorer(nn.Module):
         return ((h_i @ w) * h_j).sum(-1) + self.bias
 
 
-def undirected_ends(edge_index: torch.Tensor, edge_id: torch.Tensor, num_edges: int | None = None) -> torch.Tensor:
-    """(E, 2) end nodes of each undirected edge, from the directed ``edge_index`` and its ``edge_id``."""
-    num_edges = int(edge_id.max()) + 1 if num_edges is None else num_edges
-    ends = torch.zeros(num_edges, 2, dtype=torch.long, device=edge_index.device)
-    ends[edge_id] = edge_index.T  # both directions write; keep one consistent orientation below
-    return ends
+def _names(data, key: str) -> list[str]:
+    """A list-of-strings attribute of a graph or of a batch (where it becomes a list of lists)."""
+    names = getattr(data, key, None) or []
+    return list(names[0]) if names and isinstance(names[0], (list, tuple)) else list(names)
 
 
-def pos_pair_features(pos: torch.Tensor, far_a: torch.Tensor, far_b: torch.Tensor,
-                      group_centre: torch.Tensor) -> torch.Tensor:
-    """(T, 2) PAIR_FEATURES estimated from node positions when the data carries no ``transition_attr``: the
-    turn between the chords group -> far end of a and group -> far end of b, and a diameter ratio of 0."""
-    da = pos[far_a].float() - group_centre
-    db = pos[far_b].float() - group_centre
+def pair_features(data, far_a: torch.Tensor, far_b: torch.Tensor, centre: torch.Tensor, edge_a: torch.Tensor,
+                  edge_b: torch.Tensor, edge_attr_und: torch.Tensor) -> torch.Tensor:
+    """(T, 2) PAIR_FEATURES from node positions and the raw ``diameter`` edge feature (0 when absent)."""
+    da = data.pos[far_a].float() - centre
+    db = data.pos[far_b].float() - centre
     cos = -(da * db).sum(-1) / (da.norm(dim=-1) * db.norm(dim=-1)).clamp_min(1e-6)
-    return torch.stack([cos, torch.zeros_like(cos)], dim=-1)
+    names = _names(data, "edge_feature_names")
+    if "diameter" in names and edge_attr_und.numel():
+        d = edge_attr_und[:, names.index("diameter")].clamp_min(1e-6)
+        ratio = (d[edge_a].log() - d[edge_b].log()).abs()
+    else:
+        ratio = torch.zeros_like(cos)
+    return torch.stack([cos, ratio], dim=-1)
 
 
 class GATReasoner(nn.Module):
@@ -67,19 +68,21 @@ class GATReasoner(nn.Module):
         dropout: feature dropout and attention dropout. conv: "gat" or "gcn" (uniform neighbour weights, the
             comparison the paper argues against). negative_slope: LeakyReLU slope of the attention (paper 0.2).
         num_node_types: classes of the node-type head (endpoint, bifurcation, crossing, other).
-        pair_dim: size of the geometric pair features of the transition scorer.
+    Node and edge features are standardised by batch-norm layers first (lengths in px, angles in rad and
+    intensities in [0, 1] differ by orders of magnitude).
     Forward:
         data -> dict(edge_logit (E,), transition_logit (T,), node_type_logit (N, C), embedding (N, hidden)).
     """
 
     def __init__(self, in_dim: int = -1, hidden: int = 64, heads: int = 4, layers: int = 2, dropout: float = 0.1,
-                 conv: str = "gat", negative_slope: float = 0.2, num_node_types: int = 4,
-                 pair_dim: int = len(PAIR_FEATURES)) -> None:
+                 conv: str = "gat", negative_slope: float = 0.2, num_node_types: int = 4) -> None:
         super().__init__()
         if conv not in CONVS:
             raise ValueError(f"unknown conv '{conv}'; valid convs: {', '.join(CONVS)}")
         if layers < 1:
             raise ValueError(f"layers must be >= 1, got {layers}")
+        self.x_norm = nn.LazyBatchNorm1d() if in_dim < 0 else nn.BatchNorm1d(in_dim)
+        self.edge_norm = nn.LazyBatchNorm1d()
         self.convs = nn.ModuleList()
         width = in_dim
         for k in range(layers):
@@ -93,22 +96,21 @@ class GATReasoner(nn.Module):
                 width = hidden
         self.dropout = nn.Dropout(dropout)
         self.edge_scorer = BilinearEdgeScorer(hidden)
-        self.transition_mlp = nn.Sequential(nn.Linear(3 * hidden + pair_dim, hidden), nn.ReLU(),
-                                            nn.Linear(hidden, 1))
+        self.transition_mlp = nn.Sequential(nn.LazyLinear(hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.node_type_head = nn.Linear(hidden, num_node_types)
-        self.pair_dim = pair_dim
 
     def embed(self, x: torch.Tensor, edge_index: torch.Tensor) -> torch.Tensor:
-        """(N, F) features -> (N, hidden) embeddings phi~ (ReLU after every convolution, as in the paper)."""
+        """(N, F) standardised features -> (N, hidden) embeddings phi~ (ReLU after every convolution, as in
+        the paper)."""
         h = x
         for conv in self.convs:
             h = torch.relu(conv(self.dropout(h), edge_index))
         return h
 
     def forward(self, data) -> dict[str, torch.Tensor]:
-        h = self.embed(data.x.float(), data.edge_index)
-        num_edges = int(data.edge_id.max()) + 1 if data.edge_id.numel() else 0
-        ends = undirected_ends(data.edge_index, data.edge_id, num_edges)
+        x = data.x.float()
+        h = self.embed(self.x_norm(x) if len(x) > 1 or not self.training else x, data.edge_index)
+        ends = data.edge_nodes.long()
         edge_logit = self.edge_scorer(h[ends[:, 0]], h[ends[:, 1]])
         trans = getattr(data, "transitions", None)
         if trans is None or trans.numel() == 0:
@@ -119,16 +121,14 @@ class GATReasoner(nn.Module):
                     node_type_logit=self.node_type_head(h), embedding=h)
 
     def _score_transitions(self, data, h: torch.Tensor, ends: torch.Tensor, trans: torch.Tensor) -> torch.Tensor:
-        node_group = node_group_of(data)
-        num_groups = int(trans[:, 0].max()) + 1
-        member = node_group >= 0
-        count = torch.zeros(num_groups, device=h.device).index_add_(0, node_group[member],
-                                                                   torch.ones(int(member.sum()), device=h.device))
-        h_group = torch.zeros(num_groups, h.shape[1], device=h.device).index_add_(0, node_group[member], h[member])
-        h_group = h_group / count.clamp_min(1).unsqueeze(1)
-        pos = data.pos.float()
-        centre = torch.zeros(num_groups, 2, device=h.device).index_add_(0, node_group[member], pos[member])
-        centre = centre / count.clamp_min(1).unsqueeze(1)
+        node, group = data.group_index.long()
+        num_groups = int(max(int(trans[:, 0].max()), int(group.max()) if group.numel() else -1)) + 1
+        node_group = torch.full((h.shape[0],), -1, dtype=torch.long, device=h.device)
+        node_group[node] = group
+        count = torch.zeros(num_groups, device=h.device).index_add_(0, group, torch.ones_like(group, dtype=h.dtype))
+        count = count.clamp_min(1).unsqueeze(1)
+        h_group = torch.zeros(num_groups, h.shape[1], device=h.device).index_add_(0, group, h[node]) / count
+        centre = torch.zeros(num_groups, 2, device=h.device).index_add_(0, group, data.pos[node].float()) / count
         g, a, b = trans[:, 0], trans[:, 1], trans[:, 2]
 
         def far(edge):
@@ -136,8 +136,12 @@ class GATReasoner(nn.Module):
             return torch.where(node_group[u] == g, v, u)
 
         far_a, far_b = far(a), far(b)
+        raw = torch.zeros(len(ends), data.edge_attr.shape[1], device=h.device)
+        raw[data.edge_id] = data.edge_attr.float()
         attr = getattr(data, "transition_attr", None)
-        pair = attr.float() if attr is not None else pos_pair_features(pos, far_a, far_b, centre[g])
+        pair = attr.float() if attr is not None else pair_features(data, far_a, far_b, centre[g], a, b, raw)
+        e = self.edge_norm(raw) if len(raw) > 1 or not self.training else raw
         # Symmetric in (a, b): transitions are unordered pairs.
-        feats = torch.cat([h_group[g], h[far_a] + h[far_b], (h[far_a] - h[far_b]).abs(), pair], dim=-1)
+        feats = torch.cat([h_group[g], h[far_a] + h[far_b], (h[far_a] - h[far_b]).abs(), e[a] + e[b],
+                           (e[a] - e[b]).abs(), pair], dim=-1)
         return self.transition_mlp(feats).squeeze(-1)
