@@ -25,8 +25,7 @@ import torch
 
 from angionav.data.phantom import PhantomConfig, generate_phantom
 from angionav.data.phantom.anatomy import sample_heart
-from angionav.data.phantom.generate import build_vessels, choose_tree
-from angionav.data.phantom.projection import CArm
+from angionav.data.phantom.generate import build_vessels, choose_tree, sample_carm
 from angionav.data.phantom.render import background, finish_image, tube_footprint
 from angionav.data.phantom.truth import bifurcations, find_crossings, true_routes
 
@@ -39,8 +38,7 @@ def _stages(seed: int, cfg: PhantomConfig, times: dict[str, list[float]]) -> Non
     rng = np.random.default_rng(seed)
     tree = choose_tree(rng, cfg)
     heart = sample_heart(rng)
-    carm = CArm(rng.uniform(*cfg.primary_angle_deg), rng.uniform(*cfg.secondary_angle_deg), cfg.source_detector_mm,
-                cfg.source_isocentre_mm, cfg.detector_size_mm / cfg.size, cfg.size)
+    carm = sample_carm(rng, tree, cfg)
     vessels = build_vessels(heart, tree, rng, cfg, carm)
     t1 = time.perf_counter()
     footprints = [tube_footprint(v.points_rc, v.radius_px, (cfg.size, cfg.size)) for v in vessels]

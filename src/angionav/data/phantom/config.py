@@ -25,6 +25,10 @@ class PhantomConfig:
         source_detector_mm, source_isocentre_mm: cone-beam distances (SID and SOD).
         primary_angle_deg: (min, max) LAO (+) / RAO (-) rotation about the patient's long axis.
         secondary_angle_deg: (min, max) cranial (+) / caudal (-) tilt.
+        standard_views: draw the angles from the tree's standard clinical views (RAO caudal, LAO cranial,
+            spider, ... see ``projection.STANDARD_VIEWS``) plus a uniform jitter, clipped to the ranges
+            above; False: uniform over the ranges.
+        view_jitter_deg: the jitter of each angle around a standard view.
         pan_fraction: the table is panned so that the tree's projected bounding-box centre lands within
             this fraction of the image side from the image centre (uniformly, per axis).
     Anatomy:
@@ -49,7 +53,9 @@ class PhantomConfig:
     source_detector_mm: float = 1100.0
     source_isocentre_mm: float = 750.0
     primary_angle_deg: tuple[float, float] = (-40.0, 55.0)
-    secondary_angle_deg: tuple[float, float] = (-30.0, 30.0)
+    secondary_angle_deg: tuple[float, float] = (-35.0, 35.0)
+    standard_views: bool = True
+    view_jitter_deg: float = 10.0
     pan_fraction: float = 0.08
     trees: tuple[str, ...] = ("left", "right")
     tree_probabilities: tuple[float, ...] | None = (0.65, 0.35)

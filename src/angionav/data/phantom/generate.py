@@ -8,7 +8,7 @@ from scipy.interpolate import CubicSpline
 
 from angionav.data.phantom.anatomy import STEP_MM, SURFACE_GAP_MM, Heart, assign_radii, resample, sample_heart, sphere_dirs
 from angionav.data.phantom.config import PhantomConfig, as_config
-from angionav.data.phantom.projection import CArm
+from angionav.data.phantom.projection import STANDARD_VIEWS, CArm
 from angionav.data.phantom.render import Footprint, background, finish_image, tube_footprint
 from angionav.data.phantom.trees import left_tree, right_tree
 from angionav.data.phantom.truth import bifurcations, find_crossings, true_routes
@@ -24,6 +24,21 @@ def choose_tree(rng: np.random.Generator, config: PhantomConfig) -> str:
     probs = config.tree_probabilities
     p = None if probs is None else np.asarray(probs, dtype=np.float64) / sum(probs)
     return str(config.trees[int(rng.choice(len(config.trees), p=p))])
+
+
+def sample_carm(rng: np.random.Generator, tree: str, config: PhantomConfig) -> CArm:
+    """The C-arm pose: a jittered standard view of ``tree`` or uniform angles (see PhantomConfig)."""
+    (p_lo, p_hi), (s_lo, s_hi) = config.primary_angle_deg, config.secondary_angle_deg
+    if config.standard_views:
+        views = STANDARD_VIEWS[tree]
+        primary, secondary = views[int(rng.integers(len(views)))]
+        jitter = rng.uniform(-config.view_jitter_deg, config.view_jitter_deg, size=2)
+        primary, secondary = np.clip(primary + jitter[0], p_lo, p_hi), np.clip(secondary + jitter[1], s_lo, s_hi)
+    else:
+        primary, secondary = rng.uniform(p_lo, p_hi), rng.uniform(s_lo, s_hi)
+    return CArm(primary_deg=float(primary), secondary_deg=float(secondary),
+                source_detector_mm=config.source_detector_mm, source_isocentre_mm=config.source_isocentre_mm,
+                detector_pixel_mm=config.detector_size_mm / config.size, size=config.size)
 
 
 def build_vessels(heart: Heart, tree: str, rng: np.random.Generator, config: PhantomConfig,
@@ -85,9 +100,7 @@ def generate_phantom(seed: int, config: PhantomConfig | Mapping[str, Any] | None
     rng = np.random.default_rng(seed)
     tree = choose_tree(rng, cfg)
     heart = sample_heart(rng)
-    carm = CArm(primary_deg=rng.uniform(*cfg.primary_angle_deg), secondary_deg=rng.uniform(*cfg.secondary_angle_deg),
-                source_detector_mm=cfg.source_detector_mm, source_isocentre_mm=cfg.source_isocentre_mm,
-                detector_pixel_mm=cfg.detector_size_mm / cfg.size, size=cfg.size)
+    carm = sample_carm(rng, tree, cfg)
     vessels = build_vessels(heart, tree, rng, cfg, carm)
     shape = (cfg.size, cfg.size)
 

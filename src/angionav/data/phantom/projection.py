@@ -12,6 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 
+# (primary, secondary) in degrees: LAO +, RAO -, cranial +, caudal -
+STANDARD_VIEWS = {
+    "left": [(-30.0, -25.0), (-30.0, 30.0), (0.0, 35.0), (0.0, -30.0), (45.0, 25.0), (45.0, -30.0)],
+    "right": [(30.0, 0.0), (-30.0, 0.0), (0.0, 25.0), (30.0, 20.0)],
+}
+
+
 @dataclass(frozen=True)
 class CArm:
     """One C-arm pose.

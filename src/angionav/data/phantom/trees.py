@@ -1,7 +1,7 @@
 """The left and right coronary trees: which vessels, where they leave, how long, at what angle.
 
 Ranges follow typical adult anatomy (left main 5-15 mm, LAD to the apex ~110-140 mm, diagonals and
-obtuse marginals 35-75 mm leaving at 30-85 deg, RCA ~100-140 mm along the right AV groove to the crux,
+obtuse marginals 30-70 mm leaving at 30-85 deg, RCA ~100-140 mm along the right AV groove to the crux,
 where it splits into the posterior descending and posterolateral branches). All lengths scale with
 ``length_scale``; ``tortuosity`` scales the sideways wiggle amplitude (mm).
 """
@@ -78,10 +78,10 @@ def left_tree(heart: Heart, rng: np.random.Generator, length_scale: float = 1.0,
 
     common = dict(length_scale=length_scale, tortuosity=tortuosity)
     _side_branches(heart, shapes, 1, rng, "D", int(rng.integers(2, 4)),
-                   [(0.1, 0.22), (0.3, 0.45), (0.5, 0.62)], (30.0, 60.0), (45.0, 80.0), (0.18, 0.32),
+                   [(0.1, 0.22), (0.3, 0.45), (0.5, 0.62)], (30.0, 60.0), (35.0, 70.0), (0.18, 0.32),
                    "left", **common)
     _side_branches(heart, shapes, 2, rng, "OM", int(rng.integers(2, 4)),
-                   [(0.25, 0.4), (0.5, 0.66), (0.75, 0.9)], (50.0, 85.0), (40.0, 75.0), (0.2, 0.35),
+                   [(0.25, 0.4), (0.5, 0.66), (0.75, 0.9)], (50.0, 85.0), (30.0, 60.0), (0.2, 0.35),
                    "apex", **common)
     return shapes
 
