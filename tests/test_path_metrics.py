@@ -85,3 +85,36 @@ def test_unlabelled_pixels_take_the_nearest_label_within_reach():
     lab, _ = crossing_world()
     labels = path_labels(np.array([[28, 5], [26, 5], [40, 20]]), lab)
     assert labels.tolist() == [1, -1, -1]   # 2 px from row 30 -> 1; 4 px -> none; far -> none
+
+
+def test_table3_scores_each_planner_on_a_case_file(tmp_path):
+    """End to end on a hand-built crossing: the real graph builder, both baselines, both metrics."""
+    from planning_graphs import E_LAD_D, E_LAD_P, E_LCX_D, E_LCX_P, E_LM, crossing_graph
+    from scipy.spatial import cKDTree
+
+    from angionav.planning.cases import Case, read_cases, write_cases
+    from angionav.planning.table3 import run_table3
+
+    g = crossing_graph()
+    vessels = {0: [E_LM], 1: [E_LAD_P, E_LAD_D], 2: [E_LCX_P, E_LCX_D]}
+    pts = np.concatenate([g.edge_paths[e] for v in vessels.values() for e in v])
+    owner = np.concatenate([np.full(len(g.edge_paths[e]), v) for v, es in vessels.items() for e in es])
+    rr, cc = np.nonzero(g.mask)
+    labels = np.full(g.mask.shape, -1, np.int64)
+    labels[rr, cc] = owner[cKDTree(pts).query(np.stack([rr, cc], 1))[1]]
+    np.save(tmp_path / "image.npy", np.where(g.mask, 0.3, 0.9).astype(np.float32))
+    np.save(tmp_path / "mask.npy", g.mask)
+    np.save(tmp_path / "labels.npy", labels)
+    true = np.concatenate([g.edge_paths[E_LM], g.edge_paths[E_LAD_P][1:], g.edge_paths[E_LAD_D][1:]]).astype(float)
+    case = Case(id="x", image="image.npy", mask="mask.npy", labels="labels.npy", source_rc=(2.0, 32.0),
+                target_rc=(58.0, 42.0), true_route_rc=true, route_labels=[0, 1], related=[(0, 1), (0, 2)],
+                crossings=[CaseCrossing(rc=(50.0, 32.0), radius_px=8.0, vessels=(1, 2), on_route=True)])
+    path = write_cases(tmp_path / "cases.jsonl", [case])
+    res = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], base_dir=tmp_path,
+                     graph_kwargs={"min_spur_length": 3.0})
+    by = {r["planner"]: r for r in res.per_case}
+    assert not by["dijkstra"]["disambiguation"] and not by["dijkstra"]["arrival"]
+    assert by["heuristic"]["disambiguation"] and by["heuristic"]["arrival"]
+    rows = {r["planner"]: r for r in res.rows}
+    assert rows["heuristic"]["disambiguation"].startswith("1 / 1 (100.0%)") and rows["dijkstra"]["cases"] == 1
+    assert rows["dijkstra"]["paper_disambiguation"] == "12 / 20"

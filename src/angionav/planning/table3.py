@@ -153,3 +153,71 @@ def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "
     caption = ("Apparent-crossing disambiguation and target arrival per planner (95% Wilson intervals); "
                "the paper's counts are on its 20 clinical DSA cases.")
     return write_table(rows, name, out_dir, columns=columns, headers=headers, caption=caption)
+
+
+def mask_predictor(segmentation_run: str | Path) -> Callable[[np.ndarray], np.ndarray]:
+    """image (H, W) -> predicted (H, W) bool mask of a trained segmentation run, on its own input grid."""
+    import cv2
+
+    from angionav.checkpoints import Segmenter
+
+    seg = Segmenter.from_run(segmentation_run)
+
+    def segment(image: np.ndarray) -> np.ndarray:
+        h, w = image.shape
+        size = seg.input_size or max(h, w)
+        small = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA) if (h, w) != (size, size) else image
+        probs = seg.predict_probs(small)
+        probs = cv2.resize(probs, (w, h), interpolation=cv2.INTER_LINEAR) if (h, w) != (size, size) else probs
+        return probs >= seg.threshold
+
+    return segment
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m angionav.planning.table3 --cases NAME=FILE.jsonl ...``: run and write Table III."""
+    import argparse
+    import csv
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--cases", nargs="+", required=True, help="dataset=cases.jsonl pairs")
+    parser.add_argument("--planners", nargs="+", default=list(PLANNERS))
+    parser.add_argument("--masks", nargs="+", default=["ground_truth"], choices=("ground_truth", "predicted"))
+    parser.add_argument("--reasoning-run", default=None)
+    parser.add_argument("--segmentation-run", default=None)
+    parser.add_argument("--arcade-root", default="../shared/data/arcade")
+    parser.add_argument("--name", default="table3")
+    parser.add_argument("--out-dir", default="experiments/results")
+    args = parser.parse_args(argv)
+    from angionav.planning.cases import read_cases
+
+    reasoner = None
+    if any(p.startswith("gat") for p in args.planners):
+        from angionav.reasoning.loading import TrainedReasoner
+
+        reasoner = TrainedReasoner.from_run(args.reasoning_run)
+    segment = mask_predictor(args.segmentation_run) if "predicted" in args.masks else None
+    rows, per_case = [], []
+    for spec in args.cases:
+        dataset, path = spec.split("=", 1)
+        cases = read_cases(path)
+        for masks in args.masks:
+            res = run_table3(cases, args.planners, masks=masks, segment=segment,
+                             reasoner=None if reasoner is None else reasoner.net,
+                             featurize=None if reasoner is None else reasoner.featurize,
+                             arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset)
+            rows += res.rows
+            per_case += res.per_case
+            for r in res.rows:
+                print(f"{dataset:8s} {masks:12s} {r['planner']:16s} disamb {r['disambiguation']}  arrival {r['arrival']}")
+    csv_path, tex_path = write_table3(rows, args.name, args.out_dir)
+    cases_path = Path(args.out_dir) / f"{args.name}_cases.csv"
+    with open(cases_path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(per_case[0]))
+        writer.writeheader()
+        writer.writerows(per_case)
+    print(f"-> {csv_path}, {tex_path}, {cases_path}")
+
+
+if __name__ == "__main__":
+    main()

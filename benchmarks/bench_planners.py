@@ -1,0 +1,113 @@
+"""Time per query of each planner on real 512x512 vessel graphs, side by side in one run.
+
+Graphs: ground-truth masks of phantom evaluation images and, when ``../shared/data`` is present, ARCADE val.
+Queries: the source/target pairs of the case files. For each graph: GAT inference (VesselData + forward,
+once per graph) and every planner's search (``plan_route``, smoothing included), timed with
+``time.perf_counter`` over ``--repeats`` repeats; the CSV gives medians, 90th percentiles and the ratio to
+Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms).
+
+    python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from angionav.graph import build_vessel_graph
+from angionav.planning import PLANNERS, PlanningError, plan_route, score_graph
+from angionav.planning.cases import load_inputs, read_cases
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def reasoner(run: str | None):
+    """(TrainedReasoner, description): a trained run, or an untrained GATReasoner (timing needs no weights)."""
+    from angionav.reasoning.loading import TrainedReasoner
+
+    if run:
+        return TrainedReasoner.from_run(run), f"trained ({Path(run).name})"
+    from angionav.reasoning.gat import GATReasoner
+
+    return TrainedReasoner(net=GATReasoner().eval(), use_geometry=True, use_patches=False), "untrained, geometry only"
+
+
+def time_ms(fn, repeats: int) -> list[float]:
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(1000 * (time.perf_counter() - t0))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--graphs", type=int, default=10, help="graphs per dataset")
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--reasoning-run", default=None)
+    parser.add_argument("--out", default=str(REPO / "experiments" / "benchmarks" / "planners.csv"))
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rsn, weights = reasoner(args.reasoning_run)
+    sources = [("phantom", REPO / "experiments" / "cases" / "phantom_test.jsonl", None)]
+    arcade_root = REPO.parent / "shared" / "data" / "arcade"
+    if arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
+        sources.append(("arcade", REPO / "experiments" / "cases" / "arcade_val.jsonl", arcade_root))
+    rows = []
+    for dataset, path, root in sources:
+        cases = read_cases(path)
+        images = list(dict.fromkeys(c.image for c in cases))[: args.graphs]
+        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search")}
+        sizes = []
+        for image in images:
+            mine = [c for c in cases if c.image == image]
+            inputs = load_inputs(mine[0], path.parent, root)
+            graph = build_vessel_graph(inputs.mask, inputs.spacing, image=inputs.image)
+            sizes.append((graph.num_nodes, graph.num_edges))
+            infer = time_ms(lambda: score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image)), args.repeats)
+            times["gat_inference"] += infer
+            scores = score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image))
+            for case in mine:
+                for planner in PLANNERS:
+                    try:
+                        plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores)
+                    except PlanningError:
+                        continue
+                    t = time_ms(lambda: plan_route(graph, case.source_rc, case.target_rc, planner=planner,
+                                                   scores=scores), args.repeats)
+                    times[planner] += t
+                    if planner == "gat_transitions":
+                        times["gat_inference+search"] += [x + float(np.median(infer)) for x in t]
+        base = float(np.median(times["dijkstra"]))
+        for name, values in times.items():
+            if not values:
+                continue
+            med = float(np.median(values))
+            rows.append(dict(dataset=dataset, what=name, samples=len(values), graphs=len(images),
+                             mean_nodes=float(np.mean([s[0] for s in sizes])),
+                             mean_edges=float(np.mean([s[1] for s in sizes])),
+                             median_ms=round(med, 3), p90_ms=round(float(np.percentile(values, 90)), 3),
+                             ratio_to_dijkstra=round(med / base, 2), gat_weights=weights,
+                             cpu=platform.processor() or platform.machine(), torch_threads=torch.get_num_threads(),
+                             omp_threads=os.environ.get("OMP_NUM_THREADS", "")))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(out, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    for r in rows:
+        print(f"{r['dataset']:8s} {r['what']:22s} median {r['median_ms']:7.2f} ms  p90 {r['p90_ms']:7.2f} ms  "
+              f"x{r['ratio_to_dijkstra']:.2f} of dijkstra  (n={r['samples']})")
+    print(f"-> {out}")
+
+
+if __name__ == "__main__":
+    main()
