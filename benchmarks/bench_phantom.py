@@ -3,7 +3,9 @@
 In one process, interleaved over seeds: the full ``generate_phantom`` at 512x512 (the dataloader's
 cost) and at 256x256, and the four stages of a 512x512 image timed on their own (3D tree + projection,
 tube footprints, crossings/bifurcations/routes, background + image finishing). Each stage's share is
-its median over the full call's median. The issue's target is under 100 ms per 512x512 image.
+its median over the full call's median. The full calls also record process CPU time, which is what
+one image costs one core even when other processes share it. The issue's target is under 100 ms per
+512x512 image.
 The machine's load average is recorded at start and end, since other processes may share the cores.
 
     python benchmarks/bench_phantom.py               # 20 seeds
@@ -68,32 +70,37 @@ def main() -> None:
     cfg512, cfg256 = PhantomConfig(), PhantomConfig(size=256)
     generate_phantom(0, cfg512)  # warm-up (imports, caches)
     times: dict[str, list[float]] = {}
+    cpu: dict[str, list[float]] = {}  # process CPU time: what the call costs one core, whatever the load
     crossings = []
     for seed in range(1, args.repeats + 1):
-        t = time.perf_counter()
-        sample = generate_phantom(seed, cfg512)
-        times.setdefault("generate_512", []).append((time.perf_counter() - t) * 1e3)
-        crossings.append(len(sample.crossings))
-        t = time.perf_counter()
-        generate_phantom(seed, cfg256)
-        times.setdefault("generate_256", []).append((time.perf_counter() - t) * 1e3)
+        for name, cfg in (("generate_512", cfg512), ("generate_256", cfg256)):
+            t, c = time.perf_counter(), time.process_time()
+            sample = generate_phantom(seed, cfg)
+            times.setdefault(name, []).append((time.perf_counter() - t) * 1e3)
+            cpu.setdefault(name, []).append((time.process_time() - c) * 1e3)
+            if name == "generate_512":
+                crossings.append(len(sample.crossings))
         _stages(seed, cfg512, times)
     load_end = os.getloadavg()[0]
     full = statistics.median(times["generate_512"])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with args.out.open("w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["case", "size", "repeats", "ms_median", "ms_mean", "ms_max", "ratio_to_generate_512",
+        writer.writerow(["case", "size", "repeats", "ms_median", "ms_mean", "ms_max", "cpu_ms_median",
+                         "ratio_to_generate_512",
                          "mean_crossings", "load_start", "load_end", "cpu"])
         for name, values in times.items():
             size = 256 if name.endswith("256") else 512
             writer.writerow([name, size, len(values), f"{statistics.median(values):.2f}",
                              f"{statistics.mean(values):.2f}", f"{max(values):.2f}",
+                             f"{statistics.median(cpu[name]):.2f}" if name in cpu else "",
                              f"{statistics.median(values) / full:.3f}",
                              f"{np.mean(crossings):.2f}" if name == "generate_512" else "",
                              f"{load_start:.2f}", f"{load_end:.2f}", platform.processor() or platform.machine()])
     for name, values in times.items():
-        print(f"{name:28s} median {statistics.median(values):7.2f} ms  ({statistics.median(values) / full:.2f}x)")
+        cpu_text = f", CPU {statistics.median(cpu[name]):.1f} ms" if name in cpu else ""
+        print(f"{name:28s} median {statistics.median(values):7.2f} ms  ({statistics.median(values) / full:.2f}x)"
+              f"{cpu_text}")
     print(f"load average {load_start:.1f} -> {load_end:.1f}; wrote {args.out}")
 
 

@@ -8,7 +8,7 @@ from angionav.data.phantom import render_tubes
 from angionav.data.phantom.realism import (
     summarise, vessel_contrast, vessel_fraction, vessel_widths_px, yolo_polygon_mask,
 )
-from angionav.data.phantom.stats import arcade_pairs, crossing_rows, crossing_summary
+from angionav.data.phantom.stats import arcade_pairs, crossing_rows, crossing_sites, crossing_summary
 
 ARCADE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "arcade"
 
@@ -37,6 +37,13 @@ def test_yolo_polygons_are_filled_in_pixels(tmp_path):
     mask = yolo_polygon_mask(label, (64, 64))
     assert mask.sum() == 33 * 33  # cv2 fills both edges: rows and cols 16..48
     assert mask[32, 32] and not mask[10, 10]
+
+
+def test_crossings_at_one_place_are_one_site():
+    rc = np.array([[10.0, 10.0], [12.0, 11.0], [14.0, 12.0], [100.0, 100.0]])  # a chain of three, one apart
+    assert crossing_sites(rc) == 2
+    assert crossing_sites(rc, radius_px=1.0) == 4
+    assert crossing_sites(np.zeros((0, 2))) == 0
 
 
 def test_crossing_summary_counts_routes_and_images():

@@ -75,22 +75,26 @@ def tube_footprint(points_rc: np.ndarray, radius_px: np.ndarray, shape: tuple[in
     seg = zero_seg[labels[band_r, band_c] - 1]
     keep = approx[band_r, band_c] <= np.maximum(radius_px[seg], MIN_MASK_HALF_WIDTH_PX) + 1.5
     band_r, band_c, seg = band_r[keep], band_c[keep], seg[keep]
-    # exact distance to the nearest of the segment found and its two neighbours
+    # exact distance to the segment found; where the foot of the perpendicular falls off its end, try the
+    # neighbouring segment on that side too (the rasterised pixel may belong to either)
     pr = np.stack([band_r, band_c], axis=1).astype(np.float64)
-    best_d = np.full(len(seg), np.inf)
-    best_r = np.zeros(len(seg))
-    best_i = np.zeros(len(seg), np.int64)
     n_seg = len(seg_len)
-    for shift in (-1, 0, 1):
-        s = np.clip(seg + shift, 0, n_seg - 1)
-        a, b = local[s], local[s + 1]
-        ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", pr - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-        d = np.linalg.norm(pr - (a + t[:, None] * ab), axis=1)
-        better = d < best_d
-        best_d[better] = d[better]
-        best_r[better] = (radius_px[s] + t * (radius_px[s + 1] - radius_px[s]))[better]
-        best_i[better] = (s + np.rint(t).astype(np.int64))[better]
+
+    def foot(s: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, ab = local[s], local[s + 1] - local[s]
+        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+        return np.linalg.norm(p - (a + t[:, None] * ab), axis=1), t, radius_px[s] + t * (radius_px[s + 1] - radius_px[s])
+
+    best_d, t, best_r = foot(seg, pr)
+    best_i = seg + np.rint(t).astype(np.int64)
+    for side, off_end in ((-1, (t <= 0) & (seg > 0)), (1, (t >= 1) & (seg < n_seg - 1))):
+        idx = np.nonzero(off_end)[0]
+        if len(idx):
+            d2, t2, r2 = foot(seg[idx] + side, pr[idx])
+            better = d2 < best_d[idx]
+            sel = idx[better]
+            best_d[sel], best_r[sel] = d2[better], r2[better]
+            best_i[sel] = seg[sel] + side + np.rint(t2[better]).astype(np.int64)
     chord = np.zeros((h, w), np.float32)
     chord[band_r, band_c] = 2.0 * np.sqrt(np.maximum(best_r**2 - best_d**2, 0.0))
     covered = np.zeros((h, w), bool)

@@ -14,10 +14,23 @@ from typing import Any, Mapping
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from angionav.data.phantom.config import PhantomConfig, as_config
 from angionav.data.phantom.generate import generate_phantom
 from angionav.data.phantom.realism import summarise, yolo_polygon_mask
+
+
+def crossing_sites(crossings_rc: np.ndarray, radius_px: float = 12.0) -> int:
+    """Number of distinct crossing places: crossings (N, 2) px closer than ``radius_px`` count once
+    (three vessels overlapping at one place give three pairwise crossings but one site)."""
+    if len(crossings_rc) == 0:
+        return 0
+    pairs = cKDTree(crossings_rc).query_pairs(radius_px, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(crossings_rc),) * 2)
+    return int(connected_components(graph, directed=False)[0])
 
 
 def crossing_rows(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any] | None = None) -> list[dict]:
@@ -30,6 +43,7 @@ def crossing_rows(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any
             "seed": seed, "tree": s.geometry["tree"], "primary_deg": round(s.geometry["primary_deg"], 1),
             "secondary_deg": round(s.geometry["secondary_deg"], 1), "vessels": len(s.vessels),
             "bifurcations": len(s.bifurcations), "crossings": len(s.crossings),
+            "crossing_sites": crossing_sites(np.array([c.rc for c in s.crossings]).reshape(-1, 2)),
             "routes": len(s.routes), "routes_through_crossing": sum(bool(r.crossings) for r in s.routes),
             "median_depth_separation_mm": float(np.median([c.depth_separation_mm for c in s.crossings]))
             if s.crossings else float("nan"),
@@ -43,6 +57,7 @@ def crossing_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     crossings = np.array([r["crossings"] for r in rows])
     out = {"images": len(rows), "crossings_mean": float(crossings.mean()),
            "crossings_median": float(np.median(crossings)), "images_with_crossing": float((crossings > 0).mean()),
+           "crossing_sites_mean": float(np.mean([r["crossing_sites"] for r in rows])),
            "routes_through_crossing": float(sum(r["routes_through_crossing"] for r in rows)
                                             / max(sum(r["routes"] for r in rows), 1))}
     for tree in ("left", "right"):
