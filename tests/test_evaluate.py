@@ -110,7 +110,28 @@ def test_load_run_errors(sweep, tmp_path):
         load_run(wider)
 
 
-def test_evaluate_cli_writes_table1(sweep, tmp_path, rows):
+def test_load_run_from_hydra_config_alone(sweep, tmp_path):
+    """Without train.py's resolved copy, Hydra's composed config (with its interpolations) is enough."""
+    source = find_runs(sweep)[1]
+    only_hydra = tmp_path / "only_hydra"
+    shutil.copytree(source, only_hydra)
+    (only_hydra / "config.yaml").unlink()
+    cfg, module = load_run(only_hydra)
+    assert cfg.run_name == "unet" and cfg.data.image_size == 64
+    reference = load_run(source)[1].state_dict()
+    assert all(torch.equal(v, reference[k]) for k, v in module.state_dict().items())
+
+
+def test_real_arcade_val_through_a_data_override(sweep, arcade_root):
+    """A phantom-trained run scored on two real ARCADE val images at the run's own image size."""
+    override = {"source": "arcade", "root": str(arcade_root), "max_images": {"val": 2}}
+    (row,) = evaluate_segmentation(find_runs(sweep)[1], data_override=override, fps=False)
+    assert row["dataset"] == "arcade" and row["split"] == "val" and row["n_images"] == 2
+    assert (row["height"], row["width"]) == (64, 64)
+    assert 0.0 <= row["dice"] <= 1.0 and 0.0 <= row["cldice"] <= 1.0
+
+
+def test_evaluate_cli_writes_table1(sweep, tmp_path):
     done = evaluate_cli(tmp_path, f"runs={sweep}", "table=table1", "out_dir=results", *FAST_FPS)
     assert done.returncode == 0, done.stderr[-3000:]
     table = pd.read_csv(tmp_path / "results" / "table1.csv")
@@ -120,9 +141,8 @@ def test_evaluate_cli_writes_table1(sweep, tmp_path, rows):
         assert column in table.columns, column
     assert table["seeds"].tolist() == [1, 1] and set(table["split"]) == {"val"}
     assert table["device"][0].startswith("CPU")
-    by_name = {r["run_name"]: r for r in rows}
-    for _, got in table.iterrows():
-        assert got["dice"] == pytest.approx(by_name[got["run_name"]]["dice"], abs=1e-12)
+    for _, got in table.iterrows():  # one seed each: the mean is that run's score, as training logged it
+        assert got["dice"] == pytest.approx(best_logged(got["run_dir"], "val/dice"), abs=1e-4)
     assert table["fps_ratio"][0] == pytest.approx(1.0)
     assert table["fps_ratio"][1] == pytest.approx(table["fps"][1] / table["fps"][0])
     cells = tabular_cells((tmp_path / "results" / "table1.tex").read_text())

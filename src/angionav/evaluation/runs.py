@@ -9,16 +9,18 @@ from __future__ import annotations
 import glob
 import re
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import pandas as pd
 import torch
 from hydra.utils import instantiate
-from lightning import LightningModule
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 import angionav.config  # noqa: F401  (registers the resolvers an unresolved .hydra/config.yaml uses)
+
+if TYPE_CHECKING:  # lightning is slow to import; a bad path should fail fast
+    from lightning import LightningModule
 
 CONFIG_FILES = ("config.yaml", ".hydra/config.yaml")
 """Where a run's config is looked for, in order: the resolved copy first, Hydra's composed one second."""

@@ -38,7 +38,8 @@ SPLITS = {"val": ("validate", "val_dataloader"), "test": ("test", "test_dataload
 def split_loader(cfg: DictConfig, split: str, data_override: Mapping[str, Any] | None = None):
     """The run's datamodule (``cfg.data`` with ``data_override`` merged in) and its loader for ``split``.
 
-    Returns (loader, split actually read): a datamodule's ``test`` may be another split (ARCADE: val).
+    Returns (loader, split actually read, the data config used): a datamodule's ``test`` may be
+    another split (ARCADE's is val).
     """
     if split not in SPLITS:
         raise ValueError(f"split must be one of {sorted(SPLITS)}, got '{split}' (train batches are augmented)")
@@ -47,7 +48,7 @@ def split_loader(cfg: DictConfig, split: str, data_override: Mapping[str, Any] |
     stage, loader_name = SPLITS[split]
     datamodule.setup(stage)
     actual = getattr(datamodule, "test_split", split) if split == "test" else split
-    return getattr(datamodule, loader_name)(), actual
+    return getattr(datamodule, loader_name)(), actual, data_cfg
 
 
 @torch.no_grad()
@@ -109,7 +110,7 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
     image_size = None
     for run_dir in find_runs(run_dirs):
         cfg, module = load_run(run_dir, checkpoint)
-        loader, actual_split = split_loader(cfg, split, data_override)
+        loader, actual_split, data_cfg = split_loader(cfg, split, data_override)
         scores = evaluate_module(module, loader, max_images, torch_device)
         size = (scores["height"], scores["width"])
         image_size = image_size or size
@@ -121,7 +122,7 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
         overrides = read_overrides(run_dir)
         rows.append({"run_name": cfg.get("run_name", Path(run_dir).name), "model_name": cfg.get("model_name", ""),
                      "seed": cfg.get("seed"), "ablations": _ablation_text(cfg),
-                     "dataset": cfg.data.get("source", cfg.data.get("_target_", "")), "split": actual_split,
+                     "dataset": data_cfg.get("source", data_cfg.get("_target_", "")), "split": actual_split,
                      **scores, "checkpoint": checkpoint, "step": step, "commit": commit, "run_dir": str(run_dir),
                      "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()), "_overrides": overrides})
         nets.setdefault(rows[-1]["run_name"], module)
