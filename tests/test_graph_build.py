@@ -220,3 +220,15 @@ def test_bad_inputs_say_what_is_wrong() -> None:
     with pytest.raises(ValueError, match="closing shape"):
         build_vessel_graph(np.zeros((8, 8), bool), closing_shape="star")
     assert build_vessel_graph(np.zeros((8, 8), bool)).num_nodes == 0
+
+
+def test_bounding_box_skeleton_equals_full_image_skeleton() -> None:
+    from skimage.morphology import skeletonize
+
+    from angionav.graph.skeleton import skeleton_of
+
+    rng = np.random.default_rng(0)
+    for _ in range(10):  # masks touching the image border included
+        m = ndi.binary_opening(rng.random((48, 64)) > 0.4)
+        np.testing.assert_array_equal(skeleton_of(m), skeletonize(m))
+    assert not skeleton_of(np.zeros((8, 8), bool)).any()

@@ -31,7 +31,8 @@ def radius_at(mask: np.ndarray, rc: np.ndarray, spacing: tuple[float, float] = (
     Returns:
         (K,) float radius in mm (or px for unit spacing); +inf if the mask has no background.
     """
-    m = np.asarray(mask).astype(np.uint8)
+    m = np.asarray(mask)
+    m = m.view(np.uint8) if m.dtype == bool and m.flags.c_contiguous else m.astype(np.uint8)
     w = m.shape[1]
     border = np.divmod(np.flatnonzero(cv2.dilate(m, _CROSS) > m), w)
     border = np.stack(border, 1)

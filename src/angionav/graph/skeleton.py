@@ -30,7 +30,7 @@ def close_mask(mask: np.ndarray, radius: int = 1, shape: str = "disk") -> np.nda
     Returns:
         (H, W) bool closed mask (``radius`` 0 returns the mask unchanged).
     """
-    m = np.asarray(mask).astype(np.uint8)
+    m = (np.asarray(mask) != 0).astype(np.uint8)
     if radius <= 0:
         return m.astype(bool)
     shapes = {"disk": cv2.MORPH_ELLIPSE, "square": cv2.MORPH_RECT}
@@ -41,12 +41,22 @@ def close_mask(mask: np.ndarray, radius: int = 1, shape: str = "disk") -> np.nda
     pad = radius + 1
     padded = cv2.copyMakeBorder(m, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
     closed = cv2.morphologyEx(padded, cv2.MORPH_CLOSE, kernel)
-    return closed[pad:-pad, pad:-pad].astype(bool)
+    return np.ascontiguousarray(closed[pad:-pad, pad:-pad]).view(bool)  # {0, 1} bytes read as bool
 
 
 def skeleton_of(mask: np.ndarray) -> np.ndarray:
-    """(H, W) bool one-pixel-wide centreline S(m~) of a (closed) mask (scikit-image, Zhang's method)."""
-    return skeletonize(np.asarray(mask, dtype=bool))
+    """(H, W) bool one-pixel-wide centreline S(m~) of a (closed) mask (scikit-image, Zhang's method).
+
+    Thinning is local, so it runs on the mask's bounding box (plus a 1 px zero border) and gives the
+    same skeleton as the full image at a fraction of the cost.
+    """
+    m = np.asarray(mask, dtype=bool)
+    out = np.zeros(m.shape, dtype=bool)
+    c0, r0, w, h = cv2.boundingRect(m.view(np.uint8) if m.flags.c_contiguous else m.astype(np.uint8))
+    if w == 0 or h == 0:
+        return out
+    out[r0:r0 + h, c0:c0 + w] = skeletonize(np.pad(m[r0:r0 + h, c0:c0 + w], 1))[1:-1, 1:-1]
+    return out
 
 
 @dataclass
@@ -82,10 +92,11 @@ def pixel_graph(skel: np.ndarray | None = None, flat: np.ndarray | None = None,
         flat = np.flatnonzero(skel)
     h, w = shape
     r, c = np.divmod(flat, w)
-    idx = np.full((h + 2) * (w + 2), -1, dtype=np.int64)
+    # Neighbour lookup by binary search in the sorted padded raster indices: no image-sized array.
     pos = (r + 1) * (w + 2) + c + 1
-    idx[pos] = np.arange(len(flat))
-    raw = idx[pos[:, None] + (OFFSETS[:, 0] * (w + 2) + OFFSETS[:, 1])[None, :]]
+    want = pos[:, None] + (OFFSETS[:, 0] * (w + 2) + OFFSETS[:, 1])[None, :]
+    at = np.minimum(np.searchsorted(pos, want), max(len(pos) - 1, 0))
+    raw = np.where(pos[at] == want, at, -1) if len(pos) else np.zeros((0, 8), np.int64)
     nbr = raw.copy()
     orth = raw[:, :4] >= 0
     diag = nbr[:, 4:]
