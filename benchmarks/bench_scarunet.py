@@ -5,7 +5,9 @@ interleaved rounds (the order alternates every round) after a warm-up forward, b
 mode. The warm-up runs under torch's FLOP counter, so the CSV also gives each model's FLOPs. The machine's
 load average is recorded at the start and end, since other processes may share the cores. FPS ratios
 to U-Net are given three ways: from median times, from minimum times (least disturbed by other load),
-and as the median of per-round ratios of back-to-back forwards; ``flop_ratio`` is the compute-bound limit.
+as the median of per-round ratios of back-to-back forwards, and from the process CPU time (what the
+forward itself used, not time spent waiting for a core; with one thread the most load-robust of the four).
+``flop_ratio`` counts only conv / matmul FLOPs (torch's FLOP counter), i.e. the compute-bound limit.
 
 The paper reports 58 FPS for SCAR-UNet and 68 FPS for U-Net on a GPU at 512x512: a ratio of 0.85.
 
@@ -49,9 +51,9 @@ def build_models(base_width: int, depth: int, ablations: bool) -> dict[str, torc
     return {name: m.eval() for name, m in models.items()}
 
 
-def time_models(models: dict[str, torch.nn.Module], x: torch.Tensor, rounds: int) -> tuple[dict, dict]:
-    """Seconds per forward for each model and round (interleaved), and FLOPs per forward."""
-    flops, times = {}, {name: [] for name in models}
+def time_models(models: dict[str, torch.nn.Module], x: torch.Tensor, rounds: int) -> tuple[dict, dict, dict]:
+    """Wall and process-CPU seconds per forward for each model and round (interleaved), and FLOPs per forward."""
+    flops, times, cpu_times = {}, {name: [] for name in models}, {name: [] for name in models}
     with torch.inference_mode():
         for name, model in models.items():
             with FlopCounterMode(display=False) as counter:
@@ -60,10 +62,11 @@ def time_models(models: dict[str, torch.nn.Module], x: torch.Tensor, rounds: int
         names = list(models)
         for r in range(rounds):
             for name in names if r % 2 == 0 else names[::-1]:
-                start = time.perf_counter()
+                start, cpu_start = time.perf_counter(), time.process_time()
                 models[name](x)
                 times[name].append(time.perf_counter() - start)
-    return times, flops
+                cpu_times[name].append(time.process_time() - cpu_start)
+    return times, cpu_times, flops
 
 
 def main() -> None:
@@ -82,13 +85,13 @@ def main() -> None:
     models = build_models(args.base_width, args.depth, args.ablations)
     x = torch.rand(1, 1, args.size, args.size)
     load_start = os.getloadavg()
-    times, flops = time_models(models, x, args.rounds)
+    times, cpu_times, flops = time_models(models, x, args.rounds)
     load_end = os.getloadavg()
 
-    ref = times["unet"]
+    ref, cpu_ref = times["unet"], statistics.median(cpu_times["unet"])
     rows = []
     for name, ts in times.items():
-        median = statistics.median(ts)
+        median, cpu_median = statistics.median(ts), statistics.median(cpu_times[name])
         # the ratio of two forwards timed back to back is less exposed to load drifting over the run
         paired = statistics.median(r / t for r, t in zip(ref, ts))
         rows.append({
@@ -108,6 +111,8 @@ def main() -> None:
             "fps_ratio_median": round(statistics.median(ref) / median, 3),
             "fps_ratio_min": round(min(ref) / min(ts), 3),
             "fps_ratio_paired": round(paired, 3),
+            "cpu_median_s": round(cpu_median, 4),
+            "cpu_time_ratio": round(cpu_ref / cpu_median, 3),
             "flop_ratio": round(flops["unet"] / flops[name], 3),
             "round_times_s": ";".join(f"{t:.4f}" for t in ts),
             "loadavg_1m_start": round(load_start[0], 2),
@@ -125,7 +130,7 @@ def main() -> None:
         print(
             f"{row['model']:22s} median {row['median_s']:.3f} s  min {row['min_s']:.3f} s  FPS ratio to U-Net: "
             f"median {row['fps_ratio_median']:.3f}  min {row['fps_ratio_min']:.3f}  paired {row['fps_ratio_paired']:.3f}"
-            f"  (FLOP ratio {row['flop_ratio']:.3f})"
+            f"  CPU-time {row['cpu_time_ratio']:.3f}  (FLOP ratio {row['flop_ratio']:.3f})"
         )
     print(f"load average {load_start[0]:.2f} -> {load_end[0]:.2f}; wrote {args.out}")
 

@@ -161,8 +161,7 @@ class SCARUNet(nn.Module):
             se_reduction=se_reduction,
             coord_reduction=coord_reduction,
         )
-        self.depth = depth
-        self.threshold = threshold
+        self.depth, self.widths, self.threshold = depth, widths, threshold
         self.encoder = SCAREncoder(in_channels, widths, **block_kwargs)
         self.aspp = ASPP(widths[-1], widths[-1], rates=tuple(aspp_rates)) if use_aspp else nn.Identity()
         aux_stage = max(0, depth // 2 - 1)
@@ -173,7 +172,7 @@ class SCARUNet(nn.Module):
     @property
     def context_channels(self) -> int:
         """Channels of the ASPP context tensor c (the last entry of :meth:`encode`)."""
-        return self.encoder.bottleneck.conv[3].out_channels
+        return self.widths[-1]
 
     def encode(self, x: Tensor) -> list[Tensor]:
         """Multiscale features of (B, in_channels, h, w): [f_0, ..., f_{depth-1}, c].
