@@ -200,3 +200,14 @@ def test_config_from_plain_dict_and_clear_errors():
         PhantomConfig(trees=("middle",))
     with pytest.raises(ValueError, match="difficulty must lie in \\[0, 1\\]"):
         PhantomConfig(difficulty=1.5)
+
+
+def test_difficulty_and_catheter_change_the_image_but_not_the_ground_truth():
+    easy, hard = generate_phantom(2, {"size": 128, "difficulty": 0.0}), generate_phantom(2, {"size": 128, "difficulty": 1.0})
+    np.testing.assert_array_equal(easy.mask, hard.mask)
+    assert len(easy.crossings) == len(hard.crossings)
+    assert vessel_contrast(hard.image, hard.mask) < 0.7 * vessel_contrast(easy.image, easy.mask)
+    with_cath, without = generate_phantom(2, {"size": 128}), generate_phantom(2, {"size": 128, "catheter": False})
+    np.testing.assert_array_equal(with_cath.mask, without.mask)  # the catheter is never vessel
+    darker = (without.image - with_cath.image) > 0.05
+    assert darker.sum() > 50 and darker[~with_cath.mask].sum() > 0.8 * darker.sum()

@@ -1,5 +1,4 @@
 """The phantom notebook runs headless on small images and writes its figures; it is committed without outputs."""
-import os
 from pathlib import Path
 
 import nbformat
