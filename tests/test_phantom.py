@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from angionav.data.phantom import CArm, PhantomConfig, generate_phantom
+import networkx as nx
+
+from angionav.data.phantom import CArm, PhantomConfig, centreline_graph, generate_phantom
 from angionav.data.phantom.realism import vessel_contrast
 from angionav.data.phantom.types import Crossing, Vessel
 from angionav.data.phantom.truth import true_routes
@@ -211,3 +213,19 @@ def test_difficulty_and_catheter_change_the_image_but_not_the_ground_truth():
     np.testing.assert_array_equal(with_cath.mask, without.mask)  # the catheter is never vessel
     darker = (without.image - with_cath.image) > 0.05
     assert darker.sum() > 50 and darker[~with_cath.mask].sum() > 0.8 * darker.sum()
+
+
+def test_centreline_graph_is_the_tree_with_bifurcations_at_degree_three(samples):
+    for s in samples:
+        graph = centreline_graph(s.vessels)
+        assert nx.is_tree(graph)
+        assert graph.number_of_nodes() == sum(len(v.points_rc) for v in s.vessels) - (len(s.vessels) - 1)
+        branch_points = {(v.parent, v.branch_index) for v in s.vessels if v.parent is not None}
+        assert {n for n, d in graph.degree() if d >= 3} == branch_points
+        # leaves: the ostium and one distal end per true route
+        assert sum(d == 1 for _, d in graph.degree()) == 1 + len(s.routes)
+        for route in s.routes:
+            end = (route.target, len(s.vessels[route.target].points_rc) - 1)
+            path = nx.shortest_path(graph, (route.vessels[0], 0), end)
+            assert len(path) == len(route.path_rc)
+            np.testing.assert_allclose([graph.nodes[n]["rc"] for n in path], route.path_rc)

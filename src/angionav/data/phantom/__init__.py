@@ -7,10 +7,11 @@ from angionav.data.phantom.io import (
 )
 from angionav.data.phantom.projection import CArm
 from angionav.data.phantom.render import render_tubes
+from angionav.data.phantom.truth import centreline_graph
 from angionav.data.phantom.types import Bifurcation, Crossing, PhantomSample, TrueRoute, Vessel
 
 __all__ = [
     "Bifurcation", "CArm", "Crossing", "PhantomConfig", "PhantomSample", "PhantomSegmentationDataset", "TrueRoute",
-    "Vessel", "generate_phantom", "load_phantom_ground_truth", "render_tubes", "sample_from_dict",
+    "Vessel", "centreline_graph", "generate_phantom", "load_phantom_ground_truth", "render_tubes", "sample_from_dict",
     "sample_to_dict", "write_phantom_dataset",
 ]

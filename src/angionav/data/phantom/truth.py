@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import cv2
+import networkx as nx
 import numpy as np
 
 from angionav.data.phantom.render import Footprint
@@ -19,6 +20,31 @@ def bifurcations(vessels: list[Vessel]) -> list[Bifurcation]:
             parent = vessels[v.parent]
             out.append(Bifurcation(rc=parent.points_rc[v.branch_index].copy(), parent=parent.id, child=v.id))
     return out
+
+
+def centreline_graph(vessels: list[Vessel]) -> nx.Graph:
+    """The projected centreline tree: one node per centreline point, edges along vessels and at branches.
+
+    Nodes are ``(vessel_id, index)`` with attributes ``rc`` (2,) px, ``depth_mm``, ``radius_px`` and
+    ``vessel``; a child's first point is its parent's branch point, so the child starts at index 1 and is
+    joined to ``(parent, branch_index)``. Edges carry ``vessel`` (the child's id on a branch edge),
+    ``depth_mm`` (mean of the two ends) and ``length_px``. Bifurcations are the degree-3 nodes.
+    """
+    graph = nx.Graph()
+    for v in vessels:
+        start = 0 if v.parent is None else 1
+        for k in range(start, len(v.points_rc)):
+            graph.add_node((v.id, k), rc=v.points_rc[k], depth_mm=float(v.depth_mm[k]),
+                           radius_px=float(v.radius_px[k]), vessel=v.id)
+        previous = [(v.id, k) for k in range(start, len(v.points_rc) - 1)]
+        if v.parent is not None and len(v.points_rc) > 1:
+            previous.insert(0, (v.parent, v.branch_index))
+        for k, node in enumerate(previous):
+            nxt = (v.id, start + k + (0 if v.parent is not None else 1))
+            a, b = graph.nodes[node], graph.nodes[nxt]
+            graph.add_edge(node, nxt, vessel=v.id, depth_mm=(a["depth_mm"] + b["depth_mm"]) / 2,
+                           length_px=float(np.linalg.norm(a["rc"] - b["rc"])))
+    return graph
 
 
 def _direction_2d(v: Vessel, index: int) -> np.ndarray:
