@@ -17,6 +17,7 @@ from angionav.graph import (
     transition_pairs,
 )
 from angionav.graph.features import edge_geometry, radius_at
+from angionav.graph.skeleton import close_mask, skeleton_of
 
 
 def draw(size: int, lines: list[tuple[tuple[int, int], tuple[int, int]]], thickness: int = 5) -> np.ndarray:
@@ -225,10 +226,25 @@ def test_bad_inputs_say_what_is_wrong() -> None:
 def test_bounding_box_skeleton_equals_full_image_skeleton() -> None:
     from skimage.morphology import skeletonize
 
-    from angionav.graph.skeleton import skeleton_of
 
     rng = np.random.default_rng(0)
     for _ in range(10):  # masks touching the image border included
         m = ndi.binary_opening(rng.random((48, 64)) > 0.4)
         np.testing.assert_array_equal(skeleton_of(m), skeletonize(m))
     assert not skeleton_of(np.zeros((8, 8), bool)).any()
+
+
+def test_pruning_in_place_equals_tracing_the_pruned_skeleton() -> None:
+    from angionav.graph.prune import prune_spurs
+    from angionav.graph.skeleton import path_lengths_px, pixel_graph, trace_graph
+
+    base = [((10, 48), (86, 48)), ((60, 48), (60, 20))]
+    twigs = [((40, 48), (40, 42)), ((20, 48), (16, 44)), ((86, 48), (90, 40)), ((86, 48), (90, 56))]
+    masks = [draw(96, base + twigs, 3) | draw(96, base), oblique_cross(40), draw(96, twigs, 3)]
+    for mask in masks:
+        skel, raw = prune_spurs(skeleton_of(close_mask(mask, 1)), 10.0)
+        again = trace_graph(pixel_graph(skel))
+        assert sorted(raw.node_kind.tolist()) == sorted(again.node_kind.tolist())
+        assert len(raw.edges) == len(again.edges)
+        np.testing.assert_allclose(np.sort(path_lengths_px(raw.edge_paths)),
+                                   np.sort(path_lengths_px(again.edge_paths)), atol=3.0)

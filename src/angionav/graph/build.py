@@ -14,7 +14,8 @@ from angionav.graph.features import (
     node_aggregates,
     radius_at,
 )
-from angionav.graph.skeleton import close_mask, path_lengths_px, prune_spurs, skeleton_of, small_components
+from angionav.graph.prune import prune_spurs
+from angionav.graph.skeleton import close_mask, path_lengths_px, skeleton_of, small_components
 from angionav.graph.types import JUNCTION, JunctionGroup, VesselGraph
 
 EDGE_FEATURE_NAMES = ("turning_angle", "length", "diameter", "mean_intensity", "chord_ratio", "is_bridge")
@@ -68,7 +69,7 @@ def build_vessel_graph(
         raise ValueError(f"image shape {image.shape} differs from mask shape {mask.shape}")
     spacing = (float(spacing[0]), float(spacing[1]))
     closed = close_mask(mask, closing_radius, closing_shape)
-    skel, raw, _ = prune_spurs(skeleton_of(closed), min_spur_length)
+    skel, raw = prune_spurs(skeleton_of(closed), min_spur_length)
     graph = VesselGraph(
         shape=(int(mask.shape[0]), int(mask.shape[1])),
         spacing=spacing,
