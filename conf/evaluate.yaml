@@ -2,7 +2,7 @@
 #   python evaluate.py table=table1 runs='runs/table1_cpu/*/*'
 #   python evaluate.py table=table2 runs='runs/table2_cpu/*/*'
 #   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
-#   python evaluate.py table=table3 table3.<arg>=...      (planners; see angionav.planning.table3)
+#   python evaluate.py table=table3 table3.reasoning_run=RUN table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
 # Writes <out_dir>/<name or table>.csv and .tex (booktabs).
 runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
 table: table1              # table1 | table2 | sweep | table3
@@ -19,7 +19,15 @@ fps:
   repeats: 10
   rounds: 3                # interleaved rounds over all models; each model keeps its median round
   reference: unet          # run_name the FPS ratio is taken against
-table3: {}                 # keyword arguments of angionav.planning.table3.run_table3
+table3:                    # table=table3: arguments of angionav.evaluation.planning_eval.evaluate_planning
+  cases:                   # dataset name -> JSON Lines case file (angionav.planning.cases)
+    phantom: experiments/cases/phantom_test.jsonl
+  planners: [dijkstra, heuristic, gat, gat_transitions]
+  masks: [ground_truth, predicted]   # planning alone, and the whole pipeline
+  reasoning_run: null      # trained GAT run directory (the gat planners)
+  segmentation_run: null   # trained segmentation run directory (masks=predicted)
+  arcade_root: ../shared/data/arcade
+  max_cases: null          # only the first N cases of each file
 
 hydra:
   run:

@@ -7,7 +7,6 @@ import shutil
 import subprocess
 import sys
 import time
-import types
 from pathlib import Path
 
 import pandas as pd
@@ -20,7 +19,7 @@ from angionav.evaluation import entry
 from angionav.evaluation.runs import RunError, find_runs, load_run, logged_metrics, read_overrides
 from angionav.evaluation.segmentation_eval import evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.speed import compare_fps, device_name, measure_fps
-from angionav.evaluation.tables import rate_row, tabular_cells
+from angionav.evaluation.tables import rate_cell, tabular_cells
 from conftest import REPO
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
@@ -203,24 +202,53 @@ def test_table2_orders_ablations_labels_them_and_aggregates_seeds(tmp_path):
     assert cells[-1][:2] == ["Full SCAR-UNet", r"92.0 $\pm$ 1.4"]
 
 
-def test_table3_is_written_from_the_planning_rows(tmp_path, capsys, monkeypatch):
-    calls = []
+@pytest.fixture()
+def three_cases(tmp_path) -> Path:
+    """The first three phantom planning cases (one image, apparent crossings on the route)."""
+    lines = (REPO / "experiments" / "cases" / "phantom_test.jsonl").read_text().splitlines()[:3]
+    path = tmp_path / "cases.jsonl"
+    path.write_text("\n".join(lines) + "\n")
+    return path
 
-    def run_table3(**kwargs):
-        calls.append(kwargs)
-        return [{**rate_row("GAT", {"disambiguation": 19, "arrival": 18}, 20), "dataset": "phantom",
-                 "masks": "ground truth"}]
 
-    monkeypatch.setitem(sys.modules, "angionav.planning.table3", types.SimpleNamespace(run_table3=run_table3))
+def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path, capsys):
+    unet_run = find_runs(sweep)[1]
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={tmp_path}", "+table3.cases=20"])
+        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={tmp_path / 'results'}",
+                                             f"table3.cases={{phantom: {three_cases}}}",
+                                             "table3.planners=[dijkstra,heuristic]",
+                                             f"table3.segmentation_run={unet_run}"])
     entry.main(cfg)
-    assert calls == [{"cases": 20}]
-    cells = tabular_cells((tmp_path / "table3.tex").read_text())
-    assert cells[0][:3] == ["Method", "Data", "Masks"]
-    assert cells[1] == ["GAT", "phantom", "ground truth", r"19 / 20 (95.0\%) [76.4, 99.1]",
-                        r"18 / 20 (90.0\%) [69.9, 97.2]"]
-    assert "commit" in pd.read_csv(tmp_path / "table3.csv").columns
+    table = pd.read_csv(tmp_path / "results" / "table3.csv")
+    per_case = pd.read_csv(tmp_path / "results" / "table3_cases.csv")
+    assert table[["masks", "planner"]].values.tolist() == [
+        ["ground_truth", "dijkstra"], ["ground_truth", "heuristic"], ["predicted", "dijkstra"], ["predicted", "heuristic"]]
+    assert set(table["dataset"]) == {"phantom"} and set(table["cases"]) == {3} and "commit" in table.columns
+    for _, row in table.iterrows():  # each row counts its own per-case results
+        mine = per_case[(per_case["masks"] == row["masks"]) & (per_case["planner"] == row["planner"])]
+        assert len(mine) == 3
+        for metric in ("disambiguation", "arrival"):
+            assert row[f"{metric}_successes"] == mine[metric].sum()
+            assert row[metric] == rate_cell(int(mine[metric].sum()), 3)
+    cells = tabular_cells((tmp_path / "results" / "table3.tex").read_text())
+    assert len(cells) == 5 and cells[0][0] == "Method"
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["table3.masks=[ground_truth]"], "the gat planners need table3.reasoning_run"),
+    (["table3.planners=[dijkstra]"], "masks=predicted needs table3.segmentation_run"),
+    (["table3.planners=[dijkstra]", "table3.masks=[ground_truth]", "table3.cases={phantom: nowhere.jsonl}"],
+     "case file not found: nowhere.jsonl"),
+    (["table3.planners=[astar]", "table3.masks=[ground_truth]"], "unknown planners ['astar']"),
+])
+def test_table3_refuses_incomplete_requests(capsys, overrides, message):
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("evaluate", overrides=["table=table3", f"table3.cases={{phantom: {REPO}/experiments/cases/"
+                                             "phantom_test.jsonl}", *overrides])
+    with pytest.raises(SystemExit):
+        entry.main(cfg)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
 
 
 class Recorder(torch.nn.Module):

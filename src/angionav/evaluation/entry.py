@@ -5,13 +5,16 @@ import logging
 import sys
 from pathlib import Path
 
+import pandas as pd
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 import angionav
 from angionav.data.errors import DatasetError
+from angionav.errors import AngionavError
+from angionav.evaluation.planning_eval import PlanningRequestError, evaluate_planning
 from angionav.evaluation.runs import RunError
 from angionav.evaluation.segmentation_eval import SPLITS, evaluate_segmentation, write_segmentation_table
-from angionav.evaluation.tables import git_commit, write_rate_table
+from angionav.evaluation.tables import git_commit
 
 log = logging.getLogger(__name__)
 
@@ -34,17 +37,16 @@ def _runs(cfg: DictConfig) -> str | list[str]:
 
 
 def _table3(cfg: DictConfig) -> tuple[Path, Path]:
-    try:
-        from angionav.planning.table3 import run_table3
-    except ModuleNotFoundError as err:
-        if err.name not in ("angionav.planning.table3", "angionav.planning"):
-            raise
-        raise EvaluationConfigError("table=table3 needs angionav.planning.table3.run_table3, "
-                                    "which this checkout does not have") from err
-    rows = run_table3(**OmegaConf.to_container(cfg.table3, resolve=True))
+    from angionav.planning.table3 import write_table3
+
+    opts = OmegaConf.to_container(cfg.table3, resolve=True)
+    rows, per_case = evaluate_planning(**opts)
     commit = git_commit(Path(angionav.__file__).resolve().parent)
-    rows = [{**row, "commit": row.get("commit", commit)} for row in rows]
-    return write_rate_table(rows, cfg.get("name") or "table3", cfg.out_dir)
+    rows = [{**row, "commit": commit} for row in rows]
+    name = cfg.get("name") or "table3"
+    paths = write_table3(rows, name, cfg.out_dir)
+    pd.DataFrame(per_case).to_csv(Path(cfg.out_dir) / f"{name}_cases.csv", index=False)
+    return paths
 
 
 def run(cfg: DictConfig) -> tuple[Path, Path]:
@@ -70,7 +72,7 @@ def main(cfg: DictConfig) -> None:
     on stderr and exit status 2, without a traceback."""
     try:
         csv_path, tex_path = run(cfg)
-    except (EvaluationConfigError, RunError, DatasetError) as err:
+    except (EvaluationConfigError, PlanningRequestError, RunError, DatasetError, AngionavError) as err:
         message = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         print(f"evaluate.py: error: {message}", file=sys.stderr)
         sys.exit(2)
