@@ -138,7 +138,8 @@ def main() -> None:
     rows.append({"mask": "MEAN", "skeleton_px": "", "nodes": "", "edges": "", **mean, **ratios(mean)})
     print(rows[-1])
     write(rows, OUT / "graph_build.csv")
-    write(bench_patches(items[: args.patch_images], args.patch_repeats), OUT / "graph_patches.csv")
+    if args.patch_images > 0:
+        write(bench_patches(items[: args.patch_images], args.patch_repeats), OUT / "graph_patches.csv")
 
 
 if __name__ == "__main__":

@@ -128,6 +128,7 @@ def test_short_spur_is_pruned_and_long_side_branch_kept() -> None:
     long_twig = ((60, 48), (60, 20))
     g = build_vessel_graph(draw(96, base + [short_twig, long_twig], 3) | draw(96, base))
     assert g.num_edges == 3 and (g.node_kind == JUNCTION).sum() == 1
+    assert g.pruned == {"spurs": 1, "pieces": 0, "pixels": 0}
     j = int(np.flatnonzero(g.node_kind == JUNCTION)[0])
     assert abs(g.node_rc[j, 1] - 60) <= 2
     kept = build_vessel_graph(draw(96, base + [short_twig, long_twig], 3) | draw(96, base), min_spur_length=0)
@@ -135,7 +136,9 @@ def test_short_spur_is_pruned_and_long_side_branch_kept() -> None:
     # An isolated speck is a piece shorter than L_min, removed by the same rule.
     speck = draw(96, base)
     speck[5, 5] = True
-    assert build_vessel_graph(speck).num_nodes == 2
+    speck[80:83, 10:16] = True  # a 6 px piece
+    pruned = build_vessel_graph(speck)
+    assert pruned.num_nodes == 2 and pruned.pruned == {"spurs": 0, "pieces": 1, "pixels": 1}
 
 
 def test_turning_angle_of_straight_line_is_zero_and_of_l_path_matches_equation() -> None:
@@ -242,7 +245,7 @@ def test_pruning_in_place_equals_tracing_the_pruned_skeleton() -> None:
     twigs = [((40, 48), (40, 42)), ((20, 48), (16, 44)), ((86, 48), (90, 40)), ((86, 48), (90, 56))]
     masks = [draw(96, base + twigs, 3) | draw(96, base), oblique_cross(40), draw(96, twigs, 3)]
     for mask in masks:
-        skel, raw = prune_spurs(skeleton_of(close_mask(mask, 1)), 10.0)
+        skel, raw, _ = prune_spurs(skeleton_of(close_mask(mask, 1)), 10.0)
         again = trace_graph(pixel_graph(skel))
         assert sorted(raw.node_kind.tolist()) == sorted(again.node_kind.tolist())
         assert len(raw.edges) == len(again.edges)

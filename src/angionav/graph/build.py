@@ -69,7 +69,7 @@ def build_vessel_graph(
         raise ValueError(f"image shape {image.shape} differs from mask shape {mask.shape}")
     spacing = (float(spacing[0]), float(spacing[1]))
     closed = close_mask(mask, closing_radius, closing_shape)
-    skel, raw = prune_spurs(skeleton_of(closed), min_spur_length)
+    skel, raw, pruned = prune_spurs(skeleton_of(closed), min_spur_length)
     graph = VesselGraph(
         shape=(int(mask.shape[0]), int(mask.shape[1])),
         spacing=spacing,
@@ -79,6 +79,7 @@ def build_vessel_graph(
         edge_paths=raw.edge_paths,
         skeleton=skel,
         mask=closed,
+        pruned=pruned,
     )
     pts = np.concatenate(raw.edge_paths) if raw.edge_paths else np.zeros((0, 2), dtype=np.int64)
     geo = edge_geometry(raw.edge_paths, spacing, radius_at(closed, pts, spacing), image)

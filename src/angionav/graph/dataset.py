@@ -88,9 +88,9 @@ def build_item(job: dict[str, Any]) -> VesselData:
         from angionav.data.phantom.generate import generate_phantom
 
         sample = generate_phantom(job["seed"], job["phantom_cfg"])
-        image, mask, name, known = sample.image, sample.mask, f"phantom_{job['seed']}", sample.spacing
-        spacing = known if cfg["spacing"] == "sample" else (1.0, 1.0)
-        graph = build_vessel_graph(mask, spacing, image=image, **build_kwargs(cfg))
+        image, name = sample.image, f"phantom_{job['seed']}"
+        spacing = sample.spacing if cfg["spacing"] == "sample" else (1.0, 1.0)
+        graph = build_vessel_graph(sample.mask, spacing, image=image, **build_kwargs(cfg))
         labels = label_phantom(graph, sample)
     else:
         from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT, load_arcade_sample
@@ -103,9 +103,7 @@ def build_item(job: dict[str, Any]) -> VesselData:
     if job["patch_encoder"] == "resnet18":
         patches = _embed(image, graph.node_rc, cfg, job["patch_weights"])
         names = patch_feature_names(cfg["patch_sizes"], patches.shape[1] // len(cfg["patch_sizes"]))
-    data = graph_to_data(graph, labels, patches, names, name=name)
-    data.spacing = torch.tensor(graph.spacing, dtype=torch.float32).view(1, 2)
-    return data
+    return graph_to_data(graph, labels, patches, names, name=name)
 
 
 def _worker_init() -> None:

@@ -7,6 +7,7 @@ Layout of one graph (N nodes, E undirected edges, G junction groups, T transitio
     edge_attr (2E, Fe) float: edge features (``edge_feature_names``), repeated for both directions
     edge_id (2E,): undirected edge index of each directed edge
     edge_nodes (E, 2): undirected edge endpoints (u, v), in the order of ``VesselGraph.edges``
+    spacing (1, 2): (s_row, s_col) mm per pixel, (1, 1) when lengths are in pixels
     group_index (2, M): group membership pairs (node, group), so a model can pool a group's nodes with
         ``scatter(x[group_index[0]], group_index[1])``; num_groups: G
     transitions (T, 3): (group, edge_a, edge_b) as ``transition_pairs``
@@ -107,6 +108,7 @@ def graph_to_data(
         feature_names=names,
         edge_feature_names=list(EDGE_FEATURE_NAMES),
         name=name,
+        spacing=torch.tensor(graph.spacing, dtype=torch.float32).view(1, 2),
     )
     if labels is not None:
         if len(labels.transitions) != len(data.transitions) or not np.array_equal(labels.transitions,

@@ -14,16 +14,19 @@ from angionav.graph.skeleton import RawGraph, path_lengths_px, pixel_graph, trac
 from angionav.graph.types import ENDPOINT, JUNCTION, LOOP_ANCHOR
 
 
-def prune_spurs(skel: np.ndarray, min_length: float, max_passes: int = 8) -> tuple[np.ndarray, RawGraph]:
+def prune_spurs(skel: np.ndarray, min_length: float,
+                max_passes: int = 8) -> tuple[np.ndarray, RawGraph, dict[str, int]]:
     """Trace ``skel`` ((H, W) bool) and prune spurs shorter than ``min_length`` px.
 
     Isolated pieces shorter than ``min_length`` (two endpoints) and isolated pixels fall under the same
-    rule and are removed. Returns the pruned skeleton and its graph.
+    rule and are removed. Returns the pruned skeleton, its graph and the counts of what was removed
+    (``spurs``, ``pieces``, ``pixels``).
     """
     pg = pixel_graph(skel)
     raw = trace_graph(pg)
+    counts = {"spurs": 0, "pieces": 0, "pixels": 0}
     if min_length <= 0 or len(raw.node_kind) == 0:
-        return skel, raw
+        return skel, raw, counts
     kind = raw.node_kind.copy()
     edges = raw.edges.copy()
     paths, pixels = list(raw.edge_paths), list(raw.edge_pixels)
@@ -44,6 +47,10 @@ def prune_spurs(skel: np.ndarray, min_length: float, max_passes: int = 8) -> tup
             break
         touched = set()
         dead = list(lonely)
+        both_ends = endpoint[edges[:, 0]] & endpoint[edges[:, 1]]
+        counts["pixels"] += len(lonely)
+        counts["pieces"] += int((spur & both_ends).sum())
+        counts["spurs"] += int((spur & ~both_ends).sum())
         for e in np.flatnonzero(spur):
             owner = blob_of[pixels[e]]
             stays = (owner >= 0) & (kind[np.maximum(owner, 0)] == JUNCTION)  # the junction it hangs on
@@ -60,7 +67,7 @@ def prune_spurs(skel: np.ndarray, min_length: float, max_passes: int = 8) -> tup
             _repair(j, kind, edges, paths, pixels, lengths, node_alive, edge_alive, pixel_alive, blob_of)
     out = np.zeros(skel.shape, bool)
     out.ravel()[pg.flat[pixel_alive]] = True
-    return out, _compact(raw, kind, edges, paths, pixels, node_alive, edge_alive)
+    return out, _compact(raw, kind, edges, paths, pixels, node_alive, edge_alive), counts
 
 
 def _repair(j, kind, edges, paths, pixels, lengths, node_alive, edge_alive, pixel_alive, blob_of) -> None:

@@ -52,6 +52,8 @@ class VesselGraph:
             ``mean_length``.
         groups: junction groups (see JunctionGroup), each junction node in exactly one group.
         skeleton: (H, W) bool pruned skeleton; mask: (H, W) bool closed mask the graph came from.
+        pruned: what spur pruning removed, so nothing disappears silently: counts ``spurs`` (endpoint
+            branches below L_min), ``pieces`` (isolated paths below L_min), ``pixels`` (isolated pixels).
     """
 
     shape: tuple[int, int]
@@ -65,6 +67,7 @@ class VesselGraph:
     groups: list[JunctionGroup] = field(default_factory=list)
     skeleton: np.ndarray | None = None
     mask: np.ndarray | None = None
+    pruned: dict[str, int] = field(default_factory=dict)
 
     @property
     def num_nodes(self) -> int:
