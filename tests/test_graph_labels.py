@@ -133,3 +133,21 @@ def test_arcade_labels_follow_the_syntax_tree() -> None:
         pair = {names[int(a)], names[int(b)]}
         assert y == int(pair in ({"5", "6"}, {"5", "11"}, {"6"}, {"12a"})), pair
     assert lab.edge_valid.all()
+
+
+def test_crossing_split_by_a_long_bridge_keeps_both_vessels_continuous() -> None:
+    v0 = _vessel(0, None, (30, 5), (66, 90))
+    v1 = _vessel(1, None, (66, 5), (30, 90))
+    mask, vid = _draw([v0, v1])
+    s = PhantomSample(image=np.ones((SIZE, SIZE), np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1],
+                      bifurcations=[], crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1,
+                                                           depth_separation_mm=5.0)],
+                      routes=[], spacing=(1.0, 1.0), geometry={})
+    g = build_vessel_graph(mask, cluster_max_length=5.0)  # the ~17 px bridge is not internal here
+    assert len(g.groups) == 2
+    lab = label_phantom(g, s)
+    (bridge,) = np.flatnonzero(lab.edge_is_bridge)
+    assert all(bridge in grp.external_edges for grp in g.groups)
+    # At each group: the bridge continues both vessels; the two outer branches belong to different ones.
+    for (_, a, b), y in zip(lab.transitions, lab.transition_label):
+        assert y == int(bridge in (a, b)), (a, b)

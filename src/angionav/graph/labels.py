@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 from angionav.data.phantom.types import PhantomSample
 from angionav.graph.build import transition_pairs
 from angionav.graph.features import radius_at
-from angionav.graph.types import ENDPOINT, VesselGraph
+from angionav.graph.types import ENDPOINT, JUNCTION, VesselGraph
 
 ENDPOINT_TYPE, BIFURCATION_TYPE, CROSSING_TYPE, OTHER_TYPE = 0, 1, 2, 3
 _END_TRIM = 3  # pixels at each end of an edge that sit inside the junction's blob, ignored for the vote
@@ -28,7 +28,8 @@ class GraphLabels:
     Attributes:
         edge_vessel: (E,) int vessel id (phantom) or YOLO segment class (ARCADE) covering most pixels, -1 none.
         edge_valid: (E,) int {0, 1}: 1 if the edge lies on a real vessel, 0 for a spurious piece.
-        edge_is_bridge: (E,) bool: a cluster bridge shared by two vessels (valid, but of no single vessel).
+        edge_is_bridge: (E,) bool: a junction-to-junction edge shared by two vessels, as the bridge of an
+            oblique crossing (valid, but of no single vessel; a route may continue on either vessel).
         node_type: (N,) int, see module docstring.
         transitions: (T, 3) int rows (group, edge_a, edge_b) as ``transition_pairs``.
         transition_label: (T,) int {0, 1}.
@@ -96,7 +97,10 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
     front vessel). A group is a crossing or a bifurcation when a true one lies within ``tol_px`` + the
     local vessel radius of its node or bridge pixels and both its vessels are on the group's branches (the
     nearer wins); a group with neither is a bifurcation if its branches hold a parent and child, else
-    other (tubes that touch in 3D, or one vessel's kink).
+    other (tubes that touch in 3D, or one vessel's kink). A transition is 1 when some vessel covers at
+    least half of both edges (so a crossing split into two groups by a long bridge, which both vessels
+    share, stays correct on both sides), or the two edges' vessels are parent and child of a true
+    bifurcation matched to the group.
     """
     vessels = sample.vessels
     n_v = len(vessels)
@@ -125,10 +129,14 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
     frac, any_frac = _edge_cover(graph, pixel_cover)
     edge_vessel = _majority(frac)
     edge_valid = (any_frac >= 0.5).astype(np.int64)
-    internal = np.zeros(graph.num_edges, dtype=bool)
-    for grp in graph.groups:
-        internal[[e for e in grp.internal_edges if graph.edges[e, 0] != graph.edges[e, 1]]] = True
-    edge_is_bridge = internal & ((frac >= 0.5).sum(1) >= 2) if n_v else np.zeros(graph.num_edges, bool)
+    # Vessels that each cover at least half an edge: two of them on one junction-to-junction edge make it
+    # a bridge of a crossing, whether or not the bridge was short enough to join the junctions into a group.
+    shared = frac >= 0.5 if n_v else np.zeros((graph.num_edges, 0), bool)
+    shared[np.arange(graph.num_edges)[edge_vessel >= 0], edge_vessel[edge_vessel >= 0]] = True
+    is_j = graph.node_kind == JUNCTION
+    e = graph.edges
+    joins = (e[:, 0] != e[:, 1]) & is_j[e[:, 0]] & is_j[e[:, 1]] if graph.num_edges else np.zeros(0, bool)
+    edge_is_bridge = joins & (shared.sum(1) >= 2)
 
     parent = {v.id: v.parent for v in vessels}
     crossings = [(np.asarray(c.rc, float), {c.a, c.b}) for c in sample.crossings]
@@ -161,7 +169,8 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
         va, vb = int(edge_vessel[a]), int(edge_vessel[b])
         if va < 0 or vb < 0:
             continue
-        labels[t] = int(va == vb or (va, vb) in group_bifs[g] or (vb, va) in group_bifs[g])
+        continues = bool((shared[a] & shared[b]).any())  # through a bridge both vessels share
+        labels[t] = int(continues or (va, vb) in group_bifs[g] or (vb, va) in group_bifs[g])
     return GraphLabels(edge_vessel, edge_valid, edge_is_bridge, _node_types_from_groups(graph, group_type),
                        transitions, labels)
 
