@@ -131,7 +131,8 @@ def background(rng: np.random.Generator, size: int, texture: float, heart_rc: np
     """Anatomy-like background I0 (size, size) float32 around 0.6-0.75.
 
     Multi-scale smooth texture, a darker soft heart shadow around the projected heart outline
-    ``heart_rc`` (N, 2) px, a diaphragm dome and a few faint rib-like bands.
+    ``heart_rc`` (N, 2) px, a diaphragm dome, a few faint rib-like bands and, in about a third of the
+    images, the sharp straight edge of a wedge filter.
     """
     low = 64
     s = low / size
@@ -153,13 +154,24 @@ def background(rng: np.random.Generator, size: int, texture: float, heart_rc: np
     image = cv2.resize(base, (size, size), interpolation=cv2.INTER_CUBIC)
     fine = rng.standard_normal((size // 4, size // 4)).astype(np.float32)
     image += 0.15 * texture * cv2.resize(fine, (size, size), interpolation=cv2.INTER_LINEAR)
+    if rng.random() < 0.35:  # a wedge filter or collimator blade: a straight, sharp brightness step
+        angle, offset = rng.uniform(0, 2 * np.pi), rng.uniform(0.25, 0.75) * size
+        rows_f, cols_f = _grid(size)
+        signed = (rows_f - offset) * np.cos(angle) + (cols_f - offset) * np.sin(angle)
+        image *= 1.0 - rng.uniform(0.5, 1.5) * texture * np.clip(0.5 + signed / (0.004 * size + 1.0), 0, 1)
     return image
+
+
+@lru_cache(maxsize=8)
+def _grid(size: int) -> tuple[np.ndarray, np.ndarray]:
+    rows, cols = np.mgrid[:size, :size].astype(np.float32)
+    return rows, cols
 
 
 @lru_cache(maxsize=8)
 def _radial(size: int) -> np.ndarray:
     c = (size - 1) / 2.0
-    yy, xx = np.mgrid[:size, :size].astype(np.float32)
+    yy, xx = _grid(size)
     return ((yy - c) ** 2 + (xx - c) ** 2) / (2 * c * c)
 
 
