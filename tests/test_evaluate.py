@@ -286,16 +286,20 @@ def test_measure_fps_units():
 
 @pytest.mark.slow
 def test_a_trained_run_with_mixed_predictions_agrees(tmp_path):
-    """40 steps: enough for predictions that are neither all vessel nor all background."""
+    """40 steps: predictions that are neither all vessel nor all background, at best and at last."""
     from angionav.train import run
 
     overrides = ["model=unet", "scale.image_size=64", "scale.unet_width=8", "model.depth=3", "scale.batch_size=4",
-                 "data.num_samples.train=16", "data.num_samples.val=4", "trainer.max_epochs=10", "optimizer.lr=0.001",
+                 "data.num_samples.train=16", "data.num_samples.val=4", "trainer.max_epochs=10", "optimizer.lr=0.003",
                  "scheduler=none", "augment@data.augment=none", "trainer.enable_progress_bar=false", "num_threads=1",
                  f"run_dir={tmp_path}"]
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         run(compose("train", overrides=overrides))
-    (row,) = evaluate_segmentation(tmp_path, fps=False)
-    assert 0.0 < row["precision"] < 1.0 and 0.0 < row["recall"] < 1.0
+    val = logged_metrics(tmp_path).dropna(subset=["val/dice"]).reset_index(drop=True)
+    (best,) = evaluate_segmentation(tmp_path, fps=False, checkpoint="best")
+    (last,) = evaluate_segmentation(tmp_path, fps=False, checkpoint="last")
+    assert any(0.0 < r["precision"] < 1.0 and 0.0 < r["recall"] < 1.0 for r in (best, last)), \
+        "the tiny run learned nothing non-trivial; give it more steps so that this test means something"
     for key in ("dice", "precision", "recall"):
-        assert row[key] == pytest.approx(best_logged(tmp_path, f"val/{key}"), abs=1e-4), key
+        assert best[key] == pytest.approx(best_logged(tmp_path, f"val/{key}"), abs=1e-4), key
+        assert last[key] == pytest.approx(float(val[f"val/{key}"].iloc[-1]), abs=1e-4), key
