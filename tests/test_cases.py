@@ -108,3 +108,11 @@ def test_arcade_cases_are_syntax_chains(arcade_root):
         assert all(p in SYNTAX_PARENT[c] for p, c in zip(chain[:-1], chain[1:]))
         labels = set(path_labels(case.true_route_rc, seg).tolist()) - {-1}
         assert set(case.route_labels) <= labels
+
+
+def test_lineage_pairs_hold_every_ancestor():
+    from angionav.planning.case_generation import lineage_pairs
+
+    # 0 -> 1 -> 3, 0 -> 2; 4 has two possible parents (1 or 2), as SYNTAX "9" has 6 or 7.
+    pairs = lineage_pairs({0: (), 1: (0,), 2: (0,), 3: (1,), 4: (1, 2)})
+    assert pairs == [(0, 1), (0, 2), (0, 3), (0, 4), (1, 3), (1, 4), (2, 4)]

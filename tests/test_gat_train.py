@@ -71,3 +71,26 @@ def test_patch_only_features_without_patches_is_a_clear_error():
         select_features(tiny_data(), use_geometry=False, use_patches=True)
     kept = select_features(tiny_data(), use_geometry=True, use_patches=False)
     assert kept.x.shape == (6, 7) and kept.feature_names == [f"f{k}" for k in range(7)]
+
+
+def test_trained_run_loads_and_scores_a_graph_the_planner_uses(tmp_path):
+    """train -> load the run -> score a phantom graph -> plan with gat_transitions."""
+    import numpy as np
+
+    from angionav.data.phantom.generate import generate_phantom
+    from angionav.planning import plan_route, score_graph
+    from angionav.reasoning.loading import TrainedReasoner
+
+    run(cfg_for(tmp_path, ["trainer.max_epochs=1", "features=no_patches", "checkpoint_every_n_steps=1"]))
+    rsn = TrainedReasoner.from_run(tmp_path)
+    assert not rsn.use_patches and rsn.use_geometry
+    sample = generate_phantom(100000)
+    graph = rsn.build_graph(sample.mask, sample.spacing, sample.image)
+    assert graph.spacing == (1.0, 1.0)          # trained in pixel units, so scored in pixel units
+    scores = score_graph(rsn.net, graph, rsn.featurize(graph, sample.image))
+    assert scores.edge_prob.shape == (graph.num_edges,) and ((scores.edge_prob > 0) & (scores.edge_prob < 1)).all()
+    assert scores.node_type_prob.shape == (graph.num_nodes, 4)
+    np.testing.assert_allclose(scores.node_type_prob.sum(1), 1.0, rtol=1e-6)
+    route = sample.routes[0]
+    planned = plan_route(graph, route.path_rc[0], route.path_rc[-1], planner="gat_transitions", scores=scores)
+    assert all(d["probability"] is not None for d in planned.decisions)

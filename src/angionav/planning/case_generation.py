@@ -23,15 +23,29 @@ from angionav.planning.metrics import CaseCrossing, densify, path_labels
 
 TEST_SEED_START = 100000
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
-ROUTE_SIMPLIFY_PX = 0.25
-"""True routes are stored as polylines simplified to within this many pixels (Douglas-Peucker)."""
+ROUTE_SIMPLIFY_PX = {"phantom": 0.25, "arcade": 0.5}
+"""True routes are stored as polylines simplified (Douglas-Peucker) to within this many pixels: the phantom's
+sub-pixel centrelines tightly, ARCADE's skeleton staircases by half a pixel."""
 
 
-def simplify(polyline_rc: np.ndarray) -> np.ndarray:
-    """(K, 2) polyline with collinear runs merged, within ROUTE_SIMPLIFY_PX of the original, rounded to 0.01 px."""
+def simplify(polyline_rc: np.ndarray, tolerance_px: float) -> np.ndarray:
+    """(K, 2) polyline with collinear runs merged, within ``tolerance_px`` of the original, rounded to 0.01 px."""
     from skimage.measure import approximate_polygon
 
-    return np.round(approximate_polygon(np.asarray(polyline_rc, dtype=np.float64), ROUTE_SIMPLIFY_PX), 2)
+    return np.round(approximate_polygon(np.asarray(polyline_rc, dtype=np.float64), tolerance_px), 2)
+
+
+def lineage_pairs(parent: dict[int, tuple[int, ...]]) -> list[tuple[int, int]]:
+    """(ancestor, descendant) pairs of a tree given as node -> parents: a route may pass from a vessel into
+    any of its descendants (intermediate segments can be shorter than a crossing's extent)."""
+    def ancestors(v, seen=()):
+        out = set()
+        for p in parent.get(v, ()):
+            if p not in seen:
+                out |= {p} | ancestors(p, seen + (v,))
+        return out
+
+    return sorted({(a, v) for v in parent for a in ancestors(v)})
 
 
 def phantom_label_map(sample) -> np.ndarray:
@@ -90,7 +104,7 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
     cases: list[Case] = []
     for seed in seeds:
         s = generate_phantom(int(seed), config)
-        related = [(v.parent, v.id) for v in s.vessels if v.parent is not None]
+        related = lineage_pairs({v.id: (() if v.parent is None else (v.parent,)) for v in s.vessels})
         radii = [crossing_radius_px(s, c) for c in s.crossings]
         for r, route in enumerate(s.routes):
             if only_crossing and not route.crossings:
@@ -99,7 +113,7 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
                                       on_route=i in route.crossings) for i, c in enumerate(s.crossings)]
             cases.append(Case(
                 id=f"phantom-{seed}-{r}", image=f"phantom:{seed}", source_rc=tuple(map(float, route.path_rc[0])),
-                target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc),
+                target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc, ROUTE_SIMPLIFY_PX["phantom"]),
                 crossings=crossings, route_labels=list(route.vessels), related=related,
                 spacing=tuple(s.spacing), dataset="phantom",
                 meta={"mask_sha1": mask_digest(s.mask), **({"phantom_config": config} if config else {})}))
@@ -112,7 +126,7 @@ def _syntax_tables():
     from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT
 
     index = {n: i for i, n in enumerate(SYNTAX_NAMES)}
-    related = sorted({(index[p], index[c]) for c, ps in SYNTAX_PARENT.items() for p in ps})
+    related = lineage_pairs({index[c]: tuple(index[p] for p in ps) for c, ps in SYNTAX_PARENT.items()})
     return SYNTAX_NAMES, SYNTAX_PARENT, index, related
 
 
@@ -209,7 +223,7 @@ def arcade_cases(root, split: str = "val", names: list[str] | None = None, **gra
                                                    on_route=bool(near and (pair[0] in chain or pair[1] in chain))))
             cases.append(Case(
                 id=f"arcade-{split}-{name}-{syntax_names[chain[-1]]}", image=f"arcade:{split}/{name}",
-                source_rc=tuple(map(float, src)), target_rc=tuple(map(float, tgt)), true_route_rc=simplify(true),
+                source_rc=tuple(map(float, src)), target_rc=tuple(map(float, tgt)), true_route_rc=simplify(true, ROUTE_SIMPLIFY_PX["arcade"]),
                 crossings=case_crossings, route_labels=chain, related=related, dataset="arcade",
                 meta={"chain": [syntax_names[c] for c in chain]}))
     return cases

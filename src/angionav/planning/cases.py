@@ -34,7 +34,7 @@ class Case:
         id: unique name. image: path / ``phantom:<seed>`` / ``arcade:<split>/<name>``; mask, labels: paths or None.
         source_rc, target_rc: (row, col) px. true_route_rc: (K, 2) float polyline or None.
         crossings: apparent crossings (see metrics.CaseCrossing). route_labels: labels of the true route.
-        related: label pairs that are parent and child (a change between them is no vessel switch).
+        related: (ancestor, descendant) label pairs (a change between them is no vessel switch).
         spacing: (s_row, s_col) mm per px or None. dataset: "phantom", "arcade" or "user". meta: free dict.
     """
 

@@ -7,14 +7,20 @@ Definitions (the same text is in the README):
   pixel takes the label of the nearest labelled pixel within ``LABEL_REACH_PX``, else it has none.
 * **Passing a crossing**: an apparent crossing is a centre ``rc`` with a radius ``radius_px`` (its overlap
   extent). The route passes it when some route pixel is within ``radius_px`` of ``rc``. The label *before*
-  is that of the last labelled route pixel before the first pixel inside that disk, the label *after* that
-  of the first labelled route pixel after the last one inside it (unknown when the route starts or ends
-  inside the disk).
+  is the most common label of the last ``LABEL_WINDOW`` (6) labelled route pixels before the first pixel
+  inside that disk, the label *after* that of the first ``LABEL_WINDOW`` labelled route pixels after the
+  last one inside it (a window, so one stray pixel labelled by a neighbouring vessel does not decide;
+  unknown when the route starts or ends inside the disk).
 * **Switching vessel at a crossing**: before and after are both known, differ, and either are not
-  related (not parent and child; ARCADE: not SYNTAX parent/child) or are exactly the crossing's two vessels.
-* **Disambiguation success**: the route passes every apparent crossing on the true route, with the known
-  before and after labels belonging to the true route and without switching vessel there; and at every other
-  apparent crossing it passes, it does not switch vessel (it takes no shortcut through it).
+  related (neither is an ancestor of the other in the vessel tree; ARCADE: in the SYNTAX tree) or are
+  exactly the crossing's two vessels.
+* **Passing a crossing along the true route**: the route passes the crossing, and the ``LABEL_WINDOW``
+  route pixels just before the disk and those just after it each lie within ``tol_px`` (2 px) of the true
+  route, in the median (a side is not checked when the route starts or ends inside the disk). Geometry,
+  not labels, decides here: inside a merged overlap the skeleton can drift towards the other vessel.
+  Without a true route the known before/after labels must both be labels of the true route instead.
+* **Disambiguation success**: the route passes every apparent crossing on the true route along the true
+  route, and at every other apparent crossing it passes it does not switch vessel (no shortcut through it).
 * **Target arrival**: the route's last pixel is within ``reach_tol_px`` (5 px) of the target, and at least
   ``min_fraction`` (90 %) of the route's arc length lies within ``tol_px`` (2 px) of the true route polyline.
 """
@@ -27,6 +33,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 LABEL_REACH_PX = 3.0
+LABEL_WINDOW = 6
 
 
 @dataclass(frozen=True)
@@ -100,44 +107,70 @@ def path_labels(path_rc: np.ndarray, label_map: np.ndarray) -> np.ndarray:
     return lab
 
 
+def _majority(values: list[int]) -> int | None:
+    """Most common value (ties: the one nearest the crossing, i.e. first in ``values``), None for none."""
+    if not values:
+        return None
+    counts = {v: values.count(v) for v in values}
+    best = max(counts.values())
+    return int(next(v for v in values if counts[v] == best))
+
+
 def _labels_around(labels: np.ndarray, inside: np.ndarray) -> tuple[int | None, int | None]:
-    """Labels of the last labelled pixel before the first inside pixel and the first labelled one after the last."""
+    """Majority labels of the LABEL_WINDOW labelled pixels before the disk and after it (see module docstring)."""
     k = np.flatnonzero(inside)
-    before = [x for x in labels[:k[0]] if x >= 0]
-    after = [x for x in labels[k[-1] + 1:] if x >= 0]
-    return (int(before[-1]) if before else None), (int(after[0]) if after else None)
+    before = [int(x) for x in labels[:k[0]] if x >= 0][-LABEL_WINDOW:][::-1]
+    after = [int(x) for x in labels[k[-1] + 1:] if x >= 0][:LABEL_WINDOW]
+    return _majority(before), _majority(after)
 
 
 def switches_vessel(before: int | None, after: int | None, crossing: CaseCrossing,
                     related: set[frozenset[int]]) -> bool:
-    """Switching vessel at a crossing (see module docstring); ``related`` holds parent/child label pairs."""
+    """Switching vessel at a crossing (see module docstring); ``related`` holds ancestor/descendant label pairs."""
     if before is None or after is None or before == after:
         return False
     pair = frozenset((before, after))
     return pair not in related or pair == frozenset(crossing.vessels)
 
 
+def _on_track(path: np.ndarray, window: np.ndarray, tree: cKDTree, tol_px: float) -> bool:
+    """True when the median distance of ``path[window]`` to the true route is within ``tol_px`` (or no window)."""
+    return True if len(window) == 0 else bool(np.median(tree.query(path[window])[0]) <= tol_px)
+
+
 def crossing_outcomes(path_rc: np.ndarray, labels: np.ndarray, crossings: list[CaseCrossing],
-                      route_labels: set[int], related: set[frozenset[int]]) -> list[dict]:
-    """Per crossing: passed, before, after, switched, ok (its part of disambiguation success)."""
+                      route_labels: set[int], related: set[frozenset[int]],
+                      true_route_rc: np.ndarray | None = None, tol_px: float = 2.0) -> list[dict]:
+    """Per crossing: passed, before, after, switched, on_track, ok (its part of disambiguation success)."""
     path = np.asarray(path_rc, dtype=np.float64)
+    tree = None if true_route_rc is None else cKDTree(densify(true_route_rc))
     out = []
     for c in crossings:
         inside = np.linalg.norm(path - np.asarray(c.rc), axis=1) <= c.radius_px if len(path) else np.zeros(0, bool)
         passed = bool(inside.any())
         before, after = _labels_around(labels, inside) if passed else (None, None)
         switched = passed and switches_vessel(before, after, c, related)
-        if c.on_route:
-            ok = passed and not switched and all(x is None or x in route_labels for x in (before, after))
-        else:
+        on_track = None
+        if c.on_route and passed and tree is not None:
+            k = np.flatnonzero(inside)
+            pre = np.arange(max(k[0] - LABEL_WINDOW, 0), k[0])
+            post = np.arange(k[-1] + 1, min(k[-1] + 1 + LABEL_WINDOW, len(path)))
+            on_track = _on_track(path, pre, tree, tol_px) and _on_track(path, post, tree, tol_px)
+        if not c.on_route:
             ok = not switched
+        elif tree is not None:
+            ok = passed and bool(on_track)
+        else:
+            ok = passed and not switched and all(x is None or x in route_labels for x in (before, after))
         out.append(dict(rc=c.rc, on_route=c.on_route, passed=passed, before=before, after=after,
-                        switched=switched, ok=bool(ok)))
+                        switched=switched, on_track=on_track, ok=bool(ok)))
     return out
 
 
 def disambiguation_success(path_rc: np.ndarray, label_map: np.ndarray, crossings: list[CaseCrossing],
-                           route_labels: set[int], related: set[frozenset[int]]) -> bool:
-    """Disambiguation success (see module docstring) of a (K, 2) pixel route."""
+                           route_labels: set[int], related: set[frozenset[int]],
+                           true_route_rc: np.ndarray | None = None, tol_px: float = 2.0) -> bool:
+    """Disambiguation success (see module docstring) of a (K, 2) pixel route; ``true_route_rc`` (K, 2) when known."""
     labels = path_labels(path_rc, label_map) if len(path_rc) else np.zeros(0, np.int64)
-    return all(o["ok"] for o in crossing_outcomes(path_rc, labels, crossings, route_labels, related))
+    return all(o["ok"] for o in crossing_outcomes(path_rc, labels, crossings, route_labels, related,
+                                                  true_route_rc, tol_px))

@@ -59,3 +59,18 @@ def score_graph(model: torch.nn.Module, graph, data, crossing_class: int = 2) ->
         node_prob = torch.softmax(out["node_type_logit"], dim=-1).double().cpu().numpy()
     return GraphScores(edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_prob,
                        crossing_class=crossing_class)
+
+
+def label_scores(labels, num_node_types: int = 4, confidence: float = 0.95, crossing_class: int = 2) -> GraphScores:
+    """GraphScores that a perfect reasoner would give: ``confidence`` for every true label, 1 - confidence
+    for every false one (``labels``: graph.labels.GraphLabels). Used as an upper bound for the GAT planners."""
+    low = 1.0 - confidence
+    edge_prob = np.where(np.asarray(labels.edge_valid) > 0, confidence, low).astype(np.float64)
+    trans = {}
+    for (g, a, b), y in zip(np.asarray(labels.transitions).tolist(), np.asarray(labels.transition_label).tolist()):
+        q = confidence if y > 0 else low
+        trans[(g, a, b)] = trans[(g, b, a)] = q
+    node_type = np.full((len(labels.node_type), num_node_types), low / max(num_node_types - 1, 1))
+    node_type[np.arange(len(labels.node_type)), np.asarray(labels.node_type)] = confidence
+    return GraphScores(edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_type,
+                       crossing_class=crossing_class)

@@ -46,7 +46,7 @@ def score_case(case: Case, inputs: CaseInputs, planned_path: np.ndarray | None) 
     if planned_path is None or case.true_route_rc is None:
         return dict(disambiguation=False, arrival=False, coverage=0.0)
     dis = disambiguation_success(planned_path, inputs.label_map, case.crossings, set(case.route_labels),
-                                 case.related_pairs()) if inputs.label_map is not None else False
+                                 case.related_pairs(), case.true_route_rc) if inputs.label_map is not None else False
     return dict(disambiguation=bool(dis),
                 arrival=target_arrival(planned_path, case.true_route_rc, case.target_rc),
                 coverage=route_coverage(planned_path, case.true_route_rc))
@@ -60,11 +60,14 @@ def run_table3(
     reasoner=None,
     featurize: Callable | None = None,
     graph_kwargs: dict | None = None,
+    build_graph: Callable | None = None,
     planner_kwargs: dict[str, dict] | None = None,
     arcade_root: str | Path | None = None,
     base_dir: str | Path = ".",
     dataset: str | None = None,
     only_crossing: bool = True,
+    scores_fn: Callable | None = None,
+    variant: str = "",
 ) -> Table3Result:
     """Plan every case with every planner and score the routes.
 
@@ -77,10 +80,15 @@ def run_table3(
         reasoner: a GATReasoner-like model (see ``score_graph``); required by ``gat`` / ``gat_transitions``.
         featurize: (graph, image) -> PyG Data with the features the reasoner was trained on.
         graph_kwargs: keyword arguments of ``build_vessel_graph`` (spacing and image are filled in).
+        build_graph: (mask, spacing, image) -> VesselGraph replacing ``build_vessel_graph`` (e.g. a trained
+            reasoner's ``build_graph``, so graphs are built as its training graphs were).
         planner_kwargs: planner name -> extra keyword arguments of ``plan_route``.
         arcade_root, base_dir: where ``arcade:`` cases and relative case paths resolve.
         dataset: name written in the rows (default: the cases' ``dataset``).
         only_crossing: count only apparent-crossing cases.
+        scores_fn: (case, inputs, graph) -> GraphScores replacing the reasoner (e.g. ``oracle_scores``: the
+            ground-truth labels, an upper bound of what the GAT planners can do on these graphs).
+        variant: appended to the method names and stored in the rows (e.g. "ground-truth scores").
     Returns:
         Table3Result; a row holds dataset, masks, planner, title, cases, ``disambiguation_*`` and
         ``arrival_*`` successes / rate / lo / hi (from ``evaluation.tables.rate_row``) and the paper's numbers.
@@ -96,8 +104,8 @@ def run_table3(
     if masks == "predicted" and segment is None:
         raise ValueError("masks='predicted' needs segment=(image -> mask)")
     needs_scores = any(p.startswith("gat") for p in planners)
-    if needs_scores and (reasoner is None or featurize is None):
-        raise ValueError("the gat planners need reasoner= and featurize=")
+    if needs_scores and scores_fn is None and (reasoner is None or featurize is None):
+        raise ValueError("the gat planners need reasoner= and featurize= (or scores_fn=)")
     chosen = [c for c in cases if c.is_crossing_case or not only_crossing]
     result = Table3Result()
     cache_key, cached = None, None
@@ -106,11 +114,15 @@ def run_table3(
         if key != cache_key:
             inputs = load_inputs(case, base_dir, arcade_root)
             mask = inputs.mask if masks == "ground_truth" else np.asarray(segment(inputs.image), dtype=bool)
-            graph = build_vessel_graph(mask, inputs.spacing, image=inputs.image, **(graph_kwargs or {}))
+            if build_graph is not None:
+                graph = build_graph(mask, inputs.spacing, inputs.image)
+            else:
+                graph = build_vessel_graph(mask, inputs.spacing, image=inputs.image, **(graph_kwargs or {}))
             scores, score_ms = None, 0.0
             if needs_scores:
                 t0 = time.perf_counter()
-                scores = score_graph(reasoner, graph, featurize(graph, inputs.image))
+                scores = scores_fn(case, inputs, graph) if scores_fn is not None else \
+                    score_graph(reasoner, graph, featurize(graph, inputs.image))
                 score_ms = 1000 * (time.perf_counter() - t0)
             cache_key, cached = key, (inputs, graph, scores, score_ms)
         inputs, graph, scores, score_ms = cached
@@ -130,15 +142,34 @@ def run_table3(
         mine = [r for r in result.per_case if r["planner"] == planner]
         if not mine:
             continue
-        row = rate_row(PLANNER_TITLES[planner], {"disambiguation": sum(r["disambiguation"] for r in mine),
+        title = PLANNER_TITLES[planner] + (f" [{variant}]" if variant else "")
+        row = rate_row(title, {"disambiguation": sum(r["disambiguation"] for r in mine),
                                                  "arrival": sum(r["arrival"] for r in mine)}, len(mine))
         paper = PAPER_TABLE3.get(planner, {})
-        row.update(dataset=dataset or mine[0]["dataset"], masks=masks, planner=planner,
+        row.update(dataset=dataset or mine[0]["dataset"], masks=masks, planner=planner, variant=variant,
                    paper_disambiguation="{} / {}".format(*paper["disambiguation"]) if paper else "",
                    paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
                    failures=sum(bool(r["error"]) for r in mine))
         result.rows.append(row)
     return result
+
+
+def oracle_scores(case: Case, inputs: CaseInputs, graph):
+    """GraphScores from the ground-truth graph labels of a phantom or ARCADE case (see ``label_scores``)."""
+    from angionav.planning.scores import label_scores
+
+    if case.image.startswith("phantom:"):
+        from angionav.data.phantom.generate import generate_phantom
+        from angionav.graph.labels import label_phantom
+
+        sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
+        return label_scores(label_phantom(graph, sample))
+    if inputs.label_map is None:
+        raise ValueError(f"case {case.id} has no label map: no ground-truth scores")
+    from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT
+    from angionav.graph.labels import label_arcade
+
+    return label_scores(label_arcade(graph, inputs.label_map, SYNTAX_NAMES, SYNTAX_PARENT))
 
 
 def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "experiments/results") -> tuple[Path, Path]:
@@ -205,6 +236,7 @@ def main(argv: list[str] | None = None) -> None:
             res = run_table3(cases, args.planners, masks=masks, segment=segment,
                              reasoner=None if reasoner is None else reasoner.net,
                              featurize=None if reasoner is None else reasoner.featurize,
+                             build_graph=None if reasoner is None else reasoner.build_graph,
                              arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset)
             rows += res.rows
             per_case += res.per_case

@@ -17,6 +17,8 @@ class TrainedReasoner:
     Attributes:
         net: the reasoner (eval mode). use_geometry, use_patches: the run's feature groups.
         patch_sizes: patch sides (px) of the embedder; embedder: a graph.patches.PatchEmbedder or None.
+        graph_cfg: the graph-construction settings its training graphs were built with
+            (``graph.dataset.DEFAULT_GRAPH_CFG`` keys).
     """
 
     net: torch.nn.Module
@@ -24,6 +26,17 @@ class TrainedReasoner:
     use_patches: bool = False
     patch_sizes: tuple[int, ...] = (32, 64, 96)
     embedder: object | None = None
+    graph_cfg: dict | None = None
+
+    def build_graph(self, mask: np.ndarray, spacing: tuple[float, float], image: np.ndarray | None = None):
+        """VesselGraph built as the training graphs were (same closing, pruning, clusters and length units:
+        ``spacing`` is replaced by (1, 1) when the run measured in pixels)."""
+        from angionav.graph import build_vessel_graph
+        from angionav.graph.dataset import build_kwargs, graph_settings
+
+        cfg = graph_settings(self.graph_cfg)
+        used = spacing if cfg["spacing"] == "sample" else (1.0, 1.0)
+        return build_vessel_graph(mask, used, image=image, **build_kwargs(cfg))
 
     def featurize(self, graph, image: np.ndarray | None = None):
         """VesselData of ``graph`` with the run's feature columns (patch embeddings need ``image``)."""
@@ -41,30 +54,20 @@ class TrainedReasoner:
     @classmethod
     def from_run(cls, run: str | Path, patch_weights: str | Path | None = None,
                  map_location: str = "cpu") -> "TrainedReasoner":
-        """Rebuild from ``<run>/.hydra/config.yaml`` (or ``<run>/config.yaml``) and ``checkpoints/best.ckpt``;
-        ``run`` may also be a .ckpt inside such a directory.
+        """Rebuild from a run directory (its saved config and ``checkpoints/best.ckpt``, else ``last.ckpt``)
+        or a .ckpt inside one, with ``angionav.checkpoints.load_network``.
 
         Raises:
-            FileNotFoundError: no config or no checkpoint, naming the paths looked at.
+            angionav.errors.CheckpointError: missing or unreadable run, config or checkpoint (one line).
         """
-        from hydra.utils import instantiate
         from omegaconf import OmegaConf
 
-        run = Path(run)
-        ckpt = run if run.suffix == ".ckpt" else run / "checkpoints" / "best.ckpt"
-        root = ckpt.parent.parent if run.suffix == ".ckpt" else run
-        configs = [root / ".hydra" / "config.yaml", root / "config.yaml"]
-        config = next((c for c in configs if c.exists()), None)
-        if config is None or not ckpt.exists():
-            raise FileNotFoundError(f"reasoning run incomplete: need one of {[str(c) for c in configs]} and {ckpt}")
-        cfg = OmegaConf.load(config)
-        net = instantiate(cfg.model)
-        state = torch.load(ckpt, map_location=map_location, weights_only=False)["state_dict"]
-        net.load_state_dict({k[len("net."):]: v for k, v in state.items() if k.startswith("net.")})
-        net.eval()
-        features = OmegaConf.to_container(cfg.get("features") or {}, resolve=False)
+        from angionav.checkpoints import load_network, resolve_device
+
+        net, cfg, _ = load_network(run, resolve_device(map_location))
+        features = dict(OmegaConf.to_container(cfg.features, resolve=True)) if cfg.get("features") else {}
         use_patches = bool(features.get("use_patches", True)) and cfg.data.get("patch_encoder", "none") != "none"
-        graph_cfg = OmegaConf.to_container(cfg.data.get("graph") or {}, resolve=False)
+        graph_cfg = dict(OmegaConf.to_container(cfg.data.graph, resolve=True)) if cfg.data.get("graph") else {}
         sizes = tuple(graph_cfg.get("patch_sizes", (32, 64, 96)))
         embedder = None
         if use_patches:
@@ -72,4 +75,4 @@ class TrainedReasoner:
 
             embedder = PatchEmbedder("resnet18", sizes, weights_path=patch_weights or cfg.data.get("patch_weights"))
         return cls(net=net, use_geometry=bool(features.get("use_geometry", True)), use_patches=use_patches,
-                   patch_sizes=sizes, embedder=embedder)
+                   patch_sizes=sizes, embedder=embedder, graph_cfg=graph_cfg)

@@ -39,7 +39,7 @@ class GraphReasoningModule(L.LightningModule):
                  edge_weight: float = 1.0, transition_weight: float = 1.0, node_type_weight: float = 0.5,
                  num_node_types: int = 4) -> None:
         super().__init__()
-        self.save_hyperparameters(ignore=["net"])
+        self.save_hyperparameters(ignore=["net", "optimizer", "scheduler"])  # checkpoints stay weights-only loadable
         self.net = net
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.weights = dict(edge=edge_weight, transition=transition_weight, node_type=node_type_weight)
