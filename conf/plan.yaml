@@ -5,6 +5,10 @@
 # to the cases file; "phantom:<seed>" and "arcade:<split>/<name>" images are built in):
 #   python plan.py cases=<file.jsonl>
 # Points are image pixels, x = column, y = row. Errors print one line to stderr and exit with status 2.
+defaults:
+  - planner: gat_transitions  # conf/planner/: dijkstra | heuristic | gat | gat_transitions (name + options)
+  - _self_
+
 image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
 source: null                # [x, y]
 target: null                # [x, y]
@@ -19,14 +23,13 @@ out_dir: outputs/plan       # overlay PNGs and JSON records go here
 segmentation_run: runs/demo/segmentation   # run directory (or its .ckpt); null: every case brings a mask
 reasoning_run: runs/demo/reasoning         # GAT run directory (or .ckpt); needed by the gat planners
 patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
-planner: gat_transitions    # dijkstra | heuristic | gat | gat_transitions
 device: cpu                 # cpu | cuda | auto
 threshold: null             # mask = prob >= threshold; null: the segmentation run's own
 input_size: null            # model grid side; null: the segmentation run's training size
-max_point_distance_px: 15.0 # source/target may lie at most this far from the vessel mask (image pixels)
+max_point_distance_px: 15.0 # source/target may lie at most this far from the vessel mask (image pixels);
+                            # it replaces planner.options.snap_tolerance_px, which counts model-grid pixels
 uncertain_margin: 0.15      # flag a crossing whose probability is within this of 0.5
 graph: {}                   # build_vessel_graph options over the reasoning run's (closing_radius, min_spur_length, ...)
-planner_options: {}         # extra plan_route options (length_weight, smoothing_sigma_px, ...)
 
 hydra:
   run:

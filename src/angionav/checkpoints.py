@@ -119,3 +119,49 @@ class Segmenter:
     def predict_mask(self, image: np.ndarray) -> np.ndarray:
         """(h, w) float image -> (h, w) bool mask, prob >= threshold."""
         return self.predict_probs(image) >= self.threshold
+
+
+@dataclass
+class Reasoner:
+    """A trained graph reasoner (GAT) with the graph settings and features of its training run.
+
+    Attributes:
+        trained: ``angionav.reasoning.loading.TrainedReasoner`` (network, feature groups, patch embedder).
+        graph_cfg: the run's graph settings (``angionav.graph.dataset.DEFAULT_GRAPH_CFG`` keys); graphs the
+            pipeline builds for this model must be built the same way.
+    """
+
+    trained: object
+    graph_cfg: dict
+
+    @classmethod
+    def from_run(cls, path: str | Path, device: str | None = "cpu", patch_weights: str | Path | None = None) -> Reasoner:
+        """Load from a reasoning run directory or its ``.ckpt``; ``patch_weights``: local ResNet-18 weights."""
+        from angionav.reasoning.loading import TrainedReasoner
+
+        run_dir, ckpt, cfg = find_run(path)
+        dev = resolve_device(device)
+        try:
+            trained = TrainedReasoner.from_run(ckpt, patch_weights=patch_weights, map_location=str(dev))
+        except FileNotFoundError as exc:
+            raise CheckpointError(f"reasoning run {run_dir} is incomplete ({one_line(exc)})") from None
+        except RuntimeError as exc:  # load_state_dict and torch.load report shape and format problems so
+            raise CheckpointError(f"checkpoint {ckpt} does not fit the model in its config or is corrupt "
+                                  f"({one_line(exc)})") from None
+        except Exception as exc:  # unpickling a damaged file raises many types
+            raise CheckpointError(f"checkpoint {ckpt} is corrupt or not a PyTorch checkpoint ({one_line(exc)})") \
+                from None
+        trained.net.to(dev)
+        graph_cfg = OmegaConf.to_container(OmegaConf.select(cfg, "data.graph", default=None) or {}, resolve=True)
+        return cls(trained, dict(graph_cfg))
+
+    def graph_data(self, graph, image: np.ndarray):
+        """The model input (VesselData) of ``graph``; patch embeddings are cut from ``image`` (h, w)."""
+        return self.trained.featurize(graph, image)
+
+    def score(self, graph, data):
+        """``angionav.planning.GraphScores`` of ``graph`` from the model."""
+        from angionav.planning import score_graph
+
+        device = next(self.trained.net.parameters()).device
+        return score_graph(self.trained.net, graph, data.to(device))

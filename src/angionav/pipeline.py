@@ -18,9 +18,9 @@ import numpy as np
 from scipy import ndimage
 
 from angionav.checkpoints import Segmenter
-from angionav.data.io import load_image
+from angionav.data.io import as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
-from angionav.errors import ConfigError, InputImageError, NoVesselsError, PointError
+from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.types import VesselGraph
 from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
@@ -122,17 +122,35 @@ def _turn(path_rc: np.ndarray, rc: np.ndarray, reach: int) -> str:
     return f"branch {'right' if cross > 0 else 'left'} {angle:.0f} deg"
 
 
+def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[CrossingDecision]:
+    """The planner's junction decisions in image pixels, with the turn taken and the uncertainty flag."""
+    reach = max(4, int(round(12 * max(resize.factor))))
+    path = route.pixel_path.astype(np.float64)
+    out = []
+    for d in route.decisions:
+        p = d.get("probability")
+        out.append(CrossingDecision(
+            rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
+            kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
+            decision=_turn(path, np.asarray(d["rc"]), reach),
+            probability=p, uncertain=p is not None and abs(p - 0.5) < margin))
+    return out
+
+
 class Pipeline:
     """Angiogram -> route.
 
     Args:
         segmenter: a trained Segmenter, or None when every call brings its own mask.
-        graph_cfg: keyword arguments of ``build_vessel_graph`` (closing_radius, min_spur_length, ...).
+        graph_cfg: graph settings (``angionav.graph.dataset.DEFAULT_GRAPH_CFG`` keys: closing_radius,
+            min_spur_length, cluster_max_length, spacing "pixels" | "sample", ...); a reasoning model's
+            graphs must be built as in its training run.
         reasoner: a Reasoner (patch embedder + GAT) that scores graphs; needed by the ``gat*`` planners.
         planner: one of ``angionav.planning.PLANNERS``.
         max_point_distance_px: farthest a source/target may lie from the vessel mask (image pixels).
         uncertain_margin: a crossing is flagged when its probability is within this of 0.5.
-        planner_options: extra keyword arguments of ``plan_route``.
+        planner_options: extra keyword arguments of ``plan_route`` (``conf/planner/*.yaml`` options);
+            ``snap_tolerance_px`` is ignored: ``max_point_distance_px`` sets it, in image pixels.
         input_size: square side of the model grid; None: the segmenter's, else the image's own size.
     """
 
@@ -146,9 +164,16 @@ class Pipeline:
             raise ConfigError(f"planner '{planner}' needs a reasoning model: set reasoning_run=<run dir or .ckpt>, "
                               "or choose planner=dijkstra or planner=heuristic")
         self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
-        self.graph_cfg = dict(graph_cfg or {})
+        from angionav.graph.dataset import build_kwargs, graph_settings
+
+        try:
+            self.graph_cfg = graph_settings(graph_cfg)
+        except ValueError as exc:
+            raise ConfigError(f"graph: {exc}") from None
+        self._build_kwargs = build_kwargs(self.graph_cfg)
         self.max_point_distance_px, self.uncertain_margin = float(max_point_distance_px), float(uncertain_margin)
         self.planner_options = dict(planner_options or {})
+        self.planner_options.pop("snap_tolerance_px", None)  # set from max_point_distance_px (image pixels)
         self.input_size = input_size if input_size is not None else (segmenter.input_size if segmenter else None)
 
     @classmethod
@@ -158,28 +183,13 @@ class Pipeline:
         seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold")) if cfg.get("segmentation_run") \
             else None
         rsn = None
-        if cfg.get("reasoning_run") and str(cfg.planner).startswith("gat"):
+        if cfg.get("reasoning_run") and str(cfg.planner.name).startswith("gat"):
             from angionav.checkpoints import Reasoner
 
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
-        return cls(seg, graph_cfg, rsn, str(cfg.planner), cfg.max_point_distance_px, cfg.uncertain_margin,
-                   dict(cfg.get("planner_options") or {}), cfg.get("input_size"))
-
-    def _load(self, image, frame: int | None):
-        if isinstance(image, (str, Path)):
-            loaded = load_image(image, frame)
-            return loaded.image, loaded.spacing, loaded.spacing_source, str(image), loaded.frame
-        arr = np.asarray(image)
-        if arr.ndim != 2:
-            raise InputImageError(f"image array must be (H, W) greyscale, got shape {arr.shape}")
-        return arr.astype(np.float32), None, "none", "array", 0
-
-    def _mask(self, mask, shape: tuple[int, int]) -> np.ndarray:
-        m = load_image(mask).image >= 0.5 if isinstance(mask, (str, Path)) else np.asarray(mask).astype(bool)
-        if m.shape != shape:
-            raise InputImageError(f"mask is {m.shape[1]}x{m.shape[0]} pixels but the image is {shape[1]}x{shape[0]}")
-        return m
+        return cls(seg, graph_cfg, rsn, str(cfg.planner.name), cfg.max_point_distance_px, cfg.uncertain_margin,
+                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"))
 
     def _check_point(self, name: str, xy, image_shape: tuple[int, int], far: np.ndarray, resize: Resize):
         try:
@@ -195,6 +205,18 @@ class Pipeline:
                              f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel")
         return (y, x)
 
+    def _segment(self, img_model: np.ndarray, mask, shape: tuple[int, int], resize: Resize):
+        """(mask on the image grid, mask on the model grid), from the given mask or from the segmenter."""
+        if mask is not None:
+            mask_image = load_mask(mask, shape)
+            return mask_image, resize.mask_to_model(mask_image)
+        if self.segmenter is None:
+            raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
+        probs = self.segmenter.predict_probs(img_model)
+        # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
+        back = Resize(resize.model_shape, resize.original_shape)
+        return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold
+
     def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
              spacing: tuple[float, float] | None = None) -> PipelineResult:
         """Plan a route on one angiogram.
@@ -209,23 +231,14 @@ class Pipeline:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
         t = {"start": time.perf_counter()}
-        img, file_spacing, how, source, frame_used = self._load(image, frame)
-        spacing, how = (tuple(spacing), "given") if spacing is not None else (file_spacing, how)
+        loaded = as_loaded(image, frame)
+        img, source = loaded.image, loaded.path
+        spacing, how = (tuple(spacing), "given") if spacing is not None else (loaded.spacing, loaded.spacing_source)
         multiple = self.segmenter.size_multiple if self.segmenter else 1
         resize = plan_resize(img.shape, self.input_size, multiple)
         img_model = resize.image_to_model(img)
         t["load"] = time.perf_counter()
-        back = Resize(resize.model_shape, resize.original_shape)
-        if mask is not None:
-            mask_image = self._mask(mask, img.shape)
-            mask_model = resize.mask_to_model(mask_image)
-        elif self.segmenter is None:
-            raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
-        else:
-            probs = self.segmenter.predict_probs(img_model)
-            mask_model = probs >= self.segmenter.threshold
-            # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
-            mask_image = back.image_to_model(probs) >= self.segmenter.threshold
+        mask_image, mask_model = self._segment(img_model, mask, img.shape, resize)
         t["segmentation"] = time.perf_counter()
         if mask_model.sum() < MIN_VESSEL_PIXELS:
             raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
@@ -234,7 +247,10 @@ class Pipeline:
         far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
         src_rc = self._check_point("source", source_xy, img.shape, far, resize)
         tgt_rc = self._check_point("target", target_xy, img.shape, far, resize)
-        graph = build_vessel_graph(mask_model, resize.spacing_to_model(spacing), image=img_model, **self.graph_cfg)
+        # Lengths are reported in mm (or image pixels); the graph's own units follow the model's training.
+        spacing_model = resize.spacing_to_model(spacing)
+        graph_spacing = spacing_model if self.graph_cfg["spacing"] == "sample" else (1.0, 1.0)
+        graph = build_vessel_graph(mask_model, graph_spacing, image=img_model, **self._build_kwargs)
         t["graph"] = time.perf_counter()
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
@@ -258,23 +274,17 @@ class Pipeline:
             raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
         t["planning"] = time.perf_counter()
         route_rc = resize.rc_to_original(route.smoothed_path)
-        reach = max(4, int(round(12 * max(f))))
-        crossings = []
-        for d in route.decisions:
-            p = d.get("probability")
-            crossings.append(CrossingDecision(
-                rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
-                kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
-                decision=_turn(route.pixel_path.astype(np.float64), np.asarray(d["rc"]), reach),
-                probability=p, uncertain=p is not None and abs(p - 0.5) < self.uncertain_margin))
+        steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
+        length = float(np.linalg.norm(steps, axis=1).sum())
+        crossings = _decisions(route, resize, self.uncertain_margin)
         keys = ("load", "segmentation", "graph", "patches", "gat", "planning")
         timings = {k: t[k] - t[prev] for prev, k in zip(("start", *keys), keys)}
         timings["total"] = t["planning"] - t["start"]
         return PipelineResult(source=source, image=img, mask=mask_image, graph=graph, route=route,
                               route_rc=route_rc, route_pixels_rc=np.round(resize.rc_to_original(route.pixel_path))
-                              .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=route.length,
+                              .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=length,
                               length_unit="mm" if spacing is not None else "px", spacing=spacing,
-                              spacing_source=how, resize=resize, crossings=crossings, frame=frame_used,
+                              spacing_source=how, resize=resize, crossings=crossings, frame=loaded.frame,
                               timings=timings)
 
 

@@ -263,3 +263,25 @@ def _load_dicom(path: str | Path, frame: int | None) -> LoadedImage:
     spacing, how = dicom_spacing(ds)
     return LoadedImage(image.astype(np.float32), spacing, how, str(path), "DICOM", bits, index, n_frames)
 
+
+
+def as_loaded(image: str | Path | np.ndarray, frame: int | None = None) -> LoadedImage:
+    """A file path (see :func:`load_image`) or an (H, W) float array in [0, 1] as a LoadedImage."""
+    if isinstance(image, (str, Path)):
+        return load_image(image, frame)
+    arr = np.asarray(image)
+    if arr.ndim != 2:
+        raise InputImageError(f"image array must be (H, W) greyscale, got shape {arr.shape}")
+    return LoadedImage(arr.astype(np.float32), None, "none", "array", "array", 32)
+
+
+def load_mask(mask: str | Path | np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A vessel mask file (any format :func:`load_image` reads; vessel = value >= 0.5) or array as (H, W) bool.
+
+    Raises:
+        InputImageError: unreadable, or not of ``shape`` (H, W), the image's size.
+    """
+    m = load_image(mask).image >= 0.5 if isinstance(mask, (str, Path)) else np.asarray(mask).astype(bool)
+    if m.shape != tuple(shape):
+        raise InputImageError(f"mask is {m.shape[1]}x{m.shape[0]} pixels but the image is {shape[1]}x{shape[0]}")
+    return m
