@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from torch.utils.data import DataLoader
 
 import angionav
 from angionav.evaluation import metrics as M
@@ -35,7 +36,8 @@ HEADERS = {"dice": "Dice (%)", "precision": "Precision (%)", "recall": "Recall (
 SPLITS = {"val": ("validate", "val_dataloader"), "test": ("test", "test_dataloader")}
 
 
-def split_loader(cfg: DictConfig, split: str, data_override: Mapping[str, Any] | None = None):
+def split_loader(cfg: DictConfig, split: str,
+                 data_override: Mapping[str, Any] | None = None) -> tuple[DataLoader, str, DictConfig]:
     """The run's datamodule (``cfg.data`` with ``data_override`` merged in) and its loader for ``split``.
 
     Returns (loader, split actually read, the data config used): a datamodule's ``test`` may be
@@ -52,7 +54,7 @@ def split_loader(cfg: DictConfig, split: str, data_override: Mapping[str, Any] |
 
 
 @torch.no_grad()
-def evaluate_module(module: torch.nn.Module, loader, max_images: int | None = None,
+def evaluate_module(module: torch.nn.Module, loader: DataLoader, max_images: int | None = None,
                     device: str | torch.device = "cpu") -> dict[str, float]:
     """Scores of ``module.predict_probs(image) > module.threshold`` against every mask of ``loader``.
 
@@ -91,6 +93,17 @@ def evaluate_module(module: torch.nn.Module, loader, max_images: int | None = No
 
 def _ablation_text(cfg: DictConfig) -> str:
     return ",".join(sorted(k for k, v in (cfg.get("ablations") or {}).items() if v is False))
+
+
+class _ProbsOnly(torch.nn.Module):
+    """Times the inference step a user runs: the net and the sigmoid of its main output."""
+
+    def __init__(self, module: torch.nn.Module) -> None:
+        super().__init__()
+        self.module = module
+
+    def forward(self, images: torch.Tensor) -> torch.Tensor:
+        return self.module.predict_probs(images)
 
 
 def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: str = "val",
@@ -135,17 +148,6 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
             row.update(fps=s["fps"], ms=s["ms"], fps_ratio=s["ratio"], device=s["device_name"],
                        fps_input="1x1x{}x{}".format(*image_size))
     return rows
-
-
-class _ProbsOnly(torch.nn.Module):
-    """Times the inference step a user runs: the net and the sigmoid of its main output."""
-
-    def __init__(self, module: torch.nn.Module) -> None:
-        super().__init__()
-        self.module = module
-
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        return self.module.predict_probs(images)
 
 
 def method_label(row: Mapping[str, Any], ablation_table: bool = False) -> str:
