@@ -122,6 +122,20 @@ def test_ring_is_kept_as_loop_anchor_with_self_loop() -> None:
     assert g.groups == []
 
 
+def test_loop_hanging_on_a_junction_is_a_way_through() -> None:
+    m = np.zeros((96, 96), np.uint8)
+    cv2.circle(m, (48, 40), 20, 1, 5)
+    cv2.line(m, (48, 60), (48, 92), 1, 5)  # a tail leaving the ring downwards
+    g = build_vessel_graph(m.astype(bool))
+    assert sorted(g.node_kind.tolist()) == [ENDPOINT, JUNCTION]
+    j = int(np.flatnonzero(g.node_kind == JUNCTION)[0])
+    loop = int(np.flatnonzero(g.edges[:, 0] == g.edges[:, 1])[0])
+    assert g.edges[loop].tolist() == [j, j] and g.degree()[j] == 3
+    (grp,) = g.groups
+    assert grp.internal_edges == [] and sorted(grp.external_edges) == [0, 1]
+    assert transition_pairs(g).tolist() == [[0, 0, 1]]
+
+
 def test_short_spur_is_pruned_and_long_side_branch_kept() -> None:
     base = [((10, 48), (86, 48))]
     short_twig = ((40, 48), (40, 42))  # 6 px off the tube's centreline: below L_min = 10

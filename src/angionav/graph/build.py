@@ -96,8 +96,10 @@ def build_vessel_graph(
 def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[JunctionGroup]:
     """Group junction nodes joined by short edges (arc length <= ``cluster_max_length`` px).
 
-    Every junction node is in exactly one group; internal edges have both ends in the group (bridges and
-    any self-loops), external edges exactly one. Groups are ordered by their smallest node index.
+    Every junction node is in exactly one group; internal edges join two different nodes of the group
+    (the bridges), external edges have one end in the group. A self-loop at a group node is external: a
+    route can leave into the loop and come back, so it is a way through like any branch. Groups are
+    ordered by their smallest node index.
     """
     junc = np.flatnonzero(graph.node_kind == JUNCTION)
     if len(junc) == 0:
@@ -116,8 +118,9 @@ def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[Junct
     groups = []
     for lab in np.unique(label):  # labels are numbered by first appearance, i.e. smallest node
         nodes = [int(n) for n in junc[label == lab]]
-        internal = np.flatnonzero((gu == lab) & (gv == lab))
-        external = np.flatnonzero((gu == lab) ^ (gv == lab))
+        loop = e[:, 0] == e[:, 1]
+        internal = np.flatnonzero((gu == lab) & (gv == lab) & ~loop)
+        external = np.flatnonzero(((gu == lab) ^ (gv == lab)) | ((gu == lab) & loop))
         groups.append(JunctionGroup(nodes, [int(x) for x in internal], [int(x) for x in external]))
     return groups
 
@@ -157,7 +160,8 @@ def _node_features(graph: VesselGraph, image: np.ndarray | None) -> dict[str, np
         bridge_len[g] = ef["length"][grp.internal_edges].sum()
     end_group = node_group[ends] if n else ends
     other_group = node_group[graph.edges[:, ::-1].reshape(-1)] if n else ends
-    external = (end_group >= 0) & (end_group != other_group)
+    loop_end = np.repeat(graph.edges[:, 0] == graph.edges[:, 1], 2)
+    external = (end_group >= 0) & ((end_group != other_group) | loop_end)  # as junction_groups
     g_lo, g_hi = grouped_angle_range(end_group[external], dirs[external], max(n_grp, 1))
     member = node_group >= 0
     gi = node_group[member]
