@@ -6,6 +6,7 @@ key nodes, unique paths between them, the paper's edge and node features, juncti
 from __future__ import annotations
 
 import numpy as np
+
 from angionav.graph.features import (
     edge_geometry,
     end_directions,
@@ -59,8 +60,8 @@ def build_vessel_graph(
         image: optional (H, W) float image in [0, 1] (vessels dark) for intensity features.
         closing_shape: "disk" or "square".
     Returns:
-        VesselGraph with edge features ``EDGE_FEATURE_NAMES`` and node features ``NODE_FEATURE_NAMES``.
-        Intensity features are 0 when ``image`` is None.
+        VesselGraph with edge features ``EDGE_FEATURE_NAMES`` and node features ``NODE_FEATURE_NAMES``
+        (intensity features are 0 when ``image`` is None), and ``pruned`` counting what pruning removed.
     """
     mask = np.asarray(mask)
     if mask.ndim != 2:

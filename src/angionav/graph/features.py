@@ -142,12 +142,6 @@ def end_directions(graph: VesselGraph, pixels: int = DIRECTION_PIXELS, skip: int
     return np.where(nrm > 0, out / np.where(nrm > 0, nrm, 1.0), 0.0)
 
 
-def pairwise_angle_range(dirs: np.ndarray) -> tuple[float, float]:
-    """(min, max) angle in rad between any two of the (K, 2) unit directions; (0, 0) when K < 2."""
-    lo, hi = grouped_angle_range(np.zeros(len(dirs), dtype=np.int64), dirs, 1)
-    return float(lo[0]), float(hi[0])
-
-
 def grouped_angle_range(owner: np.ndarray, dirs: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Per owner, (min, max) angle in rad between any two of its directions; 0 where it has fewer than two.
 
