@@ -151,3 +151,24 @@ def test_crossing_split_by_a_long_bridge_keeps_both_vessels_continuous() -> None
     # At each group: the bridge continues both vessels; the two outer branches belong to different ones.
     for (_, a, b), y in zip(lab.transitions, lab.transition_label):
         assert y == int(bridge in (a, b)), (a, b)
+
+
+@pytest.mark.parametrize("cluster_max_length", [5.0, 30.0])
+def test_arcade_crossing_bridge_carries_both_segments(cluster_max_length: float) -> None:
+    # Segment 8 (LAD apical) and 14b cross obliquely; the map keeps 8 where they overlap.
+    cls = {name: i for i, name in enumerate(SYNTAX_NAMES)}
+    seg = np.full((SIZE, SIZE), -1, np.int16)
+    for name, a, b in (("14b", (5, 30), (90, 66)), ("8", (5, 66), (90, 30))):
+        m = np.zeros((SIZE, SIZE), np.uint8)
+        cv2.line(m, a, b, 1, 5)
+        seg[m > 0] = cls[name]
+    g = build_vessel_graph(seg >= 0, cluster_max_length=cluster_max_length)
+    lab = label_arcade(g, seg, SYNTAX_NAMES, SYNTAX_PARENT)
+    (bridge,) = np.flatnonzero(lab.edge_is_bridge)
+    assert SYNTAX_NAMES[lab.edge_vessel[bridge]] == "8"
+    assert (lab.node_type[g.node_kind == JUNCTION] == CROSSING_TYPE).all()
+    names = {e: SYNTAX_NAMES[v] for e, v in enumerate(lab.edge_vessel)}
+    for (_, a, b), y in zip(lab.transitions, lab.transition_label):
+        # Through the bridge both segments continue; switching between the outer branches of 8 and 14b is wrong.
+        assert y == int(bridge in (a, b) or names[int(a)] == names[int(b)]), (names[int(a)], names[int(b)])
+    assert lab.transition_label.sum() == (2 if cluster_max_length > 20 else 4)

@@ -15,6 +15,7 @@ from scipy.spatial import cKDTree
 from angionav.data.phantom.types import PhantomSample
 from angionav.graph.build import transition_pairs
 from angionav.graph.features import radius_at
+from angionav.graph.skeleton import path_lengths_px
 from angionav.graph.types import ENDPOINT, JUNCTION, VesselGraph
 
 ENDPOINT_TYPE, BIFURCATION_TYPE, CROSSING_TYPE, OTHER_TYPE = 0, 1, 2, 3
@@ -180,14 +181,17 @@ def label_arcade(
     segment_map: np.ndarray,
     names: tuple[str, ...] | list[str],
     parents: dict[str, tuple[str, ...]],
+    bridge_max_length: float = 40.0,
 ) -> GraphLabels:
     """Labels from ARCADE's SYNTAX segment map ((H, W) int, -1 background, else class index into ``names``).
 
-    Each edge takes the segment covering most of its pixels. A transition is 1 when both sides are the
-    same segment or parent and child in the SYNTAX tree (``parents``: name -> possible parent names).
-    A group is a crossing when two unrelated segments each pass through it (each on two of its branches),
-    a bifurcation when its branches hold a parent and child, else other. ARCADE has no crossing truth, so
-    a bridge is the internal edge of a group typed as a crossing.
+    Each edge takes the segment covering most of its pixels. Where polygons overlap the map keeps one
+    segment, so a crossing's bridge shows only one of its two segments: a junction-to-junction edge (at most
+    ``bridge_max_length`` px) also carries any segment unrelated to its own that reaches it from outside on
+    both sides (branches of both its groups, or two branches of its own group). A transition is 1 when the
+    two edges share a segment, or their segments are parent and child in the SYNTAX tree (``parents``: name
+    -> possible parent names). A group is a crossing when two unrelated segments each pass through it (each
+    on two of its branches), a bifurcation when its branches hold a parent and child, else other.
     """
     n_seg = len(names)
 
@@ -205,18 +209,32 @@ def label_arcade(
     def related(a: int, b: int) -> bool:
         return a == b or names[a] in parents.get(names[b], ()) or names[b] in parents.get(names[a], ())
 
+    sets = [{int(v)} if v >= 0 else set() for v in edge_vessel]
+    group_of = graph.group_of_node()
+    short = path_lengths_px(graph.edge_paths) <= bridge_max_length
+    for e, (u, v) in enumerate(graph.edges):
+        gu, gv = group_of.get(int(u)), group_of.get(int(v))
+        if gu is None or gv is None or u == v or edge_vessel[e] < 0 or not short[e]:
+            continue
+        outside = [[int(edge_vessel[x]) for x in graph.groups[g].external_edges if x != e and edge_vessel[x] >= 0]
+                   for g in (gu, gv)]
+        if gu == gv:  # a bridge inside one group: segments on two of the group's branches
+            passing = {x for x in outside[0] if outside[0].count(x) >= 2}
+        else:  # a long bridge between two groups: segments on both sides
+            passing = set(outside[0]) & set(outside[1])
+        sets[e] |= {x for x in passing if not related(x, int(edge_vessel[e]))}
+    bridge = np.array([len(x) >= 2 for x in sets], dtype=bool)
     group_type = np.full(len(graph.groups), OTHER_TYPE)
-    bridge = np.zeros(graph.num_edges, dtype=bool)
     for g, grp in enumerate(graph.groups):
-        segs = [int(s) for s in edge_vessel[grp.external_edges] if s >= 0]
-        through = [s for s in set(segs) if segs.count(s) >= 2]
+        segs = [x for e in grp.external_edges for x in sets[e]]
+        through = {x for x in segs if segs.count(x) >= 2}
         if any(not related(a, b) for a in through for b in through):
             group_type[g] = CROSSING_TYPE
-            bridge[[e for e in grp.internal_edges if graph.edges[e, 0] != graph.edges[e, 1]]] = True
         elif any(a != b and related(a, b) for a in segs for b in segs):
             group_type[g] = BIFURCATION_TYPE
     transitions = transition_pairs(graph)
-    labels = np.array([int(edge_vessel[a] >= 0 and edge_vessel[b] >= 0 and related(edge_vessel[a], edge_vessel[b]))
+    labels = np.array([int(bool(sets[a] & sets[b]) or (edge_vessel[a] >= 0 and edge_vessel[b] >= 0
+                                                       and related(edge_vessel[a], edge_vessel[b])))
                        for _, a, b in transitions], dtype=np.int64)
     return GraphLabels(edge_vessel, edge_valid, bridge, _node_types_from_groups(graph, group_type),
                        transitions, labels)
