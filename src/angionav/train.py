@@ -42,6 +42,20 @@ def build_logger(cfg: DictConfig, run_dir: Path):
     return instantiate(cfg.logger, save_dir=str(run_dir))
 
 
+def build_module(cfg: DictConfig) -> L.LightningModule:
+    """The run's LightningModule around a freshly built (untrained) ``cfg.model``."""
+    net = instantiate(cfg.model)
+    scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
+    return instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer), scheduler=scheduler)
+
+
+def git_commit() -> str:
+    """Short commit of the code that trains (``+dirty`` with uncommitted changes), or ``unknown``."""
+    from angionav.evaluation.tables import git_commit as commit_of
+
+    return commit_of(Path(__file__).resolve().parent)
+
+
 def run(cfg: DictConfig) -> dict[str, float]:
     """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats)."""
     torch.set_num_threads(cfg.get("num_threads") or torch.get_num_threads())
@@ -49,11 +63,10 @@ def run(cfg: DictConfig) -> dict[str, float]:
     run_dir = run_dir_of(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
+    OmegaConf.save({"commit": git_commit()}, run_dir / "commit.yaml")
 
     datamodule = instantiate(cfg.data)
-    net = instantiate(cfg.model)
-    module = instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer),
-                         scheduler=instantiate(cfg.scheduler) if cfg.get("scheduler") else None)
+    module = build_module(cfg)
     trainer = L.Trainer(**OmegaConf.to_container(cfg.trainer, resolve=True), default_root_dir=str(run_dir),
                         callbacks=build_callbacks(cfg, run_dir), logger=build_logger(cfg, run_dir))
     ckpt_path = cfg.get("ckpt_path")

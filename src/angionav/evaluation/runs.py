@@ -127,9 +127,9 @@ def checkpoint_path(run_dir: str | Path, checkpoint: str = "best") -> Path:
 
 def build_module(cfg: DictConfig) -> LightningModule:
     """The run's LightningModule with a freshly built net, exactly as train.py builds it (untrained)."""
-    net = instantiate(cfg.model)
-    scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
-    return instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer), scheduler=scheduler)
+    from angionav.train import build_module as build
+
+    return build(cfg)
 
 
 def load_run(run_dir: str | Path, checkpoint: str = "best") -> tuple[DictConfig, LightningModule]:

@@ -133,10 +133,13 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
         step = torch.load(checkpoint_path(run_dir, checkpoint), map_location="cpu", weights_only=False,
                           mmap=True).get("global_step")
         overrides = read_overrides(run_dir)
+        trained = Path(run_dir) / "commit.yaml"  # the training code's commit, when train.py recorded it
+        train_commit = OmegaConf.load(trained).commit if trained.exists() else "unknown"
         rows.append({"run_name": cfg.get("run_name", Path(run_dir).name), "model_name": cfg.get("model_name", ""),
                      "seed": cfg.get("seed"), "ablations": _ablation_text(cfg),
                      "dataset": data_cfg.get("source", data_cfg.get("_target_", "")), "split": actual_split,
-                     **scores, "checkpoint": checkpoint, "step": step, "commit": commit, "run_dir": str(run_dir),
+                     **scores, "checkpoint": checkpoint, "step": step, "commit": commit,
+                     "train_commit": train_commit, "run_dir": str(run_dir),
                      "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()), "_overrides": overrides})
         nets.setdefault(rows[-1]["run_name"], module)
     if fps:
