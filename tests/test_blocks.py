@@ -43,6 +43,15 @@ def test_simam_matches_minimal_energy_equation() -> None:
     np.testing.assert_allclose(out, expected, rtol=1e-5, atol=1e-6)
 
 
+def test_simam_and_coordatt_gradients() -> None:
+    """The blocks compute in place on temporaries; their gradients must still be exact."""
+    torch.manual_seed(0)
+    x = torch.rand(1, 2, 3, 4, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(SimAM(e_lambda=0.1), (x,))
+    coord = CoordAttention(2, reduction=1).double().eval()
+    assert torch.autograd.gradcheck(coord, (x,))
+
+
 def test_simam_rejects_single_pixel() -> None:
     with pytest.raises(ValueError, match="at least 2 pixels"):
         SimAM()(torch.ones(1, 2, 1, 1))
