@@ -35,7 +35,7 @@ class JunctionRules:
         straight_deg: largest turn (degrees) that still counts as "straight on" in the crossing test.
     """
 
-    def __init__(self, graph: VesselGraph, groups, angle_weight: float = 1.0, diameter_weight: float = 0.5,
+    def __init__(self, graph: VesselGraph, groups, angle_weight: float = 0.25, diameter_weight: float = 2.0,
                  straight_deg: float = 40.0) -> None:
         self.graph, self.groups = graph, groups
         self.angle_weight, self.diameter_weight = angle_weight, diameter_weight

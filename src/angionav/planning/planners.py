@@ -7,7 +7,7 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
   continuity, diameter consistency, crossing tests) plus ``length_weight`` * normalised length.
 * ``gat``: the paper's method: shortest path on ``-log p_ij`` (a split edge pays its length fraction),
   plus optional geometric priors as additive edge costs: ``curvature_weight * theta_ij`` (rad) and
-  ``diameter_weight * |log(d_ij / median d)|``, and ``length_weight`` * normalised length.
+  ``diameter_prior_weight * |log(d_ij / median d)|``, and ``length_weight`` * normalised length.
 * ``gat_transitions``: search over (junction, incoming edge) states paying ``-log q(group, a, b)`` per
   continuation, plus ``edge_weight * -log p_ij`` and ``length_weight`` * normalised length.
 """
@@ -137,9 +137,9 @@ def _assemble(sg: SearchGraph, steps: list[Step], rules: JunctionRules, scores: 
 
 def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
                planner: str = "dijkstra", scores: GraphScores | None = None, snap_tolerance_px: float = 15.0,
-               length_weight: float = 1.0, angle_weight: float = 1.0, diameter_weight: float = 0.5,
-               straight_deg: float = 40.0, curvature_weight: float = 0.0, edge_weight: float = 1.0,
-               smoothing_sigma_px: float = 2.0) -> PlannedRoute:
+               length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
+               straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
+               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -149,8 +149,9 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
         snap_tolerance_px: largest allowed distance (px) from a point to the centreline.
         length_weight: weight of arc length / image diagonal (all planners but ``dijkstra``, whose cost is
             the length itself). angle_weight, diameter_weight, straight_deg: heuristic rules (see
-            ``heuristic``); diameter_weight is also the ``gat`` diameter prior. curvature_weight: ``gat``
-            prior on theta_ij. edge_weight: weight of -log p_ij in ``gat_transitions``.
+            ``heuristic``; defaults chosen on phantom validation seeds 50000+). curvature_weight,
+            diameter_prior_weight: ``gat`` priors on theta_ij and |log(d_ij / median d)|. edge_weight: weight
+            of -log p_ij in ``gat_transitions``.
         smoothing_sigma_px: Gaussian scale of the smoothing step (px).
 
     Raises:
@@ -184,7 +185,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     elif planner == "heuristic":
         found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
     elif planner == "gat":
-        ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_weight)
+        ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_prior_weight)
         found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
     else:
         ec = _edge_costs(graph, scores, planner, 0.0, 0.0)

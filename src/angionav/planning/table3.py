@@ -172,6 +172,20 @@ def oracle_scores(case: Case, inputs: CaseInputs, graph):
     return label_scores(label_arcade(graph, inputs.label_map, SYNTAX_NAMES, SYNTAX_PARENT))
 
 
+def ceiling_scores(case: Case, inputs: CaseInputs, graph, tol_px: float = 2.0):
+    """Edge scores that know the answer: p_e = exp(-50 * fraction of e's pixels farther than ``tol_px`` from the
+    true route). Planned with ``gat`` (and a tiny length weight) this gives the best route the graph itself
+    allows: a ceiling for every planner on these graphs, not a method."""
+    from scipy.spatial import cKDTree
+
+    from angionav.planning.metrics import densify
+    from angionav.planning.scores import GraphScores
+
+    tree = cKDTree(densify(case.true_route_rc))
+    off = np.array([float((tree.query(p)[0] > tol_px).mean()) for p in graph.edge_paths])
+    return GraphScores(edge_prob=np.exp(-50.0 * off - 1e-3))
+
+
 def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "experiments/results") -> tuple[Path, Path]:
     """Write Table III rows (from one or more ``run_table3`` calls) as CSV and LaTeX next to the paper's numbers."""
     from angionav.evaluation.tables import write_table
@@ -217,6 +231,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--reasoning-run", default=None)
     parser.add_argument("--segmentation-run", default=None)
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
+    parser.add_argument("--diagnostics", action="store_true",
+                        help="add rows: GAT planners on ground-truth labels (oracle) and the graph's ceiling")
     parser.add_argument("--name", default="table3")
     parser.add_argument("--out-dir", default="experiments/results")
     args = parser.parse_args(argv)
@@ -238,10 +254,21 @@ def main(argv: list[str] | None = None) -> None:
                              featurize=None if reasoner is None else reasoner.featurize,
                              build_graph=None if reasoner is None else reasoner.build_graph,
                              arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset)
-            rows += res.rows
-            per_case += res.per_case
-            for r in res.rows:
-                print(f"{dataset:8s} {masks:12s} {r['planner']:16s} disamb {r['disambiguation']}  arrival {r['arrival']}")
+            found = [res]
+            if args.diagnostics:
+                build = None if reasoner is None else reasoner.build_graph
+                found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
+                                        scores_fn=oracle_scores, build_graph=build, arcade_root=args.arcade_root,
+                                        base_dir=Path(path).parent, dataset=dataset, variant="ground-truth labels"))
+                found.append(run_table3(cases, ["gat"], masks=masks, segment=segment, scores_fn=ceiling_scores,
+                                        build_graph=build, planner_kwargs={"gat": {"length_weight": 0.01}},
+                                        arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset,
+                                        variant="graph ceiling"))
+            for res in found:
+                rows += res.rows
+                per_case += [dict(r, variant=res.rows[0]["variant"] if res.rows else "") for r in res.per_case]
+            for r in (row for res in found for row in res.rows):
+                print(f"{dataset:8s} {masks:12s} {r['method']:60s} disamb {r['disambiguation']}  arrival {r['arrival']}")
     csv_path, tex_path = write_table3(rows, args.name, args.out_dir)
     cases_path = Path(args.out_dir) / f"{args.name}_cases.csv"
     with open(cases_path, "w", newline="") as fh:
