@@ -171,3 +171,17 @@ def test_heuristic_prefers_the_straighter_and_matching_diameter_branch():
     thin = make_graph(nodes, edges, diameters=[5, 5, 1, 5, 1])
     route = plan_route(thin, (2, 32), (56, 32), planner="heuristic", length_weight=0.0, diameter_weight=2.0)
     assert route.edges == [0, 1, 3]
+
+
+def test_label_scores_turn_graph_labels_into_confident_probabilities():
+    from angionav.graph.labels import GraphLabels
+    from angionav.planning.scores import label_scores
+
+    labels = GraphLabels(edge_vessel=np.array([0, 1, 2]), edge_valid=np.array([1, 0, 1]),
+                         edge_is_bridge=np.zeros(3, bool), node_type=np.array([0, 2, 1]),
+                         transitions=np.array([[0, 0, 1], [0, 0, 2]]), transition_label=np.array([1, 0]))
+    s = label_scores(labels, num_node_types=4, confidence=0.9)
+    np.testing.assert_allclose(s.edge_prob, [0.9, 0.1, 0.9])
+    assert s.transition_prob == pytest.approx({(0, 0, 1): 0.9, (0, 1, 0): 0.9, (0, 0, 2): 0.1, (0, 2, 0): 0.1})
+    np.testing.assert_allclose(s.node_type_prob.sum(1), 1.0)
+    assert s.crossing_probability([1]) == pytest.approx(0.9)
