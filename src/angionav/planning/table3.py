@@ -145,7 +145,7 @@ def run_table3(
         title = PLANNER_TITLES[planner] + (f" [{variant}]" if variant else "")
         row = rate_row(title, {"disambiguation": sum(r["disambiguation"] for r in mine),
                                                  "arrival": sum(r["arrival"] for r in mine)}, len(mine))
-        paper = PAPER_TABLE3.get(planner, {})
+        paper = {} if variant else PAPER_TABLE3.get(planner, {})
         row.update(dataset=dataset or mine[0]["dataset"], masks=masks, planner=planner, variant=variant,
                    paper_disambiguation="{} / {}".format(*paper["disambiguation"]) if paper else "",
                    paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
@@ -173,17 +173,17 @@ def oracle_scores(case: Case, inputs: CaseInputs, graph):
 
 
 def ceiling_scores(case: Case, inputs: CaseInputs, graph, tol_px: float = 2.0):
-    """Edge scores that know the answer: p_e = exp(-50 * fraction of e's pixels farther than ``tol_px`` from the
-    true route). Planned with ``gat`` (and a tiny length weight) this gives the best route the graph itself
-    allows: a ceiling for every planner on these graphs, not a method."""
+    """Edge scores that know the answer: p_e = exp(-(number of e's pixels farther than ``tol_px`` from the true
+    route)). Planned with ``gat`` (and a tiny length weight) this is the route of least off-route length the
+    graph itself allows: a ceiling for every planner on these graphs, not a method."""
     from scipy.spatial import cKDTree
 
     from angionav.planning.metrics import densify
     from angionav.planning.scores import GraphScores
 
     tree = cKDTree(densify(case.true_route_rc))
-    off = np.array([float((tree.query(p)[0] > tol_px).mean()) for p in graph.edge_paths])
-    return GraphScores(edge_prob=np.exp(-50.0 * off - 1e-3))
+    off = np.array([float((tree.query(p)[0] > tol_px).sum()) for p in graph.edge_paths])
+    return GraphScores(edge_prob=np.exp(-off - 1e-3))
 
 
 def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "experiments/results") -> tuple[Path, Path]:
@@ -231,6 +231,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--reasoning-run", default=None)
     parser.add_argument("--segmentation-run", default=None)
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
+    parser.add_argument("--compare", nargs="*", default=[],
+                        help="name=run: extra reasoners (e.g. gcn=runs/...) scored with the gat planners")
     parser.add_argument("--diagnostics", action="store_true",
                         help="add rows: GAT planners on ground-truth labels (oracle) and the graph's ceiling")
     parser.add_argument("--name", default="table3")
@@ -238,10 +240,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     from angionav.planning.cases import read_cases
 
+    from angionav.reasoning.loading import TrainedReasoner
+
     reasoner = None
     if any(p.startswith("gat") for p in args.planners):
-        from angionav.reasoning.loading import TrainedReasoner
-
         reasoner = TrainedReasoner.from_run(args.reasoning_run)
     segment = mask_predictor(args.segmentation_run) if "predicted" in args.masks else None
     rows, per_case = [], []
@@ -255,6 +257,13 @@ def main(argv: list[str] | None = None) -> None:
                              build_graph=None if reasoner is None else reasoner.build_graph,
                              arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset)
             found = [res]
+            for extra in args.compare:
+                label, run = extra.split("=", 1)
+                other = TrainedReasoner.from_run(run)
+                found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
+                                        reasoner=other.net, featurize=other.featurize, build_graph=other.build_graph,
+                                        arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset,
+                                        variant=label))
             if args.diagnostics:
                 build = None if reasoner is None else reasoner.build_graph
                 found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
