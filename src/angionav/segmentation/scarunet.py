@@ -132,6 +132,8 @@ class SCARUNet(nn.Module):
     H and W that are not multiples of ``2**depth`` are reflect-padded at the bottom/right and the
     outputs cropped back, so any input of at least ``2**depth`` pixels per side works.
     With ``use_coordatt = use_simam = use_se = use_aspp = aux = False`` this is :class:`UNet`.
+    ``threshold`` is the paper's tau, used by :meth:`predict_mask`. ASPP branches have
+    ``base_width * 2**depth / 4`` channels (see :class:`~angionav.segmentation.blocks.ASPP`).
     """
 
     def __init__(
