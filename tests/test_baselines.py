@@ -138,3 +138,29 @@ def test_deeplab_loads_local_rgb_encoder_weights(tmp_path: Path) -> None:
     model = deeplabv3plus(encoder_name="resnet18", encoder_weights_path=str(path))
     torch.testing.assert_close(model.encoder.conv1.weight, rgb.conv1.weight.sum(1, keepdim=True))
     torch.testing.assert_close(model.encoder.layer3[0].conv1.weight, rgb.layer3[0].conv1.weight)
+
+
+# The CPU-scale variants recommended for conf/ (256x256; SCAR-UNet base 16 is about 6.3 GFLOP per image)
+CPU_SCALE = {
+    "scarunet": lambda: SCARUNet(base_width=16, depth=4),
+    "unet": lambda: UNet(base_width=16, depth=4),
+    "attention_unet": lambda: attention_unet(base_width=16, depth=4),
+    "deeplabv3plus": lambda: deeplabv3plus(encoder_name="resnet18"),
+    "transunet": lambda: TransUNet(
+        img_size=256, resnet_layers=(2, 2, 2), resnet_channels=(128, 256, 512), stem_channels=32,
+        norm_groups=16, vit_depth=4, vit_dim=256, heads=4, head_channels=128, decoder_channels=(128, 64, 32, 16),
+    ),  # fmt: skip
+    "swinunet": lambda: SwinUNet(img_size=256, embed_dim=64, depths=(2, 2, 2, 2), num_heads=(2, 4, 8, 16)),
+}
+
+
+@pytest.mark.parametrize("name", list(CPU_SCALE))
+def test_cpu_scale_variant_trains_at_256(name: str) -> None:
+    torch.manual_seed(0)
+    model = CPU_SCALE[name]().train()
+    x = torch.rand(2, 1, 256, 256)  # batch 2: DeepLabv3+'s ASPP pooling BatchNorm needs > 1 sample
+    out = model(x)
+    outs = list(out.values()) if isinstance(out, dict) else [out]
+    assert all(o.shape == x.shape for o in outs)
+    sum(o.square().mean() for o in outs).backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in model.parameters() if p.requires_grad)
