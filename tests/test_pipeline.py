@@ -146,3 +146,30 @@ def test_arcade_image_route(tmp_path: Path, arcade_root: Path) -> None:
     _, js = write_outputs(result, tmp_path, "arcade1")
     assert result.image.shape == (512, 512)
     check_route(result, js, src, tgt, result.graph.mask)
+
+
+def test_demo_dataset_generates_each_phantom_once_and_matches_the_phantom_dataset() -> None:
+    from angionav.data.phantom import PhantomSegmentationDataset
+    from angionav.demo import GeneratedOncePhantomDataset
+
+    plain = PhantomSegmentationDataset(2, seed=7, config={"size": 64})
+    once = GeneratedOncePhantomDataset(2, seed=7, config={"size": 64})
+    for i in (0, 1, -1):
+        a, b = plain[i], once[i]
+        assert a["name"] == b["name"]
+        torch.testing.assert_close(a["image"], b["image"])
+        torch.testing.assert_close(a["mask"], b["mask"])
+    kept = once._made[0][0]
+    assert once[0] is not None and once._made[0][0] is kept  # served from memory, not generated again
+    with pytest.raises(IndexError):
+        once[2]
+
+
+def test_demo_reuses_a_run_made_from_the_same_settings(tmp_path: Path) -> None:
+    from angionav.demo import _stamp, ensure_run
+
+    run = darkness_run(tmp_path / "segmentation")
+    (run / "demo_stamp.txt").write_text(_stamp(["a=1"]))
+    said = []
+    assert ensure_run(run, ["a=1"], log=said.append) == run
+    assert said == [f"reusing {run}"]

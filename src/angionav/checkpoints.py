@@ -152,7 +152,8 @@ class Reasoner:
             raise CheckpointError(f"checkpoint {ckpt} is corrupt or not a PyTorch checkpoint ({one_line(exc)})") \
                 from None
         trained.net.to(dev)
-        graph_cfg = OmegaConf.to_container(OmegaConf.select(cfg, "data.graph", default=None) or {}, resolve=True)
+        node = OmegaConf.select(cfg, "data.graph", default=None)
+        graph_cfg = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else {}
         return cls(trained, dict(graph_cfg))
 
     def graph_data(self, graph, image: np.ndarray):
