@@ -94,7 +94,11 @@ def time_pipeline(args, device: torch.device, label: str) -> list[dict]:
 
     pipe, segmenter = build_pipeline(args, device)
     config = {"size": args.size}
-    cases = phantom_cases(range(100_000, 100_100), config, min_cases=args.images)[: args.images]
+    cases, seen = [], set()
+    for case in phantom_cases(range(100_000, 100_000 + 20 * args.images), config, min_cases=5 * args.images):
+        if case.image not in seen and len(cases) < args.images:  # one route per image: distinct images
+            seen.add(case.image)
+            cases.append(case)
     rows = []
     for n, case in enumerate(cases):
         inputs = phantom_inputs(int(case.image.split(":")[1]), config)
@@ -123,7 +127,7 @@ def time_pipeline(args, device: torch.device, label: str) -> list[dict]:
             runs.append({**result.timings, "segmentation": seg_s, "total": whole})
             peaks.append((mem.peak / 2**20, (mem.peak - mem.start) / 2**20))
             gpu_peaks.append(torch.cuda.max_memory_allocated() / 2**20 if device.type == "cuda" else float("nan"))
-        row = {"device": label, "image": case.id, "size": args.size, "nodes": result.graph.num_nodes,
+        row = {"device": label, "load_avg_1min": round(os.getloadavg()[0], 2), "image": case.id, "size": args.size, "nodes": result.graph.num_nodes,
                "edges": result.graph.num_edges,
                "mask_from": "segmentation" if args.segmentation_run else "true mask (random-weight segmenter)"}
         for stage in STAGES:
