@@ -129,14 +129,16 @@ def ensure_run(run_dir: Path, overrides: list[str], retrain: bool = False, log=p
 
 
 def _case_line(case, result, inputs, planner: str) -> tuple[str, bool, bool]:
-    from angionav.planning.metrics import disambiguation_success, target_arrival
+    from angionav.planning.metrics import disambiguation_success, route_coverage, target_arrival
 
     arrived = target_arrival(result.route_rc, case.true_route_rc, case.target_rc)
+    coverage = route_coverage(result.route_rc, case.true_route_rc)
     disamb = disambiguation_success(result.route_rc, inputs.label_map, case.crossings, set(case.route_labels),
                                     case.related_pairs())
     flagged = sum(c.uncertain for c in result.crossings)
     return (f"{planner:>15}: {result.length:6.1f} {result.length_unit}, {len(result.crossings)} junctions "
-            f"({flagged} uncertain), arrived={'yes' if arrived else 'no '} disambiguated={'yes' if disamb else 'no '}, "
+            f"({flagged} uncertain), on true route {coverage:4.0%}, arrived={'yes' if arrived else 'no '} "
+            f"disambiguated={'yes' if disamb else 'no '}, "
             f"{1000 * result.timings['total']:.0f} ms", arrived, disamb)
 
 
@@ -177,11 +179,11 @@ def main(argv: list[str] | None = None) -> int:
             except AngionavError as err:
                 print(f"{name:>15}: not planned: {err}")
                 continue
-            png, _ = write_outputs(result, out, f"{case.id}_{name}")
+            png, _ = write_outputs(result, out, f"{case.id}_{name}", reference_rc=case.true_route_rc)
             line, arrived, disamb = _case_line(case, result, inputs, name)
             print(f"{line} -> {png}")
             tally[name] = [tally[name][0] + 1, tally[name][1] + arrived, tally[name][2] + disamb]
-    print("\nsummary (held-out phantom cases):")
+    print("\nsummary (held-out phantom cases; 'on true route': share of the route within 2 px of the truth):")
     for name, (planned, arrived, disamb) in tally.items():
         print(f"{name:>15}: planned {planned}/{len(cases)}, target arrival {arrived}/{len(cases)}, "
               f"disambiguation success {disamb}/{len(cases)}")

@@ -288,8 +288,12 @@ class Pipeline:
                               timings=timings)
 
 
-def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route") -> tuple[Path, Path]:
-    """Write ``<stem>.png`` (overlay) and ``<stem>.json`` (route record) under ``out_dir``; returns both paths."""
+def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route",
+                  reference_rc: np.ndarray | None = None) -> tuple[Path, Path]:
+    """Write ``<stem>.png`` (overlay) and ``<stem>.json`` (route record) under ``out_dir``; returns both paths.
+
+    ``reference_rc``: an optional (K, 2) (row, col) true route to draw as dots (phantom cases know it).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     g, rs = result.graph, result.resize
@@ -301,7 +305,7 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "rout
     flagged = sum(c.uncertain for c in result.crossings)
     picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
                            rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,
-                           markers, title + (f", {flagged} uncertain" if flagged else ""))
+                           markers, title + (f", {flagged} uncertain" if flagged else ""), reference_rc=reference_rc)
     png = save_png(picture, out / f"{stem}.png")
     js = out / f"{stem}.json"
     js.write_text(json.dumps(result.to_json(), indent=1))

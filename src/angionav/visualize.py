@@ -20,6 +20,7 @@ SOURCE = (60, 200, 60)       # source: green
 TARGET = (230, 60, 230)      # target: magenta
 CONFIDENT = (80, 220, 80)    # crossing decided with confidence: green
 UNCERTAIN = (0, 215, 255)    # crossing flagged for an operator: yellow
+REFERENCE = (255, 255, 255)  # a known true route, when there is one: white dots
 
 
 @dataclass
@@ -68,7 +69,7 @@ def _text(canvas: np.ndarray, text: str, xy: tuple[int, int], colour: tuple[int,
 def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np.ndarray],
                  node_rc: np.ndarray, route_rc: np.ndarray, source_rc: tuple[float, float],
                  target_rc: tuple[float, float], markers: list[DecisionMarker] = (),
-                 title: str = "", min_side: int = 512) -> np.ndarray:
+                 title: str = "", min_side: int = 512, reference_rc: np.ndarray | None = None) -> np.ndarray:
     """Draw the route picture.
 
     Args:
@@ -81,6 +82,7 @@ def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np
         markers: decisions to label (crossings, bifurcations on the route).
         title: one line written at the top left.
         min_side: the canvas is upscaled so that its short side is at least this many pixels.
+        reference_rc: optional (K, 2) true route (e.g. a phantom's), drawn as white dots over the route.
     Returns:
         (H', W', 3) uint8 BGR picture.
     """
@@ -97,6 +99,15 @@ def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np
         cv2.circle(canvas, tuple(int(v) for v in p), 2 + lw, NODE, -1, cv2.LINE_AA)
     if len(route_rc) > 1:
         cv2.polylines(canvas, [_pts(route_rc, s)], False, ROUTE, 2 + lw, cv2.LINE_AA)
+        # Thin connectors show where the given points snapped onto the centreline.
+        for rc, end, colour in ((source_rc, route_rc[0], SOURCE), (target_rc, route_rc[-1], TARGET)):
+            a, b = _pts(rc, s)[0, 0], _pts(end, s)[0, 0]
+            cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), colour, 1, cv2.LINE_AA)
+    if reference_rc is not None and len(reference_rc) > 1:
+        pts = _pts(reference_rc, s)[:, 0].astype(np.float64)
+        arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+        for x, y in pts[np.unique(arc // 7, return_index=True)[1]].astype(int):  # a dot every 7 canvas px
+            cv2.circle(canvas, (int(x), int(y)), 1 + lw // 2, REFERENCE, -1, cv2.LINE_AA)
     font = 0.45 * max(1.0, canvas.shape[0] / 700)
     for rc, colour, name in ((source_rc, SOURCE, "source"), (target_rc, TARGET, "target")):
         x, y = _pts(rc, s)[0, 0]
