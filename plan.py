@@ -111,8 +111,9 @@ def run(cfg: DictConfig) -> int:
             failed += 1
             continue
         png, js = write_outputs(result, cfg.out_dir, case["name"])
-        flagged = [c for c in result.crossings if c.uncertain]
-        note = "".join(f"; uncertain {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] p={c.probability:.2f}" for c in flagged)
+        flagged = [c for c in result.crossings if c.uncertain or c.unlikely]
+        note = "".join(f"; {'uncertain' if c.uncertain else 'unlikely'} {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] "
+                       f"p={c.probability:.2f}" for c in flagged)
         print(f"{case['name']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
               f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}")
     if len(cases) > 1:

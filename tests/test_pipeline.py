@@ -173,3 +173,19 @@ def test_demo_reuses_a_run_made_from_the_same_settings(tmp_path: Path) -> None:
     said = []
     assert ensure_run(run, ["a=1"], log=said.append) == run
     assert said == [f"reusing {run}"]
+
+
+def test_decision_flags_follow_the_probability() -> None:
+    from angionav.data.resize import Resize
+    from angionav.pipeline import _decisions
+    from angionav.planning import PlannedRoute
+
+    path = np.array([[10, c] for c in range(0, 21)] + [[10 + k, 20 + k] for k in range(1, 15)])
+    decisions = [dict(group=g, rc=(10.0, 20.0), edge_in=0, edge_out=1, probability=p, is_crossing_predicted=g == 1)
+                 for g, p in enumerate((0.1, 0.55, 0.9, None))]
+    route = PlannedRoute("gat", 0.0, [], [], path, path.astype(float), 0.0, decisions)
+    out = _decisions(route, Resize((64, 64), (32, 32)), margin=0.15)
+    assert [(d.uncertain, d.unlikely) for d in out] == [(False, True), (True, False), (False, False), (False, False)]
+    assert [d.kind for d in out] == ["bifurcation", "crossing", "bifurcation", "bifurcation"]
+    assert out[0].rc == pytest.approx((20.5, 40.5))  # model grid (32 px) -> image grid (64 px)
+    assert out[0].decision == "branch right 45 deg"  # east, then south-east: a right turn on screen

@@ -135,9 +135,9 @@ def _case_line(case, result, inputs, planner: str) -> tuple[str, bool, bool]:
     coverage = route_coverage(result.route_rc, case.true_route_rc)
     disamb = disambiguation_success(result.route_rc, inputs.label_map, case.crossings, set(case.route_labels),
                                     case.related_pairs())
-    flagged = sum(c.uncertain for c in result.crossings)
+    flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
     return (f"{planner:>15}: {result.length:6.1f} {result.length_unit}, {len(result.crossings)} junctions "
-            f"({flagged} uncertain), on true route {coverage:4.0%}, arrived={'yes' if arrived else 'no '} "
+            f"({flagged} to check), on true route {coverage:4.0%}, arrived={'yes' if arrived else 'no '} "
             f"disambiguated={'yes' if disamb else 'no '}, "
             f"{1000 * result.timings['total']:.0f} ms", arrived, disamb)
 
@@ -161,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
         segmenter, reasoner = Segmenter.from_run(seg_run), Reasoner.from_run(gat_run)
         pipelines = {name: Pipeline(segmenter, reasoner.graph_cfg, reasoner, planner=name)
                      for name in ("gat_transitions", "dijkstra")}
-        cases = phantom_cases(range(TEST_SEED, TEST_SEED + 200), PHANTOM, min_cases=args.cases)[: args.cases]
+        cases, images = [], set()
+        for case in phantom_cases(range(TEST_SEED, TEST_SEED + 20 * args.cases), PHANTOM, min_cases=5 * args.cases):
+            if case.image not in images and len(cases) < args.cases:  # one route per image: varied pictures
+                images.add(case.image)
+                cases.append(case)
     except AngionavError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -43,6 +43,8 @@ class CrossingDecision:
         decision: e.g. "straight on" or "branch left 35 deg".
         probability: the model's probability for the continuation taken (None without a model).
         uncertain: True when ``|probability - 0.5| < uncertain_margin``: an operator should look here.
+        unlikely: True when ``probability <= 0.5 - uncertain_margin``: the model advises against the continuation
+            the route had to take (often a gap in the mask); an operator should look here too.
     """
 
     rc: tuple[float, float]
@@ -50,6 +52,7 @@ class CrossingDecision:
     decision: str
     probability: float | None
     uncertain: bool
+    unlikely: bool = False
 
 
 @dataclass
@@ -100,8 +103,9 @@ class PipelineResult:
             "nodes_xy": [xy(self.resize.rc_to_original(g.node_rc[n])) for n in self.route.nodes],
             "crossings": [{"xy": xy(c.rc), "kind": c.kind, "decision": c.decision,
                            "probability": None if c.probability is None else round(c.probability, 4),
-                           "uncertain": c.uncertain} for c in self.crossings],
+                           "uncertain": c.uncertain, "unlikely": c.unlikely} for c in self.crossings],
             "uncertain_crossings": sum(c.uncertain for c in self.crossings),
+            "unlikely_crossings": sum(c.unlikely for c in self.crossings),
             "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
         }
 
@@ -133,7 +137,8 @@ def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[Cross
             rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
             kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
             decision=_turn(path, np.asarray(d["rc"]), reach),
-            probability=p, uncertain=p is not None and abs(p - 0.5) < margin))
+            probability=p, uncertain=p is not None and abs(p - 0.5) < margin,
+            unlikely=p is not None and p <= 0.5 - margin))
     return out
 
 
@@ -298,14 +303,14 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "rout
     out.mkdir(parents=True, exist_ok=True)
     g, rs = result.graph, result.resize
     markers = [DecisionMarker(c.rc, f"{c.kind[0].upper()}: {c.decision}"
-                              + ("" if c.probability is None else f" p={c.probability:.2f}"), c.uncertain)
-               for c in result.crossings]
+                              + ("" if c.probability is None else f" p={c.probability:.2f}") + (" !" if c.unlikely else ""),
+                              c.uncertain or c.unlikely) for c in result.crossings]
     n = len(result.crossings)
     title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {n} junction{'' if n == 1 else 's'}"
-    flagged = sum(c.uncertain for c in result.crossings)
+    flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
     picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
                            rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,
-                           markers, title + (f", {flagged} uncertain" if flagged else ""), reference_rc=reference_rc)
+                           markers, title + (f", {flagged} to check" if flagged else ""), reference_rc=reference_rc)
     png = save_png(picture, out / f"{stem}.png")
     js = out / f"{stem}.json"
     js.write_text(json.dumps(result.to_json(), indent=1))

@@ -30,7 +30,7 @@ class DecisionMarker:
     Attributes:
         rc: (row, col) image pixels where the decision was taken.
         label: short text, e.g. "crossing: straight 0.91".
-        uncertain: drawn in the warning colour with a "?" when True.
+        uncertain: drawn in the warning colour (with a "?" unless the label already ends in "!") when True.
     """
 
     rc: tuple[float, float]
@@ -118,7 +118,8 @@ def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np
         colour = UNCERTAIN if m.uncertain else CONFIDENT
         size = 7 + lw
         cv2.rectangle(canvas, (x - size, y - size), (x + size, y + size), colour, 2, cv2.LINE_AA)
-        _text(canvas, m.label + (" ?" if m.uncertain else ""), (x + size + 3, y - size), colour, font)
+        mark = " ?" if m.uncertain and not m.label.endswith("!") else ""
+        _text(canvas, m.label + mark, (x + size + 3, y - size), colour, font)
     if title:
         _text(canvas, title, (6, 18), (255, 255, 255), font)
     return canvas
