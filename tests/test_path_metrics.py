@@ -118,3 +118,16 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
     rows = {r["planner"]: r for r in res.rows}
     assert rows["heuristic"]["disambiguation"].startswith("1 / 1 (100.0%)") and rows["dijkstra"]["cases"] == 1
     assert rows["dijkstra"]["paper_disambiguation"] == "12 / 20"
+    # The whole-pipeline path: masks from a segmenter (here a threshold of the image) give the same answer.
+    pred = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], masks="predicted", base_dir=tmp_path,
+                      segment=lambda image: image < 0.6, graph_kwargs={"min_spur_length": 3.0})
+    assert [(r["planner"], r["disambiguation"], r["arrival"]) for r in pred.per_case] == \
+        [("dijkstra", False, False), ("heuristic", True, True)]
+    assert {r["masks"] for r in pred.rows} == {"predicted"}
+    with pytest.raises(ValueError, match="needs segment="):
+        run_table3(read_cases(path), planners=["dijkstra"], masks="predicted", base_dir=tmp_path)
+    # Without a label map the on-route crossing is still judged against the true route.
+    unlabelled = Case(**{**case.__dict__, "labels": None})
+    res = run_table3([unlabelled], planners=["dijkstra", "heuristic"], base_dir=tmp_path,
+                     graph_kwargs={"min_spur_length": 3.0})
+    assert [r["disambiguation"] for r in res.per_case] == [False, True]

@@ -42,11 +42,13 @@ class Table3Result:
 
 
 def score_case(case: Case, inputs: CaseInputs, planned_path: np.ndarray | None) -> dict:
-    """Both metrics of one planned pixel path (None = planning failed: both False)."""
+    """Both metrics of one planned pixel path (None = planning failed: both False). Without a label map, vessel
+    labels are unknown: on-route crossings are still judged by the true route, shortcuts cannot be seen."""
     if planned_path is None or case.true_route_rc is None:
         return dict(disambiguation=False, arrival=False, coverage=0.0)
-    dis = disambiguation_success(planned_path, inputs.label_map, case.crossings, set(case.route_labels),
-                                 case.related_pairs(), case.true_route_rc) if inputs.label_map is not None else False
+    labels = inputs.label_map if inputs.label_map is not None else np.full(inputs.image.shape, -1, np.int64)
+    dis = disambiguation_success(planned_path, labels, case.crossings, set(case.route_labels),
+                                 case.related_pairs(), case.true_route_rc)
     return dict(disambiguation=bool(dis),
                 arrival=target_arrival(planned_path, case.true_route_rc, case.target_rc),
                 coverage=route_coverage(planned_path, case.true_route_rc))
