@@ -199,3 +199,8 @@ def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files
     assert errors[1].startswith("error: case ph: source [0, 0]")
     record = json.loads((tmp_path / "batch" / "good.json").read_text())
     assert record["source_xy"] == [6, 32] and len(record["route_xy"]) > 10
+
+
+def test_nothing_to_plan(capsys) -> None:
+    assert_one_line_error(*run_plan([], capsys), "give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
+    assert_one_line_error(*run_plan(["cases=/nonexistent/cases.jsonl"], capsys), "cases file not found")

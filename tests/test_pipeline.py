@@ -189,3 +189,16 @@ def test_decision_flags_follow_the_probability() -> None:
     assert [d.kind for d in out] == ["bifurcation", "crossing", "bifurcation", "bifurcation"]
     assert out[0].rc == pytest.approx((20.5, 40.5))  # model grid (32 px) -> image grid (64 px)
     assert out[0].decision == "branch right 45 deg"  # east, then south-east: a right turn on screen
+
+
+def test_dicom_cine_frame_and_spacing_give_lengths_in_mm(tmp_path: Path) -> None:
+    from test_io import _write_dicom
+
+    image, mask = cross_image(64)
+    frames = np.stack([np.full((64, 64), 3000), np.round(image * 4000), np.full((64, 64), 3500)]).astype(np.uint16)
+    path = _write_dicom(tmp_path / "run.dcm", frames, PixelSpacing=[0.5, 0.5])
+    pipe = Pipeline(Segmenter.from_run(darkness_run(tmp_path / "seg")), {}, planner="dijkstra")
+    in_mm = pipe.plan(path, (6, 32), (49, 6), frame=1)
+    assert in_mm.frame == 1 and in_mm.spacing == (0.5, 0.5) and in_mm.length_unit == "mm"
+    in_px = Pipeline(None, {}, planner="dijkstra").plan(image, (6, 32), (49, 6), mask=mask)
+    assert in_px.length_unit == "px" and in_mm.length == pytest.approx(0.5 * in_px.length, rel=0.02)
