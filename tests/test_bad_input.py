@@ -204,3 +204,13 @@ def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files
 def test_nothing_to_plan(capsys) -> None:
     assert_one_line_error(*run_plan([], capsys), "give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
     assert_one_line_error(*run_plan(["cases=/nonexistent/cases.jsonl"], capsys), "cases file not found")
+
+
+def test_unusable_device(cross_files, capsys) -> None:
+    image, _ = cross_files
+    run = darkness_run(image.parent / "seg")
+    code, err = run_plan(base(image) + [f"segmentation_run={run}", "device=tpu9"], capsys)
+    assert_one_line_error(code, err, "device: Invalid device string: 'tpu9'")
+    if not torch.cuda.is_available():
+        code, err = run_plan(base(image) + [f"segmentation_run={run}", "device=cuda"], capsys)
+        assert_one_line_error(code, err, "device=cuda but no CUDA GPU is available")

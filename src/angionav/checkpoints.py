@@ -14,14 +14,24 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from angionav.errors import CheckpointError, one_line
+from angionav.errors import CheckpointError, ConfigError, one_line
 
 
 def resolve_device(device: str | None) -> torch.device:
-    """"auto" -> cuda when available else cpu; anything else is passed to ``torch.device``."""
+    """"auto" -> cuda when available else cpu; anything else is passed to ``torch.device``.
+
+    Raises:
+        ConfigError: not a device name, or CUDA asked for where there is none.
+    """
     if device in (None, "", "auto"):
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
+    try:
+        dev = torch.device(device)
+    except RuntimeError as exc:
+        raise ConfigError(f"device: {one_line(exc)} (use cpu, cuda or auto)") from None
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"device={device} but no CUDA GPU is available here (use device=cpu or device=auto)")
+    return dev
 
 
 def find_run(path: str | Path) -> tuple[Path, Path, DictConfig]:
