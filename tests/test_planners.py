@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 from planning_graphs import (BIF, CROSS, E_LAD_D, E_LAD_P, E_LCX_D, E_LCX_P, E_LM, LAD_END, OSTIUM,
                              crossing_graph, make_graph)
 
@@ -185,3 +186,42 @@ def test_label_scores_turn_graph_labels_into_confident_probabilities():
     assert s.transition_prob == pytest.approx({(0, 0, 1): 0.9, (0, 1, 0): 0.9, (0, 0, 2): 0.1, (0, 2, 0): 0.1})
     np.testing.assert_allclose(s.node_type_prob.sum(1), 1.0)
     assert s.crossing_probability([1]) == pytest.approx(0.9)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_every_planner_returns_a_connected_skeleton_path_or_a_planning_error(seed):
+    """Random line drawings (loops, crossings, spurs) through the real graph builder; 8 random queries each."""
+    from scipy.ndimage import binary_dilation
+    from skimage.draw import line as draw_line
+
+    from angionav.graph import build_vessel_graph
+    from angionav.graph.graph_data import graph_to_data
+    from angionav.planning import score_graph
+    from angionav.reasoning.gat import GATReasoner
+
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((64, 64), bool)
+    for _ in range(5):
+        r0, c0, r1, c1 = rng.integers(2, 62, 4)
+        rr, cc = draw_line(r0, c0, r1, c1)
+        mask[rr, cc] = True
+    graph = build_vessel_graph(binary_dilation(mask, iterations=1), min_spur_length=3.0)
+    if graph.num_edges == 0:
+        pytest.skip("drawing produced no edges")
+    torch.manual_seed(seed)
+    scores = score_graph(GATReasoner(hidden=8, heads=2), graph, graph_to_data(graph))
+    bridges = {e for grp in graph.groups for e in grp.internal_edges}
+    skel = np.concatenate([p for e, p in enumerate(graph.edge_paths) if e not in bridges])  # snappable pixels
+    for _ in range(8):
+        src, tgt = skel[rng.integers(len(skel))], skel[rng.integers(len(skel))]
+        for planner in ("dijkstra", "heuristic", "gat", "gat_transitions"):
+            try:
+                route = plan_route(graph, tuple(src), tuple(tgt), planner=planner, scores=scores)
+            except PlanningError as err:
+                assert "\n" not in str(err)
+                continue
+            path = route.pixel_path
+            assert tuple(path[0]) == tuple(src) and tuple(path[-1]) == tuple(tgt)
+            assert graph.skeleton[path[:, 0], path[:, 1]].all()
+            if len(path) > 1:
+                assert np.abs(np.diff(path, axis=0)).max() <= 1
