@@ -10,9 +10,10 @@ ckpt_path: last
 checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
-  max_steps: 1000            # ~25 min per row on 2 cores for the U-Net family at 256x256, batch 4
+  max_steps: 800             # same step budget per row; measured s/step at 256x256, batch 4, 2 cores: U-Net 1.3,
+                             # SCAR-UNet 1.7, TransUNet 1.8, Swin-UNet 1.9 (~25 min), Attention U-Net and DeepLabv3+ ~7 (~90 min)
   check_val_every_n_epoch: null
-  val_check_interval: 250
+  val_check_interval: 200
   log_every_n_steps: 25
 
 hydra:

@@ -10,9 +10,9 @@ ckpt_path: last
 checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
-  max_steps: 1000            # ~25 min per row on 2 cores for SCAR-UNet at 256x256, batch 4
+  max_steps: 800             # ~1.7 s per step for SCAR-UNet at 256x256, batch 4, on 2 cores: ~25 min per row
   check_val_every_n_epoch: null
-  val_check_interval: 250
+  val_check_interval: 200
   log_every_n_steps: 25
 
 hydra:

@@ -18,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 import angionav.config  # noqa: F401  (registers the resolvers an unresolved .hydra/config.yaml uses)
+from angionav.errors import AngionavError
 
 if TYPE_CHECKING:  # lightning is slow to import; a bad path should fail fast
     from lightning import LightningModule
@@ -26,7 +27,7 @@ CONFIG_FILES = ("config.yaml", ".hydra/config.yaml")
 """Where a run's config is looked for, in order: the resolved copy first, Hydra's composed one second."""
 
 
-class RunError(RuntimeError):
+class RunError(AngionavError, RuntimeError):
     """A run directory is missing, incomplete or unreadable; the message names the path."""
 
 
