@@ -13,7 +13,6 @@ from typing import TYPE_CHECKING, Sequence
 
 import pandas as pd
 import torch
-from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
