@@ -87,13 +87,12 @@ def test_unlabelled_pixels_take_the_nearest_label_within_reach():
     assert labels.tolist() == [1, -1, -1]   # 2 px from row 30 -> 1; 4 px -> none; far -> none
 
 
-def test_table3_scores_each_planner_on_a_case_file(tmp_path):
-    """End to end on a hand-built crossing: the real graph builder, both baselines, both metrics."""
+def crossing_case_file(tmp_path):
+    """A case file for the hand-built crossing (image, mask, label map, true route LM + LAD); returns (path, case)."""
     from planning_graphs import E_LAD_D, E_LAD_P, E_LCX_D, E_LCX_P, E_LM, crossing_graph
     from scipy.spatial import cKDTree
 
-    from angionav.planning.cases import Case, read_cases, write_cases
-    from angionav.planning.table3 import run_table3
+    from angionav.planning.cases import Case, write_cases
 
     g = crossing_graph()
     vessels = {0: [E_LM], 1: [E_LAD_P, E_LAD_D], 2: [E_LCX_P, E_LCX_D]}
@@ -110,6 +109,15 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
                 target_rc=(58.0, 42.0), true_route_rc=true, route_labels=[0, 1], related=[(0, 1), (0, 2)],
                 crossings=[CaseCrossing(rc=(50.0, 32.0), radius_px=8.0, vessels=(1, 2), on_route=True)])
     path = write_cases(tmp_path / "cases.jsonl", [case])
+    return path, case
+
+
+def test_table3_scores_each_planner_on_a_case_file(tmp_path):
+    """End to end on a hand-built crossing: the real graph builder, both baselines, both metrics."""
+    from angionav.planning.cases import Case, read_cases
+    from angionav.planning.table3 import run_table3
+
+    path, case = crossing_case_file(tmp_path)
     res = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], base_dir=tmp_path,
                      graph_kwargs={"min_spur_length": 3.0})
     by = {r["planner"]: r for r in res.per_case}
@@ -131,3 +139,23 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
     res = run_table3([unlabelled], planners=["dijkstra", "heuristic"], base_dir=tmp_path,
                      graph_kwargs={"min_spur_length": 3.0})
     assert [r["disambiguation"] for r in res.per_case] == [False, True]
+
+
+def test_table3_command_line_writes_csv_latex_and_per_case_results(tmp_path):
+    import csv
+
+    from angionav.planning.cases import read_cases
+    from angionav.planning.table3 import run_table3
+    from angionav.planning.table3_cli import main
+
+    path, _ = crossing_case_file(tmp_path)
+    out = tmp_path / "results"
+    main(["--cases", f"toy={path}", "--planners", "dijkstra", "heuristic", "--out-dir", str(out), "--name", "t3",
+          "--planner-config", ""])
+    rows = list(csv.DictReader(open(out / "t3.csv")))
+    direct = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], base_dir=tmp_path).rows
+    assert [(r["planner"], r["dataset"], int(r["disambiguation_successes"]), int(r["arrival_successes"]))
+            for r in rows] == [(r["planner"], "toy", r["disambiguation_successes"], r["arrival_successes"])
+                               for r in direct]
+    assert r"\begin{tabular}" in (out / "t3.tex").read_text()
+    assert len(list(csv.DictReader(open(out / "t3_cases.csv")))) == 2

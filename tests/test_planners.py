@@ -225,3 +225,16 @@ def test_every_planner_returns_a_connected_skeleton_path_or_a_planning_error(see
             assert graph.skeleton[path[:, 0], path[:, 1]].all()
             if len(path) > 1:
                 assert np.abs(np.diff(path, axis=0)).max() <= 1
+
+
+def test_a_route_from_a_self_loop_leaves_through_the_junction_without_reentering_the_loop():
+    # Junction J (30, 32) with a loop through (10, 12) and (10, 52) and a tail down to (60, 32).
+    g = make_graph([(30, 32), (60, 32)], [(0, 0, [(10, 12), (10, 52)]), (0, 1, [])])
+    path = g.edge_paths[0]
+    src = tuple(path[len(path) // 3])
+    scores = GraphScores(edge_prob=np.array([0.9, 0.9]), transition_prob={(0, 0, 1): 0.9, (0, 1, 0): 0.9})
+    for planner in ("dijkstra", "heuristic", "gat", "gat_transitions"):
+        route = plan_route(g, src, (60, 32), planner=planner, scores=scores)
+        assert route.edges == [0, 1] and route.nodes == [0, 1]
+        # The shorter way round the loop: back to the path start, not on through the far side.
+        np.testing.assert_array_equal(route.pixel_path[:len(path) // 3 + 1], path[:len(path) // 3 + 1][::-1])

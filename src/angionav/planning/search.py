@@ -116,7 +116,8 @@ def transition_search(sg: SearchGraph, source: int, target: int, piece_cost: Cal
 
     def leave(group, p_in):
         for p, n, far in external_of(group):
-            if p == p_in:
+            # Never straight back into the edge just left (also not through the other end of a self-loop).
+            if p == p_in or (p_in >= 0 and parent_of[p] == parent_of[p_in]):
                 continue
             tc = 0.0 if p_in < 0 else transition_cost(group, parent_of[p_in], parent_of[p])
             yield (p, far, n), tc + costs[p]

@@ -34,6 +34,18 @@ def mask_predictor(segmentation_run: str | Path) -> Callable[[np.ndarray], np.nd
     return segment
 
 
+def planner_options(folder: str, planners) -> dict[str, dict]:
+    """planner -> the ``options`` mapping of ``<folder>/<planner>.yaml`` (the Hydra ``planner`` group)."""
+    from omegaconf import OmegaConf
+
+    out = {}
+    for name in planners:
+        path = Path(folder) / f"{name}.yaml" if folder else None
+        if path is not None and path.is_file():
+            out[name] = dict(OmegaConf.to_container(OmegaConf.load(path).get("options") or {}, resolve=True))
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run Table III over the given case files and write it (see the module docstring)."""
     import argparse
@@ -54,6 +66,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="add rows: GAT planners on ground-truth labels (oracle) and the graph's ceiling")
     parser.add_argument("--name", default="table3")
     parser.add_argument("--out-dir", default="experiments/results")
+    parser.add_argument("--planner-config", default="conf/planner",
+                        help="folder of <planner>.yaml files whose 'options' go to plan_route ('' for none)")
     args = parser.parse_args(argv)
     from angionav.planning.cases import read_cases
 
@@ -63,19 +77,20 @@ def main(argv: list[str] | None = None) -> None:
     if any(p.startswith("gat") for p in args.planners):
         reasoner = TrainedReasoner.from_run(args.reasoning_run)
     segment = mask_predictor(args.segmentation_run) if "predicted" in args.masks else None
+    options = planner_options(args.planner_config, args.planners)
     rows, per_case = [], []
     for spec in args.cases:
         dataset, path = spec.split("=", 1)
         cases = read_cases(path)
         for masks in args.masks:
-            res = run_table3(cases, args.planners, masks=masks, segment=segment,
+            res = run_table3(cases, args.planners, masks=masks, segment=segment, planner_kwargs=options,
                              reasoner=None if reasoner is None else reasoner.net,
                              featurize=None if reasoner is None else reasoner.featurize,
                              build_graph=None if reasoner is None else reasoner.build_graph,
                              arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset)
             found = [res]
             if args.all_routes and not all(c.is_crossing_case for c in cases):
-                found.append(run_table3(cases, args.planners, masks=masks, segment=segment,
+                found.append(run_table3(cases, args.planners, masks=masks, segment=segment, planner_kwargs=options,
                                         reasoner=None if reasoner is None else reasoner.net,
                                         featurize=None if reasoner is None else reasoner.featurize,
                                         build_graph=None if reasoner is None else reasoner.build_graph,
@@ -85,13 +100,13 @@ def main(argv: list[str] | None = None) -> None:
                 label, run = extra.split("=", 1)
                 other = TrainedReasoner.from_run(run)
                 found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
-                                        reasoner=other.net, featurize=other.featurize, build_graph=other.build_graph,
+                                        planner_kwargs=options, reasoner=other.net, featurize=other.featurize, build_graph=other.build_graph,
                                         arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset,
                                         variant=label))
             if args.diagnostics:
                 build = None if reasoner is None else reasoner.build_graph
                 found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
-                                        scores_fn=oracle_scores, build_graph=build, arcade_root=args.arcade_root,
+                                        planner_kwargs=options, scores_fn=oracle_scores, build_graph=build, arcade_root=args.arcade_root,
                                         base_dir=Path(path).parent, dataset=dataset, variant="ground-truth labels"))
                 found.append(run_table3(cases, ["gat"], masks=masks, segment=segment, scores_fn=ceiling_scores,
                                         build_graph=build, planner_kwargs={"gat": {"length_weight": 0.01}},
