@@ -43,7 +43,7 @@ def test_fit_logs_the_validation_metrics(tmp_path):
     trainer.fit(m, loader, loader)
     metrics = trainer.callback_metrics
     for key in ("val/edge_auroc", "val/transition_acc", "val/node_type_acc", "val/loss", "train/loss"):
-        assert key in metrics and torch.isfinite(metrics[key])
+        assert key in metrics and torch.isfinite(metrics[key])   # tiny_data has valid and invalid edges
     assert 0.0 <= float(metrics["val/transition_acc"]) <= 1.0
 
 
@@ -58,3 +58,14 @@ def test_accuracy_of_a_perfect_reasoner_is_one():
     m.val_node_type_acc.update(out["node_type_logit"], data.node_y)
     assert m.val_edge_auroc.compute() == 1.0
     assert m.val_transition_acc.compute() == 1.0 and m.val_node_type_acc.compute() == 1.0
+
+
+def test_edge_auroc_is_nan_when_every_validation_edge_is_valid(tmp_path):
+    data = [tiny_data(s) for s in range(2)]
+    for d in data:
+        d.edge_y = torch.tensor([1, 1, 1, 1, -1])
+    loader = DataLoader(data, batch_size=2)
+    trainer = L.Trainer(max_epochs=1, logger=False, enable_checkpointing=False, enable_progress_bar=False,
+                        enable_model_summary=False, default_root_dir=tmp_path, accelerator="cpu")
+    trainer.fit(module(), loader, loader)
+    assert torch.isnan(trainer.callback_metrics["val/edge_auroc"])

@@ -2,7 +2,8 @@
 
 Loss = ``edge_weight`` * BCE(edge_logit, edge_y) + ``transition_weight`` * BCE(transition_logit, transition_y)
 + ``node_type_weight`` * CE(node_type_logit, node_y). Labels below 0 are ignored (unknown).
-Logged: ``{train,val}/loss`` and the three parts, ``val/edge_auroc``, ``val/transition_acc``, ``val/node_type_acc``.
+Logged: ``{train,val}/loss`` and the three parts, ``val/edge_auroc`` (NaN while the validation edges hold a
+single class), ``val/transition_acc``, ``val/node_type_acc``.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ class GraphReasoningModule(L.LightningModule):
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.weights = dict(edge=edge_weight, transition=transition_weight, node_type=node_type_weight)
         self.val_edge_auroc = BinaryAUROC()
+        self._edge_classes: set[int] = set()  # AUROC is undefined until both classes were seen
         self.val_transition_acc = BinaryAccuracy()
         self.val_node_type_acc = MulticlassAccuracy(num_classes=num_node_types, average="micro", ignore_index=-1)
 
@@ -78,7 +80,7 @@ class GraphReasoningModule(L.LightningModule):
         if ey is not None and (ey >= 0).any():
             keep = ey >= 0
             self.val_edge_auroc.update(torch.sigmoid(out["edge_logit"][keep]), ey[keep].long())
-            self.log("val/edge_auroc", self.val_edge_auroc, batch_size=size, on_epoch=True, on_step=False)
+            self._edge_classes |= set(ey[keep].long().unique().tolist())
         if ty is not None and ty.numel() and (ty >= 0).any():
             keep = ty >= 0
             self.val_transition_acc.update(torch.sigmoid(out["transition_logit"][keep]), ty[keep].long())
@@ -86,6 +88,13 @@ class GraphReasoningModule(L.LightningModule):
         if ny is not None and (ny >= 0).any():
             self.val_node_type_acc.update(out["node_type_logit"], ny.long())
             self.log("val/node_type_acc", self.val_node_type_acc, batch_size=size, on_epoch=True, on_step=False)
+
+    def on_validation_epoch_end(self) -> None:
+        # Ground-truth-mask graphs often have no invalid edge at all: then AUROC is undefined, and NaN says so.
+        auroc = self.val_edge_auroc.compute() if self._edge_classes >= {0, 1} else torch.tensor(float("nan"))
+        self.log("val/edge_auroc", auroc)
+        self.val_edge_auroc.reset()
+        self._edge_classes = set()
 
     def training_step(self, batch, batch_idx: int) -> torch.Tensor:
         return self._step(batch, "train")
