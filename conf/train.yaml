@@ -1,5 +1,6 @@
 # Training entry config: python train.py [group=choice ...] [key=value ...]
 defaults:
+  - _self_                 # first, so that experiment/ and hparams_search/ override the values below
   - scale: cpu
   - data: phantom
   - model: scarunet
@@ -12,7 +13,6 @@ defaults:
   - ablation: []
   - optional experiment: null
   - optional hparams_search: null
-  - _self_
 
 seed: 0
 num_threads: null          # torch threads; null keeps torch's default
