@@ -97,3 +97,21 @@ def test_bad_encoder_choices_say_what_is_wrong() -> None:
     bad = PatchEmbedder("segmentation", patch_sizes=(32,), segmentation_encoder=lambda x: x.flatten(1))
     with pytest.raises(ValueError, match=r"\(B, C, h, w\)"):
         bad.embed(np.zeros((40, 40), np.float32), np.array([[5, 5]]))
+
+
+def test_unweighted_resnet_is_the_same_function_in_every_process():
+    """Caches and planning must see the same random features when no weights are given."""
+    import torch
+
+    from angionav.graph.patches import resnet18_trunk
+
+    torch.manual_seed(123)
+    a = resnet18_trunk()
+    torch.manual_seed(456)
+    b = resnet18_trunk()
+    assert all(torch.equal(p, q) for p, q in zip(a.state_dict().values(), b.state_dict().values()))
+    torch.manual_seed(7)
+    expected = torch.rand(3)
+    torch.manual_seed(7)
+    resnet18_trunk()
+    assert torch.equal(torch.rand(3), expected)  # the caller's random stream is left untouched

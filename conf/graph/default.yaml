@@ -7,4 +7,4 @@ cluster_max_length: 12.0     # px: junctions joined by an edge at most this long
 patch_sizes: [32, 64, 96]    # node patch sides, px
 encoder: resnet18            # patch encoder: resnet18 | segmentation | none (cached datasets: resnet18 | none)
 spacing: pixels              # pixels: lengths in px for every source | sample: mm where the source knows it
-code_version: graph-v3       # mirrors angionav.graph.dataset.CODE_VERSION; bump to invalidate caches
+code_version: graph-v4       # mirrors angionav.graph.dataset.CODE_VERSION; bump to invalidate caches

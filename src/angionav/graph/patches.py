@@ -16,6 +16,8 @@ import torch
 from torch import Tensor, nn
 
 ENCODERS = ("resnet18", "segmentation")
+RANDOM_INIT_SEED = 0
+"""Seed of the ResNet-18 initialisation when no weights are given (a fixed random feature map)."""
 _warned_random = False
 
 
@@ -49,7 +51,11 @@ def resnet18_trunk(weights_path: str | Path | None = None) -> nn.Module:
     """
     from torchvision.models import resnet18
 
-    net = resnet18(weights=None)
+    # Without weights the trunk is a fixed random projection: seeded, so that the features a cache was built
+    # with and the features computed at planning time are the same function of the patch.
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(RANDOM_INIT_SEED)
+        net = resnet18(weights=None)
     if weights_path is not None:
         path = Path(weights_path)
         if not path.is_file():
@@ -121,8 +127,8 @@ class PatchEmbedder:
             self.net: nn.Module = resnet18_trunk(weights_path)
             self.channels = 3
             if weights_path is None and not _warned_random:
-                warnings.warn("PatchEmbedder: ResNet-18 is randomly initialised (no weights_path; ImageNet "
-                              "weights are never downloaded)", stacklevel=2)
+                warnings.warn("PatchEmbedder: ResNet-18 is randomly initialised with a fixed seed (no weights_path; "
+                              "ImageNet weights are never downloaded)", stacklevel=2)
                 _warned_random = True
         else:
             if segmentation_encoder is None:
