@@ -61,7 +61,8 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
     """
     _check(cases, planners, masks, reasoning_run, segmentation_run)
     from angionav.planning.cases import read_cases
-    from angionav.planning.table3 import mask_predictor, run_table3
+    from angionav.planning.table3 import run_table3
+    from angionav.planning.table3_cli import mask_predictor
 
     reasoner = None
     if any(p.startswith("gat") for p in planners):
