@@ -7,6 +7,9 @@ defaults:
   - override /scale: cpu
 
 ckpt_path: last
+optimizer:
+  lr: 3.0e-3                # the paper's 1e-4 suits 100 epochs; in 800 CPU steps it had not left the all-vessel
+                             # start (ARCADE val Dice 0.08 at step 200), so CPU scale uses the demo's 3e-3
 checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
