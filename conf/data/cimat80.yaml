@@ -8,4 +8,5 @@ image_size: ${scale.image_size}
 batch_size: ${scale.batch_size}
 num_workers: 0
 train_repeats: 1
+seed: ${seed}               # augmentation seed (albumentations has its own generator)
 max_images: {train: null, val: null, test: null}

@@ -8,6 +8,7 @@ image_size: ${scale.image_size}
 batch_size: ${scale.batch_size}
 num_workers: 0
 train_repeats: 1
+seed: ${seed}               # augmentation seed (albumentations has its own generator)
 num_samples: {train: 64, val: 16, test: 16}
 phantom:                   # PhantomConfig fields (angionav.data.phantom.config); size comes from image_size
   detector_size_mm: 170.0

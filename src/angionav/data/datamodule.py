@@ -102,7 +102,7 @@ class SegmentationDataModule(L.LightningDataModule):
     def __init__(self, source: str = "phantom", root: str | None = None, image_size: int = 256, batch_size: int = 4,
                  num_workers: int = 0, augment: dict | None = None, train_repeats: int = 1,
                  max_images: dict[str, int | None] | None = None, num_samples: dict[str, int] | None = None,
-                 phantom: dict | None = None, test_split: str = "test") -> None:
+                 phantom: dict | None = None, test_split: str = "test", seed: int | None = None) -> None:
         super().__init__()
         self.source, self.root, self.image_size = source, root, image_size
         self.batch_size, self.num_workers, self.train_repeats = batch_size, num_workers, train_repeats
@@ -111,11 +111,13 @@ class SegmentationDataModule(L.LightningDataModule):
         self.num_samples = {"train": 64, "val": 16, "test": 16, **dict(num_samples or {})}
         self.phantom = dict(phantom or {})
         self.test_split = test_split
+        self.seed = seed
         self.datasets: dict[str, Dataset] = {}
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
-            transform = build_augmentation(self.image_size, **self.augment) if split == "train" and self.augment else None
+            transform = (build_augmentation(self.image_size, **self.augment, seed=self.seed)
+                         if split == "train" and self.augment else None)
             self.datasets[split] = make_dataset(self.source, split, self.image_size, transform, self.root,
                                                 self.max_images.get(split), self.phantom, self.num_samples)
         return self.datasets[split]

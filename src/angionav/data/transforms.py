@@ -23,10 +23,12 @@ def build_augmentation(
     crop_resize: float = 0.3,
     zoom_range: tuple[float, float] = (0.85, 1.15),
     shift_fraction: float = 0.08,
+    seed: int | None = None,
 ) -> A.Compose | None:
     """Training augmentation on (H, W) float32 images in [0, 1] and uint8 masks.
 
-    Returns None when every probability is 0 (no augmentation).
+    Returns None when every probability is 0 (no augmentation). albumentations draws from its own generator,
+    not numpy's or torch's, so ``seed`` is what makes augmented runs repeatable.
     """
     size = (image_size, image_size)
     steps = [
@@ -43,4 +45,4 @@ def build_augmentation(
         (crop_resize, lambda p: A.RandomResizedCrop(size=size, scale=(0.6, 1.0), p=p)),
     ]
     transforms = [make(p) for p, make in steps if p > 0]
-    return A.Compose(transforms) if transforms else None
+    return A.Compose(transforms, seed=seed) if transforms else None
