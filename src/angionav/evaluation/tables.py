@@ -207,31 +207,6 @@ def tabular_cells(tex: str) -> list[list[str]]:
     return rows
 
 
-def tabular_cells(tex: str) -> list[list[str]]:
-    """Cells of every row of the single booktabs ``tabular`` in ``tex`` (header first), stripped.
-
-    Raises ``ValueError`` when the structure is broken: not exactly one tabular, rules out of order,
-    a row not ended by ``\\\\`` or with a cell count different from the column spec.
-    """
-    if tex.count(r"\begin{tabular}") != 1 or tex.count(r"\end{tabular}") != 1:
-        raise ValueError("expected exactly one tabular environment")
-    spec = re.search(r"\\begin\{tabular\}\{([^}]*)\}", tex)
-    rules = [tex.find(rule) for rule in (r"\toprule", r"\midrule", r"\bottomrule")]
-    if spec is None or min(rules) < 0 or rules != sorted(rules):
-        raise ValueError(r"expected a column spec and \toprule < \midrule < \bottomrule")
-    ncols = len(spec.group(1).replace(" ", "").replace("|", ""))
-    body = tex.split(r"\toprule", 1)[1].split(r"\bottomrule", 1)[0].replace(r"\midrule", "")
-    rows = []
-    for line in filter(None, (line.strip() for line in body.splitlines())):
-        if not line.endswith(r"\\"):
-            raise ValueError(f"row not ended by \\\\: {line}")
-        cells = [c.strip() for c in re.split(r"(?<!\\)&", line[: -2])]
-        if len(cells) != ncols:
-            raise ValueError(f"{len(cells)} cells for {ncols} columns: {line}")
-        rows.append(cells)
-    return rows
-
-
 RATE_HEADERS = {"method": "Method", "dataset": "Data", "masks": "Masks",
                 "disambiguation": "Disambiguation success (successes / cases)",
                 "arrival": "Target arrival (successes / cases)"}
