@@ -71,3 +71,15 @@ def test_killed_run_resumes_to_the_same_step(tmp_path):
     done = subprocess.run([*args, "ckpt_path=last"], cwd=REPO, env=env, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 60
+
+
+def test_missing_dataset_is_one_line_error(tmp_path):
+    """train.py on a dataset root that does not exist: one `error:` line naming the path, exit 2."""
+    missing = tmp_path / "no_arcade_here"
+    done = subprocess.run([sys.executable, str(REPO / "train.py"), "data=arcade", f"data.root={missing}",
+                           "trainer.fast_dev_run=true", f"hydra.run.dir={tmp_path / 'run'}"],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and str(missing) in errors[0]
