@@ -91,14 +91,20 @@ def test_spurious_skeleton_piece_is_invalid(sample: PhantomSample) -> None:
     assert lab.edge_valid.sum() == g.num_edges - len(far)
 
 
-def test_oblique_crossing_bridge_belongs_to_both_vessels() -> None:
+def _oblique_crossing_sample() -> PhantomSample:
+    """Two unrelated straight vessels crossing obliquely at (48, 47.5), 5 mm apart in depth."""
     v0 = _vessel(0, None, (30, 5), (66, 90))
     v1 = _vessel(1, None, (66, 5), (30, 90))
     mask, vid = _draw([v0, v1])
-    s = PhantomSample(image=np.ones((SIZE, SIZE), np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1],
-                      bifurcations=[], crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1,
-                                                           depth_separation_mm=5.0)],
-                      routes=[], spacing=(1.0, 1.0), geometry={})
+    return PhantomSample(image=np.ones((SIZE, SIZE), np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1],
+                         bifurcations=[], crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1,
+                                                              depth_separation_mm=5.0)],
+                         routes=[], spacing=(1.0, 1.0), geometry={})
+
+
+def test_oblique_crossing_bridge_belongs_to_both_vessels() -> None:
+    s = _oblique_crossing_sample()
+    mask = s.mask
     g = build_vessel_graph(mask, cluster_max_length=20.0)
     (grp,) = g.groups
     assert len(grp.internal_edges) == 1
@@ -136,13 +142,8 @@ def test_arcade_labels_follow_the_syntax_tree() -> None:
 
 
 def test_crossing_split_by_a_long_bridge_keeps_both_vessels_continuous() -> None:
-    v0 = _vessel(0, None, (30, 5), (66, 90))
-    v1 = _vessel(1, None, (66, 5), (30, 90))
-    mask, vid = _draw([v0, v1])
-    s = PhantomSample(image=np.ones((SIZE, SIZE), np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1],
-                      bifurcations=[], crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1,
-                                                           depth_separation_mm=5.0)],
-                      routes=[], spacing=(1.0, 1.0), geometry={})
+    s = _oblique_crossing_sample()
+    mask = s.mask
     g = build_vessel_graph(mask, cluster_max_length=5.0)  # the ~17 px bridge is not internal here
     assert len(g.groups) == 2
     lab = label_phantom(g, s)

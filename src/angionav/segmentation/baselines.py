@@ -16,6 +16,8 @@ from monai.networks.nets import AttentionUnet
 from timm.models._manipulate import adapt_input_conv
 from torch import nn
 
+from angionav.segmentation.blocks import read_local_state_dict
+
 __all__ = ["attention_unet", "deeplabv3plus"]
 
 
@@ -59,14 +61,8 @@ def load_encoder_weights(encoder: nn.Module, path: str | Path) -> None:
 
     Raises ``FileNotFoundError`` with a clear message when ``path`` does not exist.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"encoder weights not found at '{path}'. Pretrained weights are never downloaded: put a local "
-            "state dict there, or leave encoder_weights_path unset to train from scratch."
-        )
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    state = state.get("state_dict", state)
+    state = read_local_state_dict(path, "encoder weights", "put a local state dict there, or leave "
+                                  "encoder_weights_path unset to train from scratch.")
     own = encoder.state_dict()
     for key, value in state.items():
         target = own.get(key)

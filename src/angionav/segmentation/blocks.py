@@ -7,6 +7,8 @@ the three attention blocks also keep the channel count and only rescale the inpu
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -178,3 +180,16 @@ def pad_to_multiple(x: Tensor, multiple: int) -> tuple[Tensor, tuple[int, int]]:
 def crop_to(x: Tensor, size: tuple[int, int]) -> Tensor:
     """Crop (B, C, H, W) back to the top-left ``size`` = (h, w) that :func:`pad_to_multiple` returned."""
     return x[..., : size[0], : size[1]]
+
+
+def read_local_state_dict(path: str | Path, what: str, hint: str) -> dict[str, Tensor]:
+    """A state dict from a local file (a Lightning-style ``{"state_dict": ...}`` is unwrapped).
+
+    Pretrained weights are never downloaded; a missing file raises ``FileNotFoundError`` naming the path,
+    ``what`` was looked for and ``hint`` (what to put there, or which option to leave unset).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} not found at '{path}'. Pretrained weights are never downloaded: {hint}")
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    return state.get("state_dict", state)

@@ -22,7 +22,7 @@ from timm.models.resnetv2 import ResNetV2
 from timm.models.vision_transformer import Block
 from torch import Tensor, nn
 
-from angionav.segmentation.blocks import conv_bn_relu
+from angionav.segmentation.blocks import conv_bn_relu, read_local_state_dict
 
 __all__ = ["TransUNet", "load_timm_hybrid_state_dict"]
 
@@ -135,14 +135,8 @@ def load_timm_hybrid_state_dict(path: str | Path, model: TransUNet) -> dict[str,
     to the model's input channels (summed, as timm does). Keys already in TransUNet form pass through.
     The decoder is not part of a timm checkpoint and keeps its initialisation (load with ``strict=False``).
     """
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"TransUNet weights not found at '{path}'. Pretrained weights are never downloaded: save a timm "
-            "R50-ViT hybrid (or TransUNet) state dict there, or leave weights_path unset to train from scratch."
-        )
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    state = state.get("state_dict", state)
+    state = read_local_state_dict(path, "TransUNet weights", "save a timm R50-ViT hybrid (or TransUNet) state "
+                                  "dict there, or leave weights_path unset to train from scratch.")
     mapped: dict[str, Tensor] = {}
     for key, value in state.items():
         if key.startswith("patch_embed.backbone."):
