@@ -1,17 +1,10 @@
-"""The phantom notebook runs headless on small images and writes its figures; it is committed without outputs."""
+"""The phantom notebook runs headless on small images and writes its figures (no outputs committed: test_figures)."""
 from pathlib import Path
 
 import nbformat
 import pytest
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "phantom.ipynb"
-
-
-def test_notebook_is_committed_without_outputs():
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    code = [c for c in nb.cells if c.cell_type == "code"]
-    assert code
-    assert all(not c.outputs and c.execution_count is None for c in code)
 
 
 def test_notebook_runs_small_and_writes_figures(tmp_path, monkeypatch):

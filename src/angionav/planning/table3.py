@@ -70,6 +70,7 @@ def run_table3(
     only_crossing: bool = True,
     scores_fn: Callable | None = None,
     variant: str = "",
+    keep_paths: bool = False,
 ) -> Table3Result:
     """Plan every case with every planner and score the routes.
 
@@ -91,6 +92,8 @@ def run_table3(
         scores_fn: (case, inputs, graph) -> GraphScores replacing the reasoner (e.g. ``oracle_scores``: the
             ground-truth labels, an upper bound of what the GAT planners can do on these graphs).
         variant: appended to the method names and stored in the rows (e.g. "ground-truth scores").
+        keep_paths: also keep each planned pixel path ((K, 2) array or None) as ``path`` in the per-case dicts
+            (for figures; the Table III CSVs leave it out).
     Returns:
         Table3Result; a row holds dataset, masks, planner, title, cases, ``disambiguation_*`` and
         ``arrival_*`` successes / rate / lo / hi (from ``evaluation.tables.rate_row``) and the paper's numbers.
@@ -139,7 +142,8 @@ def run_table3(
             plan_ms = 1000 * (time.perf_counter() - t0)
             result.per_case.append(dict(case=case.id, dataset=dataset or case.dataset, masks=masks, planner=planner,
                                         **score_case(case, inputs, path), plan_ms=plan_ms,
-                                        score_ms=score_ms if planner.startswith("gat") else 0.0, error=error))
+                                        score_ms=score_ms if planner.startswith("gat") else 0.0, error=error,
+                                        **({"path": path} if keep_paths else {})))
     for planner in planners:
         mine = [r for r in result.per_case if r["planner"] == planner]
         if not mine:
