@@ -172,13 +172,28 @@ def test_entry_refuses_bad_requests(tmp_path, capsys, overrides, message):
     assert len(err) == 1 and err[0].startswith("evaluate.py: error:") and message in err[0]
 
 
-def test_sweep_table_has_the_swept_overrides_as_columns(rows, tmp_path):
+def test_sweep_table_has_the_swept_settings_as_columns(rows, tmp_path):
     csv_path, tex_path = write_segmentation_table(rows, "sweep", tmp_path)
     table = pd.read_csv(csv_path)
     assert table[["run_name", "model"]].values.tolist() == [["scarunet", "scarunet"], ["unet", "unet"]]
     assert "scale.image_size" not in table.columns  # the same in every run: not swept
     cells = tabular_cells(tex_path.read_text())
     assert cells[0][:3] == ["Run", "model", "Seed"] and len(cells) == 3
+
+
+def test_sweep_columns_are_resolved_settings_tied_weights_included(tmp_path):
+    from angionav.evaluation.segmentation_eval import _sweep_params
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        params = [_sweep_params(compose("train", overrides=["experiment=loss_sweep_cpu", f"loss.w2={w}"]))
+                  for w in (0.25, 1.0)]
+        params.append(_sweep_params(compose("train", overrides=["experiment=table2_cpu"])))  # its centre point
+    assert [(p["loss.w2"], p["loss.w4"]) for p in params] == [(0.25, 0.25), (1.0, 1.0), (0.5, 0.5)]
+    scores = {"dice": 0.7, "precision": 0.7, "recall": 0.7, "cldice": 0.7, "betti0": 1.0, "hd95": 9.0}
+    rows = [{"run_name": "scarunet", "seed": 0, **scores, "_params": p} for p in params]
+    table = pd.read_csv(write_segmentation_table(rows, "sweep", tmp_path)[0])
+    assert list(table.columns[:3]) == ["run_name", "loss.w2", "loss.w4"]  # the same steps, lr, model: not swept
+    assert table["loss.w4"].tolist() == [0.25, 1.0, 0.5]
 
 
 def test_table2_orders_ablations_labels_them_and_aggregates_seeds(tmp_path):

@@ -1,6 +1,10 @@
 # @package _global_
-# Grid over the hybrid loss's Focal Tversky weights (main w2, auxiliary w4), SCAR-UNet on ARCADE at CPU scale:
-#   python train.py experiment=loss_sweep_cpu      # then: python evaluate.py table=sweep runs=runs/loss_sweep_cpu
+# Sweep of the hybrid loss's Focal Tversky weights (main w2, auxiliary w4), SCAR-UNet on ARCADE at CPU scale.
+# As in the paper (w2 = w4 = 0.5) the auxiliary weight follows the main one; the centre point w2 = w4 = 0.5 is
+# Table II's full row (same 200 steps, seed 0), so evaluate both folders together:
+#   python train.py experiment=loss_sweep_cpu
+#   python evaluate.py table=sweep runs=[runs/loss_sweep_cpu,runs/table2_cpu/scarunet]
+# A full grid over both weights: python train.py experiment=loss_sweep_cpu loss.w2=0.25,0.5,1.0 loss.w4=0.25,0.5,1.0
 defaults:
   - override /data: arcade
   - override /scale: cpu
@@ -9,19 +13,21 @@ ckpt_path: last
 optimizer:
   lr: 3.0e-3                # the paper's 1e-4 suits 100 epochs; in 800 CPU steps it had not left the all-vessel
                              # start (ARCADE val Dice 0.08 at step 200), so CPU scale uses the demo's 3e-3
+loss:
+  w4: ${loss.w2}
+checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
-  max_steps: 300
+  max_steps: 200             # Table II's budget (each run ~6 min at ~1.7 s per step on 2 cores)
   check_val_every_n_epoch: null
-  val_check_interval: 150
+  val_check_interval: 100
   log_every_n_steps: 25
 
 hydra:
   mode: MULTIRUN
   sweeper:
     params:
-      loss.w2: 0.25,0.5,1.0
-      loss.w4: 0.25,0.5,1.0
+      loss.w2: 0.25,1.0
   sweep:
     dir: runs/loss_sweep_cpu
     subdir: w2=${loss.w2}_w4=${loss.w4}

@@ -13,9 +13,11 @@ optimizer:
 checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
-  max_steps: 800             # ~1.7 s per step for SCAR-UNet at 256x256, batch 4, on 2 cores: ~25 min per row
+  max_steps: 200             # six rows share one 2-core CPU budget with Table I: 200 steps each (~6 min per row at
+                             # ~1.7 s per step, 256x256, batch 4); the full row is its own 200-step run, so Table II
+                             # compares equal budgets (Table I's 800-step SCAR-UNet row is not reused)
   check_val_every_n_epoch: null
-  val_check_interval: 200
+  val_check_interval: 100
   log_every_n_steps: 25
 
 hydra:

@@ -95,6 +95,24 @@ def _ablation_text(cfg: DictConfig) -> str:
     return ",".join(sorted(k for k, v in (cfg.get("ablations") or {}).items() if v is False))
 
 
+SWEEP_GROUPS = ("loss", "optimizer", "scheduler", "scale")
+
+
+def _sweep_params(cfg: DictConfig) -> dict[str, Any]:
+    """The resolved settings a sweep may vary: model, ablations, seed-free trainer budget and every scalar of
+    ``SWEEP_GROUPS`` (``loss.w2``, ``optimizer.lr``, ...), whether set on the command line or by interpolation."""
+    params: dict[str, Any] = {"model": cfg.get("model_name", ""), "ablations": _ablation_text(cfg),
+                              "trainer.max_steps": OmegaConf.select(cfg, "trainer.max_steps")}
+    for group in SWEEP_GROUPS:
+        node = cfg.get(group)
+        if node is None:
+            continue
+        for key, value in OmegaConf.to_container(node, resolve=True).items():
+            if not isinstance(value, (dict, list)) and not str(key).startswith("_"):
+                params[f"{group}.{key}"] = value
+    return params
+
+
 class _ProbsOnly(torch.nn.Module):
     """Times the inference step a user runs: the net and the sigmoid of its main output."""
 
@@ -140,7 +158,8 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
                      "dataset": data_cfg.get("source", data_cfg.get("_target_", "")), "split": actual_split,
                      **scores, "checkpoint": checkpoint, "step": step, "commit": commit,
                      "train_commit": train_commit, "run_dir": str(run_dir),
-                     "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()), "_overrides": overrides})
+                     "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
+                     "_params": _sweep_params(cfg)})
         nets.setdefault(rows[-1]["run_name"], module)
     if fps:
         timed = {name: _ProbsOnly(m) for name, m in nets.items()}
@@ -203,14 +222,14 @@ def write_segmentation_table(rows: Sequence[Mapping[str, Any]], table: str = "ta
     """Write Table I (models), Table II (ablations) or the sweep table; returns (csv_path, tex_path).
 
     table1/table2 aggregate seeds of the same ``run_name`` (mean ± std); table2 lists ablations
-    first and the full model last. ``sweep`` keeps one row per run, with the overrides that differ
-    between runs as leading columns.
+    first and the full model last. ``sweep`` keeps one row per run, with the resolved settings that differ
+    between runs (``_sweep_params``: loss weights, optimizer, model, ...) as leading columns.
     """
     speed = [c for c in SPEED if all(c in r for r in rows)]
     # The ratio column only when the reference (U-Net) was among the timed runs.
     timed = [c for c in ("fps", "fps_ratio") if c in speed and not all(np.isnan(r[c]) for r in rows)]
     shown = ["dice", "precision", "recall", "cldice", "betti0", "hd95", *timed]
-    clean = [{k: v for k, v in r.items() if k != "_overrides"} for r in rows]
+    clean = [{k: v for k, v in r.items() if k != "_params"} for r in rows]
     if table in ("table1", "table2"):
         agg = _paper_order(aggregate_seeds(clean, metrics=[*METRICS, *speed]))
         if table == "table2":  # as in the paper: each ablation, then the full model
@@ -221,9 +240,9 @@ def write_segmentation_table(rows: Sequence[Mapping[str, Any]], table: str = "ta
         return write_table(agg, name or table, out_dir, columns=["method", *shown], headers=headers,
                            caption=_caption(title, agg), formatters=_formatters(shown))
     if table == "sweep":
-        keys = list(dict.fromkeys(k for r in rows for k in r.get("_overrides", {})))
-        swept = [k for k in keys if len({r.get("_overrides", {}).get(k) for r in rows}) > 1]
-        out = [{"run_name": c["run_name"], **{k: r.get("_overrides", {}).get(k, "") for k in swept}, **c}
+        keys = list(dict.fromkeys(k for r in rows for k in r.get("_params", {})))
+        swept = [k for k in keys if len({str(r.get("_params", {}).get(k)) for r in rows}) > 1]
+        out = [{"run_name": c["run_name"], **{k: r.get("_params", {}).get(k, "") for k in swept}, **c}
                for r, c in zip(rows, clean)]
         return write_table(out, name or table, out_dir, columns=["run_name", *swept, "seed", *shown],
                            headers={"run_name": "Run", "seed": "Seed", **HEADERS},
