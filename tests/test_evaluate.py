@@ -186,9 +186,9 @@ def test_sweep_columns_are_resolved_settings_tied_weights_included(tmp_path):
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         params = [_sweep_params(compose("train", overrides=["experiment=loss_sweep_cpu", f"loss.w2={w}"]))
-                  for w in (0.25, 1.0)]
-        params.append(_sweep_params(compose("train", overrides=["experiment=table2_cpu"])))  # its centre point
+                  for w in (0.25, 1.0, 0.5)]
     assert [(p["loss.w2"], p["loss.w4"]) for p in params] == [(0.25, 0.25), (1.0, 1.0), (0.5, 0.5)]
+    assert {p["scale.image_size"] for p in params} == {128}
     scores = {"dice": 0.7, "precision": 0.7, "recall": 0.7, "cldice": 0.7, "betti0": 1.0, "hd95": 9.0}
     rows = [{"run_name": "scarunet", "seed": 0, **scores, "_params": p} for p in params]
     table = pd.read_csv(write_segmentation_table(rows, "sweep", tmp_path)[0])
