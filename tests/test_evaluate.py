@@ -193,7 +193,7 @@ def test_sweep_columns_are_resolved_settings_tied_weights_included(tmp_path):
     rows = [{"run_name": "scarunet", "seed": 0, **scores, "_params": p} for p in params]
     table = pd.read_csv(write_segmentation_table(rows, "sweep", tmp_path)[0])
     assert list(table.columns[:3]) == ["run_name", "loss.w2", "loss.w4"]  # the same steps, lr, model: not swept
-    assert table["loss.w4"].tolist() == [0.25, 1.0, 0.5]
+    assert table["loss.w4"].tolist() == [0.25, 0.5, 1.0]  # rows in the order of the swept values
 
 
 def test_table2_orders_ablations_labels_them_and_aggregates_seeds(tmp_path):

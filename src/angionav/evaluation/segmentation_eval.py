@@ -244,6 +244,12 @@ def write_segmentation_table(rows: Sequence[Mapping[str, Any]], table: str = "ta
         swept = [k for k in keys if len({str(r.get("_params", {}).get(k)) for r in rows}) > 1]
         out = [{"run_name": c["run_name"], **{k: r.get("_params", {}).get(k, "") for k in swept}, **c}
                for r, c in zip(rows, clean)]
+
+        def by_value(row: Mapping[str, Any]) -> tuple:  # numbers by value, then text, swept column by column
+            return tuple((0, float(row[k]), "") if isinstance(row[k], (int, float)) else (1, 0.0, str(row[k]))
+                         for k in swept)
+
+        out.sort(key=by_value)
         return write_table(out, name or table, out_dir, columns=["run_name", *swept, "seed", *shown],
                            headers={"run_name": "Run", "seed": "Seed", **HEADERS},
                            caption=_caption("Loss-weight sweep", out), formatters=_formatters(shown))
