@@ -14,7 +14,9 @@ checkpoint_every_n_steps: 50
 trainer:
   max_epochs: -1
   max_steps: 800             # same step budget per row; measured s/step at 256x256, batch 4, 2 cores: U-Net 1.3,
-                             # SCAR-UNet 1.7, TransUNet 1.8, Swin-UNet 1.9 (~25 min), Attention U-Net and DeepLabv3+ ~7 (~90 min)
+                             # SCAR-UNet 1.7, TransUNet 1.8, Swin-UNet 1.9 (~25 min); two runs side by side at
+                             # num_threads=1 took ~3 s (Attention U-Net, SCAR-UNet) to ~4.5 s (TransUNet) per step,
+                             # DeepLabv3+ ~6.5 s with three runs on the 2 cores
   check_val_every_n_epoch: null
   val_check_interval: 200
   log_every_n_steps: 25
