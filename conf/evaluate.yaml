@@ -25,7 +25,8 @@ table3:                    # table=table3: arguments of angionav.evaluation.plan
   planners: [dijkstra, heuristic, gat, gat_transitions]
   masks: [ground_truth, predicted]   # planning alone, and the whole pipeline
   reasoning_run: null      # trained GAT run directory (the gat planners)
-  segmentation_run: null   # trained segmentation run directory (masks=predicted)
+  segmentation_run: null   # trained segmentation run directory (masks=predicted), or one per dataset:
+                           # 'table3.segmentation_run={phantom: RUN, arcade: RUN}'
   arcade_root: ../shared/data/arcade
   max_cases: null          # only the first N cases of each file
 

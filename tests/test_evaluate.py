@@ -249,6 +249,53 @@ def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path
     assert len(cells) == 5 and cells[0][0] == "Method"
 
 
+def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_cases, monkeypatch):
+    """A {dataset: run} mapping: each case set is segmented by its own run (each run loaded once), each row names it,
+    and its counts are those of that run alone."""
+    import angionav.planning.table3_cli as cli
+    from angionav.evaluation.planning_eval import evaluate_planning
+
+    scar_run, unet_run = find_runs(sweep)[:2]
+    loaded, used = [], []
+    real = cli.mask_predictor
+
+    def recording(run):
+        loaded.append(run)
+        segment = real(run)
+        return lambda image: (used.append(run), segment(image))[1]
+
+    monkeypatch.setattr(cli, "mask_predictor", recording)
+    cases = {"phantom": three_cases, "other": three_cases, "again": three_cases}
+    rows, _ = evaluate_planning(cases, ["dijkstra"], masks=["predicted"],
+                                segmentation_run={"phantom": unet_run, "other": scar_run, "again": unet_run})
+    assert sorted(map(str, loaded)) == sorted([str(unet_run), str(scar_run)])
+    assert [(r["dataset"], r["segmentation_run"]) for r in rows] == [
+        ("phantom", str(unet_run)), ("other", str(scar_run)), ("again", str(unet_run))]
+    assert used.count(scar_run) == used.count(unet_run) / 2 > 0  # "other" only, vs "phantom" and "again"
+    for dataset, run in (("phantom", unet_run), ("other", scar_run)):
+        alone, _ = evaluate_planning({dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run)
+        mine = next(r for r in rows if r["dataset"] == dataset)
+        assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == \
+            (mine["disambiguation_successes"], mine["arrival_successes"])
+
+
+@pytest.mark.parametrize("segmentation_run, message", [
+    ("{phantom: RUN, arcade: RUN}", "segmentation_run names datasets without cases: arcade"),
+    ("{other: RUN}", "needs table3.segmentation_run"),
+])
+def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(sweep, three_cases, capsys,
+                                                                         segmentation_run, message):
+    run = find_runs(sweep)[0]
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("evaluate", overrides=["table=table3", "table3.planners=[dijkstra]",
+                                             f"table3.cases.phantom={three_cases}", f"+table3.cases.other={three_cases}",
+                                             f"table3.segmentation_run={segmentation_run.replace('RUN', str(run))}"])
+    with pytest.raises(SystemExit):
+        entry.main(cfg)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
 @pytest.mark.parametrize("overrides, message", [
     (["table3.masks=[ground_truth]"], "the gat planners need table3.reasoning_run"),
     (["table3.planners=[dijkstra]"], "masks=predicted needs table3.segmentation_run"),

@@ -159,3 +159,19 @@ def test_table3_command_line_writes_csv_latex_and_per_case_results(tmp_path):
                                for r in direct]
     assert r"\begin{tabular}" in (out / "t3.tex").read_text()
     assert len(list(csv.DictReader(open(out / "t3_cases.csv")))) == 2
+
+
+@pytest.mark.parametrize("given, message", [
+    (["runA", "runB"], "give one run, or dataset=run pairs"),
+    (["toy=runA", "runB"], "give one run, or dataset=run pairs"),
+    (["arcade=runA"], "segmentation_run names datasets without cases: arcade"),
+    ([], "--masks predicted needs --segmentation-run for toy"),
+])
+def test_table3_command_line_refuses_segmentation_runs_that_do_not_fit(tmp_path, capsys, given, message):
+    from angionav.planning.table3_cli import main
+
+    path, _ = crossing_case_file(tmp_path)
+    with pytest.raises(SystemExit):
+        main(["--cases", f"toy={path}", "--planners", "dijkstra", "--masks", "predicted",
+              *(["--segmentation-run", *given] if given else []), "--out-dir", str(tmp_path)])
+    assert message in capsys.readouterr().err

@@ -18,8 +18,21 @@ class PlanningRequestError(ValueError):
     """A Table III request that cannot run as given (unknown planner, a missing run or case file)."""
 
 
+def segmentation_runs(segmentation_run: str | Path | Mapping[str, str | Path] | None,
+                      datasets: Sequence[str]) -> dict[str, str | Path | None]:
+    """dataset -> segmentation run directory: one run for every dataset, or a ``{dataset: run}`` mapping (a
+    segmenter trained on phantoms for the phantom cases, one trained on ARCADE for the ARCADE cases)."""
+    if isinstance(segmentation_run, Mapping):
+        unknown = sorted(set(segmentation_run) - set(datasets))
+        if unknown:
+            raise PlanningRequestError(f"segmentation_run names datasets without cases: {', '.join(unknown)} "
+                                       f"(cases: {', '.join(datasets)})")
+        return {d: segmentation_run.get(d) for d in datasets}
+    return {d: segmentation_run for d in datasets}
+
+
 def _check(cases: Mapping[str, str | Path], planners: Sequence[str], masks: Sequence[str],
-           reasoning_run: str | Path | None, segmentation_run: str | Path | None) -> None:
+           reasoning_run: str | Path | None, segmentation_run: str | Path | Mapping[str, str | Path] | None) -> None:
     from angionav.planning import PLANNERS
 
     if not cases:
@@ -36,12 +49,16 @@ def _check(cases: Mapping[str, str | Path], planners: Sequence[str], masks: Sequ
         raise PlanningRequestError(f"unknown mask sources {bad_masks}: choose from {', '.join(MASK_SOURCES)}")
     if any(p.startswith("gat") for p in planners) and not reasoning_run:
         raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run directory)")
-    if "predicted" in masks and not segmentation_run:
-        raise PlanningRequestError("masks=predicted needs table3.segmentation_run (a trained segmentation run)")
+    if "predicted" in masks:
+        lacking = [d for d, run in segmentation_runs(segmentation_run, list(cases)).items() if not run]
+        if lacking:
+            raise PlanningRequestError("masks=predicted needs table3.segmentation_run (a trained segmentation run, "
+                                       f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}")
 
 
 def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], masks: Sequence[str] = MASK_SOURCES,
-                      reasoning_run: str | Path | None = None, segmentation_run: str | Path | None = None,
+                      reasoning_run: str | Path | None = None,
+                      segmentation_run: str | Path | Mapping[str, str | Path] | None = None,
                       arcade_root: str | Path | None = None, max_cases: int | None = None
                       ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
@@ -53,7 +70,8 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
         masks: "ground_truth" (planning alone) and/or "predicted" (``segmentation_run``'s masks: the whole
             pipeline).
         reasoning_run: trained GAT run directory, needed by the ``gat*`` planners.
-        segmentation_run: trained segmentation run directory, needed by ``predicted``.
+        segmentation_run: trained segmentation run directory, needed by ``predicted``: one for every dataset or
+            a ``{dataset: run}`` mapping.
         arcade_root: where ``arcade:`` cases find their images.
         max_cases: only the first N cases of each file (quick checks).
     Returns:
@@ -72,17 +90,22 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
             reasoner = TrainedReasoner.from_run(reasoning_run)
         except FileNotFoundError as err:
             raise RunError(str(err)) from err
-    segment = mask_predictor(segmentation_run) if "predicted" in masks else None
+    seg_runs = segmentation_runs(segmentation_run, list(cases))
+    # run -> predictor, loaded once however many datasets share it
+    segmenters = {run: mask_predictor(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
     rows: list[dict[str, Any]] = []
     per_case: list[dict[str, Any]] = []
     for dataset, path in cases.items():
         chosen = read_cases(path)[: max_cases or None]
+        segment = segmenters.get(seg_runs[dataset])
         for source in masks:
             result = run_table3(chosen, list(planners), masks=source, segment=segment,
                                 reasoner=None if reasoner is None else reasoner.net,
                                 featurize=None if reasoner is None else reasoner.featurize,
                                 build_graph=None if reasoner is None else reasoner.build_graph,
                                 arcade_root=arcade_root, base_dir=Path(path).parent, dataset=dataset)
+            for row in result.rows:  # which segmenter made the predicted masks
+                row["segmentation_run"] = str(seg_runs[dataset]) if source == "predicted" else ""
             rows += result.rows
             per_case += result.per_case
     return rows, per_case

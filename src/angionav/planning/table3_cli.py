@@ -56,7 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--planners", nargs="+", default=list(PLANNERS))
     parser.add_argument("--masks", nargs="+", default=["ground_truth"], choices=("ground_truth", "predicted"))
     parser.add_argument("--reasoning-run", default=None)
-    parser.add_argument("--segmentation-run", default=None)
+    parser.add_argument("--segmentation-run", nargs="+", default=None,
+                        help="run for masks=predicted: one for every dataset, or dataset=run pairs")
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
     parser.add_argument("--compare", nargs="*", default=[],
                         help="name=run: extra reasoners (e.g. gcn=runs/...) scored with the gat planners")
@@ -76,12 +77,28 @@ def main(argv: list[str] | None = None) -> None:
     reasoner = None
     if any(p.startswith("gat") for p in args.planners):
         reasoner = TrainedReasoner.from_run(args.reasoning_run)
-    segment = mask_predictor(args.segmentation_run) if "predicted" in args.masks else None
+    from angionav.evaluation.planning_eval import segmentation_runs
+
+    datasets = [spec.split("=", 1)[0] for spec in args.cases]
+    given = args.segmentation_run or []
+    pairs = dict(item.split("=", 1) for item in given if "=" in item)
+    if (pairs and len(pairs) != len(given)) or (not pairs and len(given) > 1):
+        parser.error("--segmentation-run: give one run, or dataset=run pairs")
+    try:
+        seg_runs = segmentation_runs(pairs or (given[0] if given else None), datasets)
+    except ValueError as err:
+        parser.error(str(err))
+    if "predicted" in args.masks and not all(seg_runs.values()):
+        parser.error("--masks predicted needs --segmentation-run for "
+                     + ", ".join(d for d, run in seg_runs.items() if not run))
+    segmenters = {run: mask_predictor(run) for run in dict.fromkeys(seg_runs.values())} \
+        if "predicted" in args.masks else {}
     options = planner_options(args.planner_config, args.planners)
     rows, per_case = [], []
     for spec in args.cases:
         dataset, path = spec.split("=", 1)
         cases = read_cases(path)
+        segment = segmenters.get(seg_runs[dataset])
         for masks in args.masks:
             res = run_table3(cases, args.planners, masks=masks, segment=segment, planner_kwargs=options,
                              reasoner=None if reasoner is None else reasoner.net,
@@ -113,6 +130,8 @@ def main(argv: list[str] | None = None) -> None:
                                         arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset,
                                         variant="graph ceiling"))
             for res in found:
+                for row in res.rows:  # which segmenter made the predicted masks
+                    row["segmentation_run"] = str(seg_runs[dataset]) if masks == "predicted" else ""
                 rows += res.rows
                 per_case += [dict(r, variant=res.rows[0]["variant"] if res.rows else "") for r in res.per_case]
             for r in (row for res in found for row in res.rows):
