@@ -99,6 +99,22 @@ def test_unfinished_runs_are_left_out_of_the_segmentation_figure(runs, tmp_path)
     assert meta["labels"] == ["SCAR-UNet"] and arrays["pred"].shape[0] == 1
 
 
+def test_figure_data_loads_each_checkpoint_once_for_all_image_sources(runs, tmp_path, monkeypatch):
+    import angionav.evaluation.runs as R
+
+    calls = []
+    real = R.load_run
+    monkeypatch.setattr(R, "load_run", lambda run, *a, **k: (calls.append(str(run)), real(run, *a, **k))[1])
+    written = F.write_figure_data({"out_dir": tmp_path, "graphs": {"enabled": False}, "routes": {"enabled": False},
+                                   "segmentation": {"runs": str(runs["seg"]), "n_images": 1,
+                                                    "images": {"phantom": "phantom", "val": "split"}}})
+    assert sorted(calls) == sorted(map(str, find_runs(runs["seg"])))  # two runs, two image sources: two loads
+    assert [p.name for p in written] == ["segmentation_phantom.npz", "segmentation_val.npz"]
+    monkeypatch.setattr(R, "load_run", real)
+    alone, _ = F.segmentation_bundle(runs["seg"], n_images=1, images="phantom")  # the same as loading anew
+    np.testing.assert_array_equal(F.load_bundle(written[0])["pred"], alone["pred"])
+
+
 def test_graph_bundle_keeps_the_images_with_most_crossings(bundles):
     b = F.load_bundle(bundles / "graphs_phantom.npz")
     meta = b["meta"]

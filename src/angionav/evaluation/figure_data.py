@@ -62,25 +62,10 @@ def _phantom_images(n_images: int, size: int, first_seed: int) -> tuple[np.ndarr
             [f"phantom:{first_seed + k}" for k in range(n_images)])
 
 
-def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path], n_images: int = 4, images: str = "split",
-                        split: str = "val", checkpoint: str = "best", device: str = "cpu",
-                        phantom_first_seed: int = 100000) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Every run's prediction on the same ``n_images`` images (runs without the checkpoint yet, e.g. still
-    training, are left out with a warning).
-
-    Args:
-        run_dirs: segmentation run directories, globs or sweeps (``evaluation.runs.find_runs``).
-        images: "split" (the first images of the first run's ``split``, as ``evaluate.py`` reads them) or
-            "phantom" (phantom test seeds from ``phantom_first_seed``, rendered at the first run's input size).
-    Returns:
-        (arrays, meta): ``image`` (N, H, W) float32, ``mask`` (N, H, W) bool, ``pred`` (M, N, H, W) bool and
-        ``dice`` (M, N) per image; meta holds the run labels and directories, image names and the source.
-    """
-    import torch
-
-    from angionav.evaluation import metrics as M
+def load_segmentation_runs(run_dirs: str | Path | Sequence[str | Path], checkpoint: str = "best") -> list[tuple]:
+    """(run directory, config, module) of every run that has its ``checkpoint`` (runs without it yet, e.g. still
+    training, are left out with a warning): load once, pass to several :func:`segmentation_bundle` calls."""
     from angionav.evaluation.runs import RunError, checkpoint_path, find_runs, load_run
-    from angionav.evaluation.segmentation_eval import split_loader
 
     runs = []
     for run in find_runs(run_dirs):
@@ -91,7 +76,34 @@ def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path], n_images: i
             log.warning("left out of the segmentation figure: %s", err)
     if not runs:
         raise RunError(f"no run of {run_dirs} has its {checkpoint} checkpoint")
-    loaded = [load_run(r, checkpoint) for r in runs]
+    return [(run, *load_run(run, checkpoint)) for run in runs]
+
+
+def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path] | Sequence[tuple], n_images: int = 4,
+                        images: str = "split", split: str = "val", checkpoint: str = "best", device: str = "cpu",
+                        phantom_first_seed: int = 100000) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Every run's prediction on the same ``n_images`` images.
+
+    Args:
+        run_dirs: segmentation run directories, globs or sweeps (``evaluation.runs.find_runs``), or what
+            :func:`load_segmentation_runs` returned for them.
+        images: "split" (the first images of the first run's ``split``, as ``evaluate.py`` reads them) or
+            "phantom" (phantom test seeds from ``phantom_first_seed``, rendered at the first run's input size).
+    Returns:
+        (arrays, meta): ``image`` (N, H, W) float32, ``mask`` (N, H, W) bool, ``pred`` (M, N, H, W) bool and
+        ``dice`` (M, N) per image; meta holds the run labels and directories, image names and the source.
+    """
+    import torch
+
+    from angionav.evaluation import metrics as M
+    from angionav.evaluation.segmentation_eval import split_loader
+
+    given = list(run_dirs) if isinstance(run_dirs, (list, tuple)) else [run_dirs]
+    if given and all(isinstance(r, tuple) for r in given):
+        runs, loaded = [r for r, _, _ in given], [(cfg, module) for _, cfg, module in given]
+    else:
+        found = load_segmentation_runs(run_dirs, checkpoint)
+        runs, loaded = [r for r, _, _ in found], [(cfg, module) for _, cfg, module in found]
     first_cfg = loaded[0][0]
     if images == "split":
         loader, actual, data_cfg = split_loader(first_cfg, split)
@@ -263,10 +275,15 @@ def write_figure_data(cfg: Mapping[str, Any]) -> list[Path]:
     written: list[Path] = []
     arcade_root = cfg.get("arcade_root")
     seg = cfg.get("segmentation") or {}
-    if seg.get("enabled", True):
-        for dataset, images in (seg.get("images") or {}).items():
+    if seg.get("enabled", True) and seg.get("images"):
+        try:  # every checkpoint loaded once for all image sources
+            seg_runs = load_segmentation_runs(seg["runs"], str(seg.get("checkpoint", "best")))
+        except (AngionavError, FileNotFoundError) as err:
+            log.warning("segmentation figure data skipped: %s", err)
+            seg_runs = []
+        for dataset, images in (seg["images"] if seg_runs else {}).items():
             try:
-                arrays, meta = segmentation_bundle(seg["runs"], int(seg.get("n_images", 4)), images=images,
+                arrays, meta = segmentation_bundle(seg_runs, int(seg.get("n_images", 4)), images=images,
                                                    checkpoint=str(seg.get("checkpoint", "best")),
                                                    device=str(cfg.get("device", "cpu")))
             except (AngionavError, FileNotFoundError) as err:
