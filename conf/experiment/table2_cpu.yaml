@@ -1,7 +1,7 @@
 # @package _global_
 # Table II (SCAR-UNet ablations) at CPU scale on ARCADE (train -> val), one multirun, resumable: re-running the same command
 # continues every unfinished row from its last.ckpt (ckpt_path=last) and skips finished ones.
-#   python train.py experiment=table2_cpu            # then: python evaluate.py table=table2 runs='runs/table2_cpu/*/*'
+#   python train.py experiment=table2_cpu            # seeds 0-2; then: python evaluate.py table=table2 runs='runs/table2_cpu/*/*'
 defaults:
   - override /data: arcade
   - override /scale: cpu
@@ -26,7 +26,7 @@ hydra:
     params:
       model: scarunet
       ablation: "[],no_coordatt,no_simam,no_se,no_aspp,dice_only"
-      seed: 0
+      seed: 0,1,2
   sweep:
     dir: runs/table2_cpu
     subdir: ${run_name}/seed${seed}
