@@ -31,6 +31,17 @@ def segmentation_runs(segmentation_run: str | Path | Mapping[str, str | Path] | 
     return {d: segmentation_run for d in datasets}
 
 
+def load_segmenters(segmentation_run: str | Path | Mapping[str, str | Path] | None,
+                    datasets: Sequence[str]) -> tuple[dict[str, str | Path | None], dict[str, Any]]:
+    """(dataset -> run, dataset -> mask predictor) for ``segmentation_runs``; each run is loaded once however
+    many datasets share it."""
+    from angionav.planning.table3_cli import mask_predictor
+
+    runs = segmentation_runs(segmentation_run, datasets)
+    loaded = {run: mask_predictor(run) for run in dict.fromkeys(runs.values())}
+    return runs, {d: loaded[run] for d, run in runs.items()}
+
+
 def _check(cases: Mapping[str, str | Path], planners: Sequence[str], masks: Sequence[str],
            reasoning_run: str | Path | None, segmentation_run: str | Path | Mapping[str, str | Path] | None) -> None:
     from angionav.planning import PLANNERS
@@ -80,8 +91,6 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
     _check(cases, planners, masks, reasoning_run, segmentation_run)
     from angionav.planning.cases import read_cases
     from angionav.planning.table3 import run_table3
-    from angionav.planning.table3_cli import mask_predictor
-
     reasoner = None
     if any(p.startswith("gat") for p in planners):
         from angionav.reasoning.loading import TrainedReasoner
@@ -90,14 +99,13 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
             reasoner = TrainedReasoner.from_run(reasoning_run)
         except FileNotFoundError as err:
             raise RunError(str(err)) from err
-    seg_runs = segmentation_runs(segmentation_run, list(cases))
-    # run -> predictor, loaded once however many datasets share it
-    segmenters = {run: mask_predictor(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
+    seg_runs, segmenters = (load_segmenters(segmentation_run, list(cases)) if "predicted" in masks
+                            else (segmentation_runs(segmentation_run, list(cases)), {}))
     rows: list[dict[str, Any]] = []
     per_case: list[dict[str, Any]] = []
     for dataset, path in cases.items():
         chosen = read_cases(path)[: max_cases or None]
-        segment = segmenters.get(seg_runs[dataset])
+        segment = segmenters.get(dataset)
         for source in masks:
             result = run_table3(chosen, list(planners), masks=source, segment=segment,
                                 reasoner=None if reasoner is None else reasoner.net,

@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     reasoner = None
     if any(p.startswith("gat") for p in args.planners):
         reasoner = TrainedReasoner.from_run(args.reasoning_run)
-    from angionav.evaluation.planning_eval import segmentation_runs
+    from angionav.evaluation.planning_eval import load_segmenters, segmentation_runs
 
     datasets = [spec.split("=", 1)[0] for spec in args.cases]
     given = args.segmentation_run or []
@@ -91,14 +91,13 @@ def main(argv: list[str] | None = None) -> None:
     if "predicted" in args.masks and not all(seg_runs.values()):
         parser.error("--masks predicted needs --segmentation-run for "
                      + ", ".join(d for d, run in seg_runs.items() if not run))
-    segmenters = {run: mask_predictor(run) for run in dict.fromkeys(seg_runs.values())} \
-        if "predicted" in args.masks else {}
+    segmenters = load_segmenters(seg_runs, datasets)[1] if "predicted" in args.masks else {}
     options = planner_options(args.planner_config, args.planners)
     rows, per_case = [], []
     for spec in args.cases:
         dataset, path = spec.split("=", 1)
         cases = read_cases(path)
-        segment = segmenters.get(seg_runs[dataset])
+        segment = segmenters.get(dataset)
         for masks in args.masks:
             res = run_table3(cases, args.planners, masks=masks, segment=segment, planner_kwargs=options,
                              reasoner=None if reasoner is None else reasoner.net,
