@@ -70,11 +70,11 @@ class _Main(torch.nn.Module):
 
 
 def build_pipeline(args, device: torch.device):
-    from angionav.checkpoints import Reasoner, Segmenter
+    from angionav.segmentation.inference import Segmenter
     from angionav.graph.patches import PatchEmbedder
     from angionav.pipeline import Pipeline
     from angionav.reasoning.gat import GATReasoner
-    from angionav.reasoning.loading import TrainedReasoner
+    from angionav.reasoning.loading import Reasoner
     from angionav.segmentation.scarunet import SCARUNet
 
     if args.segmentation_run:
@@ -83,9 +83,8 @@ def build_pipeline(args, device: torch.device):
         net = SCARUNet(base_width=args.base_width, depth=args.depth).to(device).eval()
         segmenter = Segmenter(net, 0.5, args.size, 2**args.depth, device)
     embedder = PatchEmbedder("resnet18", (32, 64, 96), device=str(device))
-    trained = TrainedReasoner(GATReasoner().to(device).eval(), use_geometry=True, use_patches=True,
-                              patch_sizes=(32, 64, 96), embedder=embedder)
-    reasoner = Reasoner(trained, {})
+    reasoner = Reasoner(GATReasoner().to(device).eval(), use_geometry=True, use_patches=True,
+                        patch_sizes=(32, 64, 96), embedder=embedder)
     return Pipeline(segmenter, {}, reasoner, planner="gat_transitions"), segmenter
 
 
@@ -196,7 +195,7 @@ def write_csv(rows: list[dict], path: Path) -> None:
 
 
 def main() -> None:
-    from angionav.checkpoints import resolve_device
+    from angionav.segmentation.inference import resolve_device
     from angionav.evaluation.speed import device_name
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

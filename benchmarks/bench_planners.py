@@ -28,14 +28,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def reasoner(run: str | None):
-    """(TrainedReasoner, description): a trained run, or an untrained GATReasoner (timing needs no weights)."""
-    from angionav.reasoning.loading import TrainedReasoner
+    """(Reasoner, description): a trained run, or an untrained GATReasoner (timing needs no weights)."""
+    from angionav.reasoning.loading import Reasoner
 
     if run:
-        return TrainedReasoner.from_run(run), f"trained ({Path(run).name})"
+        return Reasoner.from_run(run), f"trained ({Path(run).name})"
     from angionav.reasoning.gat import GATReasoner
 
-    return TrainedReasoner(net=GATReasoner().eval(), use_geometry=True, use_patches=False), "untrained, geometry only"
+    return Reasoner(net=GATReasoner().eval(), use_geometry=True, use_patches=False), "untrained, geometry only"
 
 
 def time_ms(fn, repeats: int) -> list[float]:

@@ -17,6 +17,7 @@ defaults:
 seed: 0
 num_threads: null          # torch threads; null keeps torch's default
 ckpt_path: null            # "last" resumes this run directory's checkpoints/last.ckpt
+overwrite: false           # true: train again over a finished (done.yaml) or unfinished run in the same folder
 checkpoint_every_n_steps: 50
 ablations: {}              # filled by conf/ablation/*: component -> false when switched off
 model_name: ???              # set by conf/model/*
@@ -26,9 +27,9 @@ callbacks: {}
 
 hydra:
   run:
-    dir: runs/${task}/${data.source}/${run_name}/seed${seed}
+    dir: runs/${task}/${data.source}/${run_name}-${config_hash:}/seed${seed}
   sweep:
     dir: runs/multirun/${task}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${run_name}/seed${seed}/${hydra:job.num}
+    subdir: ${run_name}-${config_hash:}/seed${seed}/${hydra:job.num}
   job:
     chdir: false

@@ -16,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from angionav.evaluation import entry
-from angionav.evaluation.runs import RunError, find_runs, load_run, logged_metrics, read_overrides
+from angionav.runs import RunError, find_runs, load_run, logged_metrics, read_overrides
 from angionav.evaluation.segmentation_eval import evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.speed import compare_fps, device_name, measure_fps
 from angionav.evaluation.tables import rate_cell, tabular_cells

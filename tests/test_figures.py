@@ -12,7 +12,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from angionav.evaluation import figure_data as F
-from angionav.evaluation.runs import find_runs
+from angionav.runs import find_runs
 from angionav.planning.cases import read_cases
 from angionav.planning.table3 import run_table3
 from conftest import REPO
@@ -100,7 +100,7 @@ def test_unfinished_runs_are_left_out_of_the_segmentation_figure(runs, tmp_path)
 
 
 def test_figure_data_loads_each_checkpoint_once_for_all_image_sources(runs, tmp_path, monkeypatch):
-    import angionav.evaluation.runs as R
+    import angionav.runs as R
 
     calls = []
     real = R.load_run
@@ -133,9 +133,9 @@ def test_route_bundle_agrees_with_table3(bundles, cases_file, runs):
     meta = b["meta"]
     crossing = [c for c in read_cases(cases_file) if c.is_crossing_case]
     assert meta["scanned"] == len(crossing) and len(meta["cases"]) == min(2, len(crossing))
-    from angionav.reasoning.loading import TrainedReasoner
+    from angionav.reasoning.loading import Reasoner
 
-    rsn = TrainedReasoner.from_run(runs["gat"])
+    rsn = Reasoner.from_run(runs["gat"])
     from angionav.planning.table3_cli import planner_options
 
     table = run_table3(crossing, meta["planners"], reasoner=rsn.net, featurize=rsn.featurize,

@@ -79,10 +79,10 @@ def test_trained_run_loads_and_scores_a_graph_the_planner_uses(tmp_path):
 
     from angionav.data.phantom.generate import generate_phantom
     from angionav.planning import plan_route, score_graph
-    from angionav.reasoning.loading import TrainedReasoner
+    from angionav.reasoning.loading import Reasoner
 
     run(cfg_for(tmp_path, ["trainer.max_epochs=1", "features=no_patches", "checkpoint_every_n_steps=1"]))
-    rsn = TrainedReasoner.from_run(tmp_path)
+    rsn = Reasoner.from_run(tmp_path)
     assert not rsn.use_patches and rsn.use_geometry
     sample = generate_phantom(100000)
     graph = rsn.build_graph(sample.mask, sample.spacing, sample.image)

@@ -11,7 +11,7 @@ import torch
 from omegaconf import OmegaConf
 from scipy import ndimage
 
-from angionav.checkpoints import Segmenter
+from angionav.segmentation.inference import Segmenter
 from angionav.pipeline import Pipeline, PipelineResult, write_outputs
 
 ARCADE_HELP = "real ARCADE data not found (../shared/data/arcade from the repo root)"

@@ -21,4 +21,4 @@ hydra:
       seed: 0,1,2
   sweep:
     dir: runs/table1
-    subdir: ${run_name}/seed${seed}
+    subdir: ${run_name}-${config_hash:}/seed${seed}

@@ -29,4 +29,4 @@ hydra:
       seed: 0,1,2
   sweep:
     dir: runs/table2_cpu
-    subdir: ${run_name}/seed${seed}
+    subdir: ${run_name}-${config_hash:}/seed${seed}

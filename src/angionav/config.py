@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
+from angionav.runs import config_hash
+
 
 def run_name(model_name: str, ablations: DictConfig | dict | None) -> str:
     """``scarunet`` + ``{"simam": False, "se": False}`` -> ``scarunet-no_se-no_simam``."""
@@ -10,5 +12,12 @@ def run_name(model_name: str, ablations: DictConfig | dict | None) -> str:
     return "-".join([model_name, *(f"no_{k}" for k in off)])
 
 
+def _config_hash(*, _root_: DictConfig) -> str:
+    """``${config_hash:}``: the short hash of the whole config's identity part (``angionav.runs.config_hash``)."""
+    return config_hash(_root_)
+
+
+if not OmegaConf.has_resolver("config_hash"):
+    OmegaConf.register_new_resolver("config_hash", _config_hash, use_cache=False)
 if not OmegaConf.has_resolver("run_name"):
     OmegaConf.register_new_resolver("run_name", run_name)

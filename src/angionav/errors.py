@@ -23,8 +23,13 @@ class InputImageError(AngionavError):
     """The image (or mask) file is missing, empty, truncated, not an image, or of the wrong shape."""
 
 
-class CheckpointError(AngionavError):
-    """A model checkpoint is missing, corrupt or does not fit the configured model."""
+class RunError(AngionavError):
+    """A run (training run folder, checkpoint or shipped model folder) is missing, corrupt, of the wrong kind,
+    holds non-finite or pickled non-weight data, or does not fit its config (raised by ``angionav.runs``)."""
+
+
+CheckpointError = RunError
+"""The former name of :class:`RunError`."""
 
 
 class NoVesselsError(AngionavError):

@@ -17,17 +17,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
-from angionav.checkpoints import Segmenter
+from angionav.segmentation.inference import Segmenter
 from angionav.data.io import as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
 from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.types import VesselGraph
-from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
+from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route, score_graph
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
 
 if TYPE_CHECKING:
-    from angionav.checkpoints import Reasoner
+    from angionav.reasoning.loading import Reasoner
 
 MIN_VESSEL_PIXELS = 20
 """Fewer mask pixels than this (model grid) count as "no vessels found"."""
@@ -189,7 +189,7 @@ class Pipeline:
             else None
         rsn = None
         if cfg.get("reasoning_run") and str(cfg.planner.name).startswith("gat"):
-            from angionav.checkpoints import Reasoner
+            from angionav.reasoning.loading import Reasoner
 
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
@@ -263,7 +263,7 @@ class Pipeline:
         if self.reasoner is not None and self.planner.startswith("gat"):
             data = self.reasoner.graph_data(graph, img_model)
             t["patches"] = time.perf_counter()
-            scores = self.reasoner.score(graph, data)
+            scores = score_graph(self.reasoner.net, graph, data)
         t["gat"] = time.perf_counter()
         radius = float(ndimage.distance_transform_edt(mask_model).max())
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5

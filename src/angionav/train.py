@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import shutil
 from pathlib import Path
 
 import lightning as L
@@ -12,6 +13,7 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 import angionav.config  # noqa: F401  (registers resolvers)
+from angionav.runs import RunError, build_module, config_diff, config_hash, git_commit, load_weights_file
 
 log = logging.getLogger(__name__)
 
@@ -42,41 +44,79 @@ def build_logger(cfg: DictConfig, run_dir: Path):
     return instantiate(cfg.logger, save_dir=str(run_dir))
 
 
-def build_module(cfg: DictConfig) -> L.LightningModule:
-    """The run's LightningModule around a freshly built (untrained) ``cfg.model``."""
-    net = instantiate(cfg.model)
-    scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
-    return instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer), scheduler=scheduler)
+def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
+    """Check ``run_dir`` against this config before training; returns the checkpoint to resume (or None).
 
+    - a finished run (``done.yaml``) of the same config is never trained over: ``run`` skips it
+      (``overwrite=true`` trains it again from scratch);
+    - a folder holding another config's run is refused, naming the differing keys;
+    - checkpoints of an unfinished run are resumed only with ``ckpt_path=last``, else refused;
+    - the checkpoint to resume is loaded with ``weights_only=True`` first (a pickled object is refused).
 
-def git_commit() -> str:
-    """Short commit of the code that trains (``+dirty`` with uncommitted changes), or ``unknown``."""
-    from angionav.evaluation.tables import git_commit as commit_of
-
-    return commit_of(Path(__file__).resolve().parent)
+    Raises:
+        RunError: one line, naming the folder and what to do.
+    """
+    saved, ckpts = run_dir / "config.yaml", run_dir / "checkpoints"
+    if saved.is_file() and not cfg.get("overwrite"):
+        differ = config_diff(OmegaConf.load(saved), cfg)
+        if differ:
+            shown = ", ".join(differ[:8]) + (f" (+{len(differ) - 8} more)" if len(differ) > 8 else "")
+            raise RunError(f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
+                           "or pass overwrite=true to replace it")
+    if cfg.get("overwrite"):
+        for stale in (ckpts, run_dir / "csv"):
+            if stale.is_dir():
+                shutil.rmtree(stale)
+        (run_dir / "done.yaml").unlink(missing_ok=True)
+        return None
+    last = ckpts / "last.ckpt"
+    if cfg.get("ckpt_path") == "last":
+        if not last.is_file():
+            log.info("ckpt_path=last but no checkpoint in %s yet: starting from scratch", ckpts)
+            return None
+        load_weights_file(last)  # refuses a crafted checkpoint before Lightning unpickles it
+        return str(last)
+    if cfg.get("ckpt_path"):
+        load_weights_file(cfg.ckpt_path)
+        return str(cfg.ckpt_path)
+    if any(ckpts.glob("*.ckpt")):
+        raise RunError(f"{run_dir} already holds checkpoints of an unfinished run: resume it with ckpt_path=last, "
+                       "or pass overwrite=true to train again from scratch")
+    return None
 
 
 def run(cfg: DictConfig) -> dict[str, float]:
-    """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats)."""
+    """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats).
+
+    A finished run of the same config (``done.yaml`` in its folder) is skipped with a log line and its saved
+    metrics are returned; see :func:`prepare_run_dir` for what else is refused.
+    """
     torch.set_num_threads(cfg.get("num_threads") or torch.get_num_threads())
-    L.seed_everything(cfg.seed, workers=True)
     run_dir = run_dir_of(cfg)
+    done = run_dir / "done.yaml"
+    if done.is_file() and not cfg.get("overwrite"):
+        prepare_run_dir(cfg, run_dir)  # a different config in the folder is still an error
+        log.warning("run %s is already finished (%s): skipped; pass overwrite=true to train it again", run_dir, done)
+        return {k: float(v) for k, v in OmegaConf.to_container(OmegaConf.load(done)).get("metrics", {}).items()}
+    ckpt_path = prepare_run_dir(cfg, run_dir)
+    L.seed_everything(cfg.seed, workers=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-    OmegaConf.save({"commit": git_commit()}, run_dir / "commit.yaml")
+    chash = config_hash(cfg)
+    OmegaConf.save({"commit": git_commit(), "config_hash": chash}, run_dir / "commit.yaml")
 
     datamodule = instantiate(cfg.data)
     module = build_module(cfg)
+    logger = build_logger(cfg, run_dir)
+    if logger:  # the resolved config, as the logger's hyperparameters (hparams.yaml for the CSV logger)
+        logger.log_hyperparams({**OmegaConf.to_container(cfg, resolve=True), "config_hash": chash})
     trainer = L.Trainer(**OmegaConf.to_container(cfg.trainer, resolve=True), default_root_dir=str(run_dir),
-                        callbacks=build_callbacks(cfg, run_dir), logger=build_logger(cfg, run_dir))
-    ckpt_path = cfg.get("ckpt_path")
-    if ckpt_path == "last" and not (run_dir / "checkpoints" / "last.ckpt").exists():
-        log.info("ckpt_path=last but no checkpoint in %s yet: starting from scratch", run_dir / "checkpoints")
-        ckpt_path = None
-    elif ckpt_path == "last":
-        ckpt_path = str(run_dir / "checkpoints" / "last.ckpt")
+                        callbacks=build_callbacks(cfg, run_dir), logger=logger)
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     log.info("run %s finished at step %d: %s", cfg.run_name, trainer.global_step,
              {k: round(v, 4) for k, v in metrics.items() if k.startswith("val/")})
-    return {**metrics, "global_step": float(trainer.global_step)}
+    result = {**metrics, "global_step": float(trainer.global_step)}
+    if not trainer.interrupted:
+        OmegaConf.save({"global_step": trainer.global_step, "config_hash": chash, "metrics": result}, done)
+    return result

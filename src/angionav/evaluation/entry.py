@@ -12,7 +12,7 @@ import angionav
 from angionav.data.errors import DatasetError
 from angionav.errors import AngionavError
 from angionav.evaluation.planning_eval import PlanningRequestError, evaluate_planning
-from angionav.evaluation.runs import RunError
+from angionav.runs import RunError
 from angionav.evaluation.segmentation_eval import SPLITS, evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.tables import git_commit
 

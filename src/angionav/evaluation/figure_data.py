@@ -65,7 +65,7 @@ def _phantom_images(n_images: int, size: int, first_seed: int) -> tuple[np.ndarr
 def load_segmentation_runs(run_dirs: str | Path | Sequence[str | Path], checkpoint: str = "best") -> list[tuple]:
     """(run directory, config, module) of every run that has its ``checkpoint`` (runs without it yet, e.g. still
     training, are left out with a warning): load once, pass to several :func:`segmentation_bundle` calls."""
-    from angionav.evaluation.runs import RunError, checkpoint_path, find_runs, load_run
+    from angionav.runs import RunError, checkpoint_path, find_runs, load_run
 
     runs = []
     for run in find_runs(run_dirs):
@@ -225,9 +225,9 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
         raise ValueError(f"{cases_file} has no apparent-crossing case")
     reasoner = None
     if any(p.startswith("gat") for p in planners):
-        from angionav.reasoning.loading import TrainedReasoner
+        from angionav.reasoning.loading import Reasoner
 
-        reasoner = TrainedReasoner.from_run(reasoning_run)
+        reasoner = Reasoner.from_run(reasoning_run)
     result = run_table3(cases, list(planners), reasoner=None if reasoner is None else reasoner.net,
                         featurize=None if reasoner is None else reasoner.featurize,
                         build_graph=None if reasoner is None else reasoner.build_graph,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from angionav.evaluation.runs import RunError
+from angionav.runs import RunError
 
 MASK_SOURCES = ("ground_truth", "predicted")
 
@@ -93,10 +93,10 @@ def evaluate_planning(cases: Mapping[str, str | Path], planners: Sequence[str], 
     from angionav.planning.table3 import run_table3
     reasoner = None
     if any(p.startswith("gat") for p in planners):
-        from angionav.reasoning.loading import TrainedReasoner
+        from angionav.reasoning.loading import Reasoner
 
         try:
-            reasoner = TrainedReasoner.from_run(reasoning_run)
+            reasoner = Reasoner.from_run(reasoning_run)
         except FileNotFoundError as err:
             raise RunError(str(err)) from err
     seg_runs, segmenters = (load_segmenters(segmentation_run, list(cases)) if "predicted" in masks

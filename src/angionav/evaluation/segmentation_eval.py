@@ -19,7 +19,7 @@ from torch.utils.data import DataLoader
 
 import angionav
 from angionav.evaluation import metrics as M
-from angionav.evaluation.runs import checkpoint_path, find_runs, load_run, read_overrides
+from angionav.runs import find_runs, open_run, read_overrides
 from angionav.evaluation.speed import compare_fps, resolve_device
 from angionav.evaluation.tables import aggregate_seeds, describe_constants, format_mean_std, git_commit, write_table
 
@@ -140,7 +140,8 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
     rows, nets = [], {}
     image_size = None
     for run_dir in find_runs(run_dirs):
-        cfg, module = load_run(run_dir, checkpoint)
+        run = open_run(run_dir, kind="segmentation", checkpoint=checkpoint)
+        cfg, module = run.config, run.module()
         loader, actual_split, data_cfg = split_loader(cfg, split, data_override)
         scores = evaluate_module(module, loader, max_images, torch_device)
         size = (scores["height"], scores["width"])
@@ -148,16 +149,15 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
         if size != image_size:
             log.warning("%s is evaluated at %s px but FPS is measured at %s px for every model", run_dir, size,
                         image_size)
-        step = torch.load(checkpoint_path(run_dir, checkpoint), map_location="cpu", weights_only=False,
-                          mmap=True).get("global_step")
+        step = run.step()
         overrides = read_overrides(run_dir)
-        trained = Path(run_dir) / "commit.yaml"  # the training code's commit, when train.py recorded it
-        train_commit = OmegaConf.load(trained).commit if trained.exists() else "unknown"
+        train_commit = run.commit  # the training code's commit, when train.py recorded it
         rows.append({"run_name": cfg.get("run_name", Path(run_dir).name), "model_name": cfg.get("model_name", ""),
                      "seed": cfg.get("seed"), "ablations": _ablation_text(cfg),
                      "dataset": data_cfg.get("source", data_cfg.get("_target_", "")), "split": actual_split,
                      **scores, "checkpoint": checkpoint, "step": step, "commit": commit,
                      "train_commit": train_commit, "run_dir": str(run_dir),
+                     "segmentation_run": run.id, "config_hash": run.config_hash,
                      "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
                      "_params": _sweep_params(cfg)})
         nets.setdefault(rows[-1]["run_name"], module)

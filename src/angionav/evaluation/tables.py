@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 import re
-import subprocess
 from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
+
+from angionav.runs import git_commit  # noqa: F401  (provenance; re-exported for the table writers)
 
 Row = Mapping[str, Any]
 _LATEX_SPECIALS = {
@@ -102,20 +103,6 @@ def format_mean_std(mean: float, std: float | None = None, scale: float = 1.0, d
 def latex_escape(text: str) -> str:
     """Escape LaTeX's special characters (and render ± and × in math mode)."""
     return "".join(_LATEX_SPECIALS.get(ch, ch) for ch in str(text))
-
-
-def git_commit(repo_dir: str | Path = ".") -> str:
-    """Short commit hash of ``repo_dir``'s HEAD, ``+dirty`` when tracked files changed; "unknown" outside git."""
-    def git(*args: str) -> str:
-        return subprocess.run(["git", *args], cwd=repo_dir, capture_output=True, text=True, check=True,
-                              timeout=10).stdout.strip()
-
-    try:
-        commit = git("rev-parse", "--short", "HEAD")
-        dirty = git("status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
 
 
 def describe_constants(rows: Sequence[Row], keys: Mapping[str, str]) -> str:

@@ -19,7 +19,7 @@ def mask_predictor(segmentation_run: str | Path) -> Callable[[np.ndarray], np.nd
     """image (H, W) -> predicted (H, W) bool mask of a trained segmentation run, on its own input grid."""
     import cv2
 
-    from angionav.checkpoints import Segmenter
+    from angionav.segmentation.inference import Segmenter
 
     seg = Segmenter.from_run(segmentation_run)
 
@@ -72,11 +72,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     from angionav.planning.cases import read_cases
 
-    from angionav.reasoning.loading import TrainedReasoner
+    from angionav.reasoning.loading import Reasoner
 
     reasoner = None
     if any(p.startswith("gat") for p in args.planners):
-        reasoner = TrainedReasoner.from_run(args.reasoning_run)
+        reasoner = Reasoner.from_run(args.reasoning_run)
     from angionav.evaluation.planning_eval import load_segmenters, segmentation_runs
 
     datasets = [spec.split("=", 1)[0] for spec in args.cases]
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> None:
                                         only_crossing=False, variant="all routes"))
             for extra in args.compare:
                 label, run = extra.split("=", 1)
-                other = TrainedReasoner.from_run(run)
+                other = Reasoner.from_run(run)
                 found.append(run_table3(cases, ["gat", "gat_transitions"], masks=masks, segment=segment,
                                         planner_kwargs=options, reasoner=other.net, featurize=other.featurize, build_graph=other.build_graph,
                                         arcade_root=args.arcade_root, base_dir=Path(path).parent, dataset=dataset,

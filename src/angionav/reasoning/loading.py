@@ -1,24 +1,27 @@
-"""A trained reasoner rebuilt from its run directory, with the feature pipeline it was trained on."""
+"""A trained reasoner rebuilt from its run, with the graph settings and feature pipeline it was trained on."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 from angionav.reasoning.data import select_features
+from angionav.runs import open_run
 
 
 @dataclass
-class TrainedReasoner:
+class Reasoner:
     """A GATReasoner and how to turn a VesselGraph into its input.
 
     Attributes:
         net: the reasoner (eval mode). use_geometry, use_patches: the run's feature groups.
         patch_sizes: patch sides (px) of the embedder; embedder: a graph.patches.PatchEmbedder or None.
         graph_cfg: the graph-construction settings its training graphs were built with
-            (``graph.dataset.DEFAULT_GRAPH_CFG`` keys).
+            (``graph.dataset.DEFAULT_GRAPH_CFG`` keys); graphs built for this model must be built the same way.
+        run_id: ``angionav.runs.Run.id`` of the model (provenance), or "" when built in code.
     """
 
     net: torch.nn.Module
@@ -26,7 +29,12 @@ class TrainedReasoner:
     use_patches: bool = False
     patch_sizes: tuple[int, ...] = (32, 64, 96)
     embedder: object | None = None
-    graph_cfg: dict | None = None
+    graph_cfg: dict = field(default_factory=dict)
+    run_id: str = ""
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.net.parameters()).device
 
     def build_graph(self, mask: np.ndarray, spacing: tuple[float, float], image: np.ndarray | None = None):
         """VesselGraph built as the training graphs were (same closing, pruning, clusters and length units:
@@ -49,22 +57,24 @@ class TrainedReasoner:
             patches = self.embedder.embed(image, graph.node_rc)
             names = patch_feature_names(self.patch_sizes, patches.shape[1] // len(self.patch_sizes))
         return select_features(graph_to_data(graph, patch_features=patches, patch_names=names),
-                               self.use_geometry, self.use_patches)
+                               self.use_geometry, self.use_patches).to(self.device)
+
+    graph_data = featurize
 
     @classmethod
-    def from_run(cls, run: str | Path, patch_weights: str | Path | None = None,
-                 map_location: str = "cpu") -> "TrainedReasoner":
-        """Rebuild from a run directory (its saved config and ``checkpoints/best.ckpt``, else ``last.ckpt``)
-        or a .ckpt inside one, with ``angionav.checkpoints.load_network``.
+    def from_run(cls, path: str | Path, device: str | None = "cpu",
+                 patch_weights: str | Path | None = None) -> Reasoner:
+        """Rebuild from a reasoning run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``).
 
+        ``patch_weights``: local ResNet-18 weights of the patch embedder (default: the run's own).
         Raises:
-            angionav.errors.CheckpointError: missing or unreadable run, config or checkpoint (one line).
+            angionav.errors.RunError: missing, unreadable, non-finite or non-reasoning run (one line).
         """
-        from omegaconf import OmegaConf
+        from angionav.segmentation.inference import resolve_device
 
-        from angionav.checkpoints import load_network, resolve_device
-
-        net, cfg, _ = load_network(run, resolve_device(map_location))
+        run = open_run(path, kind="reasoning", role="reasoning_run")
+        cfg, dev = run.config, resolve_device(device)
+        net = run.network(dev)
         features = dict(OmegaConf.to_container(cfg.features, resolve=True)) if cfg.get("features") else {}
         use_patches = bool(features.get("use_patches", True)) and cfg.data.get("patch_encoder", "none") != "none"
         graph_cfg = dict(OmegaConf.to_container(cfg.data.graph, resolve=True)) if cfg.data.get("graph") else {}
@@ -73,6 +83,11 @@ class TrainedReasoner:
         if use_patches:
             from angionav.graph.patches import PatchEmbedder
 
-            embedder = PatchEmbedder("resnet18", sizes, weights_path=patch_weights or cfg.data.get("patch_weights"))
+            try:
+                embedder = PatchEmbedder("resnet18", sizes, weights_path=patch_weights or cfg.data.get("patch_weights"))
+            except FileNotFoundError as exc:
+                from angionav.errors import RunError, one_line
+
+                raise RunError(f"reasoning run {run.dir} is incomplete ({one_line(exc)})") from None
         return cls(net=net, use_geometry=bool(features.get("use_geometry", True)), use_patches=use_patches,
-                   patch_sizes=sizes, embedder=embedder, graph_cfg=graph_cfg)
+                   patch_sizes=sizes, embedder=embedder, graph_cfg=graph_cfg, run_id=run.id)
