@@ -129,3 +129,32 @@ def test_arcade_dataset_labels_segments(tmp_path: Path) -> None:
     d = ds[0]
     assert (d.edge_vessel >= 0).float().mean() > 0.9  # skeleton edges lie inside the segment polygons
     assert d.edge_y.float().mean() > 0.9 and d.transitions.shape[0] == d.transition_y.shape[0]
+
+
+def test_cache_key_follows_the_arcade_root_and_the_bytes_of_patch_weights(tmp_path: Path, monkeypatch) -> None:
+    """Other ARCADE data or other weights under the same file name rebuild; a renamed copy of the same weights
+    reuses the cache (the key hashes the weights' content, not their name)."""
+    built = []
+
+    def fake_process(self):  # building real ARCADE graphs with a ResNet is not what is tested here
+        built.append(self.cache_dir.name)
+        self.save([graph_to_data(cross_graph())], self.processed_paths[0])
+
+    monkeypatch.setattr(VesselGraphDataset, "process", fake_process)
+    weights = tmp_path / "resnet18.pt"
+    torch.save({"w": torch.zeros(3)}, weights)
+
+    def make(root: Path = tmp_path / "arcade_a", patch_weights: Path = weights) -> VesselGraphDataset:
+        return VesselGraphDataset(tmp_path / "cache", "arcade", "val", num_samples=1, patch_encoder="resnet18",
+                                  data_root=root, workers=1, patch_weights=patch_weights)
+
+    first = make()
+    assert make().cache_dir == first.cache_dir and len(built) == 1  # same inputs: reused
+    assert make(root=tmp_path / "arcade_b").cache_dir != first.cache_dir and len(built) == 2
+    torch.save({"w": torch.ones(3)}, weights)  # new weights, same file name
+    new_weights = make()
+    assert new_weights.cache_dir != first.cache_dir and len(built) == 3
+    copy = tmp_path / "renamed.pt"
+    copy.write_bytes(weights.read_bytes())
+    assert make(patch_weights=copy).cache_dir == new_weights.cache_dir and len(built) == 3
+    assert D.file_digest(copy) == D.file_digest(weights) != D.file_digest(tmp_path / "absent.pt")

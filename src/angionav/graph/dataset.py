@@ -1,7 +1,8 @@
 """Cached vessel-graph datasets (PyG ``InMemoryDataset``) built from the phantom or from ARCADE.
 
 Cache folder: ``<root>/<source>_<split>_<hash>``, the hash covering the graph-construction config, the
-source arguments and ``CODE_VERSION``, so a changed setting can never load a stale graph. Splits are by
+source arguments (ARCADE: the resolved ``data_root``), the *content* hash of ``patch_weights`` and
+``CODE_VERSION``, so a changed setting, other data or other weights can never load a stale graph. Splits are by
 image: phantom splits use disjoint seed ranges (test seeds start at 100000, never trained on); ARCADE
 splits are its own image splits.
 """
@@ -60,6 +61,19 @@ def build_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     return {"closing_radius": int(cfg["closing_radius"]), "closing_shape": str(cfg["closing_shape"]),
             "min_spur_length": float(cfg["min_spur_length"]),
             "cluster_max_length": float(cfg["cluster_max_length"])}
+
+
+def file_digest(path: str | Path) -> str:
+    """sha256 of a file's bytes (what a cache key must follow: a renamed copy of the same weights is the same,
+    new weights under the old name are not); ``missing:<path>`` when it does not exist."""
+    path = Path(path)
+    if not path.is_file():
+        return f"missing:{path}"
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def cache_key(payload: Mapping[str, Any]) -> str:
@@ -166,7 +180,8 @@ class VesselGraphDataset(InMemoryDataset):
             "graph_cfg": self.cfg, "source": source, "split": split, "num_samples": num_samples,
             "seed": self.seed if source == "phantom" else None, "patch_encoder": encoder,
             "phantom_cfg": self.phantom_cfg if source == "phantom" else None,
-            "patch_weights": Path(self.patch_weights).name if self.patch_weights else None,
+            "data_root": str(Path(self.data_root).resolve()) if source == "arcade" else None,
+            "patch_weights": file_digest(self.patch_weights) if self.patch_weights and encoder != "none" else None,
         })
         self.cache_dir = Path(root) / f"{source}_{split}_{key}"
         super().__init__(str(self.cache_dir))
