@@ -19,7 +19,7 @@ fps:
   repeats: 10
   rounds: 3                # interleaved rounds over all models; each model keeps its median round
   reference: unet          # run_name the FPS ratio is taken against
-table3:                    # table=table3: arguments of angionav.evaluation.planning_eval.evaluate_planning
+table3:                    # table=table3: arguments of angionav.evaluation.table3.evaluate_table3
   cases:                   # dataset name -> JSON Lines case file (angionav.planning.cases)
     phantom: experiments/cases/phantom_test.jsonl
   planners: [dijkstra, heuristic, gat, gat_transitions]
@@ -29,6 +29,11 @@ table3:                    # table=table3: arguments of angionav.evaluation.plan
                            # 'table3.segmentation_run={phantom: RUN, arcade: RUN}'
   arcade_root: ../shared/data/arcade
   max_cases: null          # only the first N cases of each file
+  all_routes: false        # also rows over every case, apparent crossing or not (variant "all routes")
+  diagnostics: false       # also rows: gat planners on ground-truth labels, and the graph's ceiling (given masks)
+  compare: {}              # label -> another reasoning run, scored with the gat planners (e.g. {gcn: RUN})
+  planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
+  max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
 
 hydra:
   run:

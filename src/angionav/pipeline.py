@@ -223,7 +223,7 @@ class Pipeline:
         return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold
 
     def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
-             spacing: tuple[float, float] | None = None) -> PipelineResult:
+             spacing: tuple[float, float] | None = None, scores_fn=None) -> PipelineResult:
         """Plan a route on one angiogram.
 
         Args:
@@ -232,6 +232,7 @@ class Pipeline:
             mask: optional vessel mask (path or (H, W) array); replaces segmentation.
             frame: frame of a multi-frame file (None: the darkest frame).
             spacing: (s_row, s_col) mm per pixel; overrides the file's header.
+            scores_fn: graph -> GraphScores replacing the reasoner's (Table III's ground-truth-label rows).
         Raises:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
@@ -260,7 +261,9 @@ class Pipeline:
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
         scores, t["patches"] = None, t["graph"]
-        if self.reasoner is not None and self.planner.startswith("gat"):
+        if scores_fn is not None:
+            scores = scores_fn(graph)
+        elif self.reasoner is not None and self.planner.startswith("gat"):
             data = self.reasoner.graph_data(graph, img_model)
             t["patches"] = time.perf_counter()
             scores = score_graph(self.reasoner.net, graph, data)

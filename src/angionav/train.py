@@ -13,7 +13,14 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 import angionav.config  # noqa: F401  (registers resolvers)
-from angionav.runs import RunError, build_module, config_diff, config_hash, git_commit, load_weights_file
+from angionav.runs import (
+    RunError,
+    build_module,
+    config_diff,
+    config_hash,
+    git_commit,
+    load_weights_file,
+)
 
 log = logging.getLogger(__name__)
 

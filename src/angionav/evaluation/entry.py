@@ -11,7 +11,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 import angionav
 from angionav.data.errors import DatasetError
 from angionav.errors import AngionavError
-from angionav.evaluation.planning_eval import PlanningRequestError, evaluate_planning
+from angionav.evaluation.table3 import PlanningRequestError
 from angionav.runs import RunError
 from angionav.evaluation.segmentation_eval import SPLITS, evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.tables import git_commit
@@ -37,10 +37,10 @@ def _runs(cfg: DictConfig) -> str | list[str]:
 
 
 def _table3(cfg: DictConfig) -> tuple[Path, Path]:
-    from angionav.planning.table3 import write_table3
+    from angionav.evaluation.table3 import evaluate_table3, write_table3
 
     opts = OmegaConf.to_container(cfg.table3, resolve=True)
-    rows, per_case = evaluate_planning(**opts)
+    rows, per_case = evaluate_table3(**opts)
     commit = git_commit(Path(angionav.__file__).resolve().parent)
     rows = [{**row, "commit": commit} for row in rows]
     name = cfg.get("name") or "table3"

@@ -215,8 +215,8 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
         (arrays, meta): ``image`` and ``mask`` (C, H, W) of the kept cases; meta has per case the source, target,
         true route, apparent crossings, and per planner its route and outcomes.
     """
+    from angionav.evaluation.table3 import Variant, run_cases
     from angionav.planning.cases import load_inputs, read_cases
-    from angionav.planning.table3 import run_table3
 
     if select not in ("disagree", "first"):
         raise ValueError(f"select must be 'disagree' or 'first', got '{select}'")
@@ -228,13 +228,10 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
         from angionav.reasoning.loading import Reasoner
 
         reasoner = Reasoner.from_run(reasoning_run)
-    result = run_table3(cases, list(planners), reasoner=None if reasoner is None else reasoner.net,
-                        featurize=None if reasoner is None else reasoner.featurize,
-                        build_graph=None if reasoner is None else reasoner.build_graph,
-                        planner_kwargs=dict(planner_options or {}), arcade_root=arcade_root,
-                        base_dir=Path(cases_file).parent, dataset=dataset, keep_paths=True)
+    _, per_case = run_cases(cases, Variant("", list(planners), True, None, dict(planner_options or {}), reasoner),
+                            None, "ground_truth", Path(cases_file).parent, arcade_root, dataset, keep_paths=True)
     by_case: dict[str, list[dict]] = {}
-    for row in result.per_case:
+    for row in per_case:
         by_case.setdefault(row["case"], []).append(row)
     order = [c for c in cases if select == "first" or _disagree(by_case[c.id])]
     order += [c for c in cases if c not in order]
@@ -253,9 +250,9 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
     shapes = {im.shape for im in images}
     if len(shapes) > 1:
         raise ValueError(f"cases of {cases_file} have different image shapes {sorted(shapes)}")
-    totals = {p: dict(cases=len(cases), disambiguation=sum(r["disambiguation"] for r in result.per_case
+    totals = {p: dict(cases=len(cases), disambiguation=sum(r["disambiguation"] for r in per_case
                                                             if r["planner"] == p),
-                      arrival=sum(r["arrival"] for r in result.per_case if r["planner"] == p)) for p in planners}
+                      arrival=sum(r["arrival"] for r in per_case if r["planner"] == p)) for p in planners}
     meta = dict(kind="routes", dataset=dataset or cases[0].dataset, cases_file=str(cases_file), select=select,
                 scanned=len(cases), planners=list(planners), reasoning_run=str(reasoning_run or ""),
                 cases=records, scanned_totals=totals)
@@ -269,7 +266,7 @@ def write_figure_data(cfg: Mapping[str, Any]) -> list[Path]:
     notebooks draw what exists.
     """
     from angionav.errors import AngionavError
-    from angionav.planning.table3_cli import planner_options
+    from angionav.evaluation.table3 import planner_options
 
     out_dir = Path(cfg["out_dir"])
     written: list[Path] = []

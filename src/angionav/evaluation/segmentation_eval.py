@@ -21,7 +21,8 @@ import angionav
 from angionav.evaluation import metrics as M
 from angionav.runs import find_runs, open_run, read_overrides
 from angionav.evaluation.speed import compare_fps, resolve_device
-from angionav.evaluation.tables import aggregate_seeds, describe_constants, format_mean_std, git_commit, write_table
+from angionav.evaluation.tables import (aggregate_seeds, describe_constants, describe_provenance, format_mean_std,
+                                        git_commit, write_table)
 
 log = logging.getLogger(__name__)
 
@@ -211,7 +212,8 @@ def _formatters(columns: Sequence[str]) -> dict:
 
 def _caption(title: str, rows: Sequence[Mapping[str, Any]]) -> str:
     facts = describe_constants(rows, {"dataset": "Dataset", "split": "split", "n_images": "images",
-                                      "commit": "commit", "device": "FPS device", "fps_input": "FPS input"})
+                                      "device": "FPS device", "fps_input": "FPS input"})
+    facts = f"{facts} {describe_provenance(rows)}".strip()
     return (f"{title}. Dice, Precision, Recall: global over all pixels (threshold 0.5); clDice, Betti-0 error "
             f"(8-connected components) and HD95 (pixels): per-image means; mean ± std over seeds; FPS at batch 1 "
             f"after warm-up, all models in one process. {facts}").strip()

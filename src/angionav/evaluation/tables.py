@@ -82,6 +82,9 @@ def aggregate_seeds(rows: Sequence[Row], metrics: Sequence[str], by: str = "run_
     for members in groups.values():
         merged = {k: v for k, v in members[0].items() if k not in metrics and k != seed_key}
         merged["seeds"] = len(members)
+        for key in PROVENANCE:  # every seed's run stays named (provenance), not only the first's
+            if key in members[0]:
+                merged[key] = ", ".join(dict.fromkeys(str(m[key]) for m in members))
         for metric in metrics:
             values = np.array([float(m[metric]) for m in members if m.get(metric) is not None], dtype=float)
             merged[metric] = float(values.mean()) if len(values) else math.nan
@@ -117,6 +120,26 @@ def describe_constants(rows: Sequence[Row], keys: Mapping[str, str]) -> str:
         if len(values) == 1 and None not in {row.get(key) for row in rows}:
             parts.append(f"{label}: {values.pop()}")
     return ("; ".join(parts) + ".") if parts else ""
+
+
+PROVENANCE = {"segmentation_run": "segmentation run", "reasoning_run": "reasoning run"}
+"""Row fields naming the models behind a row; each has a ``<field>``'s ``config_hash`` companion."""
+
+
+def describe_provenance(rows: Sequence[Row]) -> str:
+    """Caption sentence of where the rows come from: the evaluating commit and every model run (id and config
+    hash) that produced any row, e.g. ``Commit 1a2b3c4; segmentation run seg/x-1f2e (config 1f2e...).``"""
+    parts = []
+    commits = sorted({str(r["commit"]) for r in rows if r.get("commit")})
+    if commits:
+        parts.append("commit " + ", ".join(commits))
+    for key, label in PROVENANCE.items():
+        hash_key = key.replace("_run", "_config_hash")
+        runs = dict.fromkeys((str(r[key]), str(r.get(hash_key) or "")) for r in rows if r.get(key))
+        if runs:
+            parts.append(f"{label}{'s' if len(runs) > 1 else ''} " + ", ".join(
+                f"{run} (config {h})" if h else run for run, h in runs))
+    return ("Produced by " + "; ".join(parts) + ".") if parts else ""
 
 
 def _default_format(value: Any) -> str:
@@ -211,6 +234,6 @@ def write_rate_table(rows: Sequence[Row], name: str = "table3", out_dir: str | P
         raise ValueError(f"table '{name}' has no rows")
     columns = [k for k in keys if k in rows[0]] + [m for m in metrics if m in rows[0]]
     caption = ("Successful cases / total cases (rate) with 95% Wilson intervals. "
-               + describe_constants(rows, {"commit": "commit"})).strip()
+               + describe_provenance(rows)).strip()
     return write_table(rows, name, out_dir, columns=columns, headers={**RATE_HEADERS, **dict(headers or {})},
                        caption=caption)

@@ -6,15 +6,8 @@
 """
 from __future__ import annotations
 
-from angionav.errors import AngionavError
-
-
-class PlanningError(AngionavError, ValueError):
-    """A route cannot be planned: a point is too far from any centreline, or source and target lie on
-    different connected components, or no route satisfies the planner's rules. One-line message."""
-
-
-from angionav.planning.planners import PLANNERS, PlannedRoute, plan_route  # noqa: E402
-from angionav.planning.scores import GraphScores, score_graph  # noqa: E402
+from angionav.planning.errors import PlanningError
+from angionav.planning.planners import PLANNERS, PlannedRoute, plan_route
+from angionav.planning.scores import GraphScores, score_graph
 
 __all__ = ["PLANNERS", "GraphScores", "PlannedRoute", "PlanningError", "plan_route", "score_graph"]

@@ -11,15 +11,14 @@ the chain's own mask; crossings are the junction groups ``label_arcade`` types a
 """
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Iterable
 
 import numpy as np
 from scipy.ndimage import binary_closing, binary_dilation, distance_transform_edt
-from scipy.spatial import cKDTree
 
 from angionav.planning.cases import Case, CaseInputs
-from angionav.planning.metrics import CaseCrossing, densify, path_labels
+from angionav.planning.metrics import CaseCrossing, path_labels
+from angionav.planning.phantom_truth import mask_digest, phantom_arrays, phantom_label_map  # noqa: F401
 
 TEST_SEED_START = 100000
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
@@ -48,41 +47,9 @@ def lineage_pairs(parent: dict[int, tuple[int, ...]]) -> list[tuple[int, int]]:
     return sorted({(a, v) for v in parent for a in ancestors(v)})
 
 
-def phantom_label_map(sample) -> np.ndarray:
-    """(H, W) int64: inside the mask, the id of the vessel whose projected centreline is nearest; -1 outside."""
-    pts, owner = [], []
-    for v in sample.vessels:
-        d = densify(v.points_rc, 0.5)
-        pts.append(d)
-        owner.append(np.full(len(d), v.id))
-    labels = np.full(sample.mask.shape, -1, dtype=np.int64)
-    if not pts:
-        return labels
-    rr, cc = np.nonzero(sample.mask)
-    _, k = cKDTree(np.concatenate(pts)).query(np.stack([rr, cc], 1).astype(float))
-    labels[rr, cc] = np.concatenate(owner)[k]
-    return labels
-
-
-def mask_digest(mask: np.ndarray) -> str:
-    """16-hex-digit SHA-1 of a bool mask: a case file records it to notice a changed phantom generator."""
-    return hashlib.sha1(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).hexdigest()[:16]
-
-
 def phantom_inputs(seed: int, config: dict | None = None, expected_digest: str | None = None) -> CaseInputs:
-    """Image, mask, label map and spacing of phantom ``seed``.
-
-    Raises:
-        ValueError: ``expected_digest`` is given and the regenerated mask differs (the generator changed since
-            the case file was written: regenerate the cases).
-    """
-    from angionav.data.phantom.generate import generate_phantom
-
-    s = generate_phantom(seed, config)
-    if expected_digest is not None and mask_digest(s.mask) != expected_digest:
-        raise ValueError(f"phantom seed {seed} no longer matches its case file (the generator changed); "
-                         "regenerate the cases: python -m angionav.planning.case_generation phantom <out.jsonl>")
-    return CaseInputs(s.image, s.mask, phantom_label_map(s), tuple(s.spacing))
+    """Image, mask, label map and spacing of phantom ``seed`` (``phantom_truth.phantom_arrays``)."""
+    return CaseInputs(*phantom_arrays(seed, config, expected_digest))
 
 
 def crossing_radius_px(sample, crossing) -> float:
@@ -194,7 +161,8 @@ def arcade_cases(root, split: str = "val", names: list[str] | None = None, **gra
     """Cases from ARCADE SYNTAX labels (see the module docstring); ``graph_kwargs`` go to build_vessel_graph."""
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
     from angionav.graph import build_vessel_graph
-    from angionav.planning import PlanningError, plan_route
+    from angionav.planning.errors import PlanningError
+    from angionav.planning.planners import plan_route
 
     syntax_names, _, _, related = _syntax_tables()
     cases = []

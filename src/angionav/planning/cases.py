@@ -162,10 +162,10 @@ def _read_array(path: Path) -> np.ndarray:
 def load_inputs(case: Case, base_dir: str | Path = ".", arcade_root: str | Path | None = None) -> CaseInputs:
     """Resolve a case's image, mask and label map (see the module docstring for the built-in sources)."""
     if case.image.startswith("phantom:"):
-        from angionav.planning.case_generation import phantom_inputs
+        from angionav.planning.phantom_truth import phantom_arrays
 
-        return phantom_inputs(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"),
-                              case.meta.get("mask_sha1"))
+        return CaseInputs(*phantom_arrays(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"),
+                                          case.meta.get("mask_sha1")))
     if case.image.startswith("arcade:"):
         if arcade_root is None:
             raise ValueError(f"case {case.id} is an ARCADE case: pass arcade_root")

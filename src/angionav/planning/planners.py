@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from angionav.graph.types import VesselGraph
-from angionav.planning import PlanningError
+from angionav.planning.errors import PlanningError
 from angionav.planning.heuristic import JunctionRules
 from angionav.planning.routing_graph import SearchGraph, prepare
 from angionav.planning.scores import GraphScores

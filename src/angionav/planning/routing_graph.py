@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from angionav.graph.types import JUNCTION, JunctionGroup, VesselGraph
-from angionav.planning import PlanningError
+from angionav.planning.errors import PlanningError
 
 
 @dataclass(frozen=True)
