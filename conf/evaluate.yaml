@@ -34,6 +34,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   compare: {}              # label -> another reasoning run, scored with the gat planners (e.g. {gcn: RUN})
   planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
+  graph: {}                # graph settings over the reasoning run's (as plan.py's graph.*)
 
 hydra:
   run:

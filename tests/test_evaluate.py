@@ -16,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from angionav.evaluation import entry
-from angionav.runs import RunError, find_runs, load_run, logged_metrics, read_overrides
+from angionav.runs import RunError, find_runs, load_run, logged_metrics, open_run, read_overrides
 from angionav.evaluation.segmentation_eval import evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.speed import compare_fps, device_name, measure_fps
 from angionav.evaluation.tables import rate_cell, tabular_cells
@@ -56,7 +56,9 @@ def best_logged(run_dir: str | Path, key: str) -> float:
 
 def test_find_runs_in_a_sweep_a_glob_and_a_run(sweep):
     runs = find_runs(sweep)
-    assert [r.relative_to(sweep).parts[0] for r in runs] == ["scarunet", "unet"]
+    # <run_name>-<config hash>/seed0/<job>: the folder names the run's config (docs/design.md)
+    assert [r.relative_to(sweep).parts[0] for r in runs] == [f"{name}-{open_run(r).config_hash}"
+                                                             for name, r in zip(["scarunet", "unet"], runs)]
     assert find_runs(str(sweep / "*" / "seed0" / "*")) == runs
     assert find_runs([runs[1], runs[0], runs[1]]) == [runs[1], runs[0]]  # as given, duplicates dropped
     assert read_overrides(runs[1])["model"] == "unet"
@@ -252,28 +254,27 @@ def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path
 def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_cases, monkeypatch):
     """A {dataset: run} mapping: each case set is segmented by its own run (each run loaded once), each row names it,
     and its counts are those of that run alone."""
-    import angionav.planning.table3_cli as cli
-    from angionav.evaluation.planning_eval import evaluate_planning
+    import angionav.evaluation.table3 as T
 
     scar_run, unet_run = find_runs(sweep)[:2]
-    loaded, used = [], []
-    real = cli.mask_predictor
+    loaded = []
+    real = T._load_segmenter
 
     def recording(run):
         loaded.append(run)
-        segment = real(run)
-        return lambda image: (used.append(run), segment(image))[1]
+        return real(run)
 
-    monkeypatch.setattr(cli, "mask_predictor", recording)
+    monkeypatch.setattr(T, "_load_segmenter", recording)
     cases = {"phantom": three_cases, "other": three_cases, "again": three_cases}
-    rows, _ = evaluate_planning(cases, ["dijkstra"], masks=["predicted"],
+    rows, _ = T.evaluate_table3(cases, ["dijkstra"], masks=["predicted"],
                                 segmentation_run={"phantom": unet_run, "other": scar_run, "again": unet_run})
     assert sorted(map(str, loaded)) == sorted([str(unet_run), str(scar_run)])
-    assert [(r["dataset"], r["segmentation_run"]) for r in rows] == [
-        ("phantom", str(unet_run)), ("other", str(scar_run)), ("again", str(unet_run))]
-    assert used.count(scar_run) == used.count(unet_run) / 2 > 0  # "other" only, vs "phantom" and "again"
+    unet, scar = open_run(unet_run), open_run(scar_run)
+    assert [(r["dataset"], r["segmentation_run"], r["segmentation_config_hash"]) for r in rows] == [
+        ("phantom", unet.id, unet.config_hash), ("other", scar.id, scar.config_hash),
+        ("again", unet.id, unet.config_hash)]
     for dataset, run in (("phantom", unet_run), ("other", scar_run)):
-        alone, _ = evaluate_planning({dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run)
+        alone, _ = T.evaluate_table3({dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run)
         mine = next(r for r in rows if r["dataset"] == dataset)
         assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == \
             (mine["disambiguation_successes"], mine["arrival_successes"])

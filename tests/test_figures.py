@@ -14,7 +14,6 @@ from hydra import compose, initialize_config_dir
 from angionav.evaluation import figure_data as F
 from angionav.runs import find_runs
 from angionav.planning.cases import read_cases
-from angionav.planning.table3 import run_table3
 from conftest import REPO
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
@@ -136,17 +135,17 @@ def test_route_bundle_agrees_with_table3(bundles, cases_file, runs):
     from angionav.reasoning.loading import Reasoner
 
     rsn = Reasoner.from_run(runs["gat"])
-    from angionav.planning.table3_cli import planner_options
+    from angionav.evaluation.table3 import Variant, planner_options, run_cases
 
-    table = run_table3(crossing, meta["planners"], reasoner=rsn.net, featurize=rsn.featurize,
-                       build_graph=rsn.build_graph, planner_kwargs=planner_options(str(REPO / "conf" / "planner"),
-                                                                                  meta["planners"]))
-    for row in table.rows:
+    options = planner_options(str(REPO / "conf" / "planner"), meta["planners"])
+    table_rows, table_cases = run_cases(crossing, Variant("", meta["planners"], True, None, options, rsn),
+                                        base_dir=Path(cases_file).parent)
+    for row in table_rows:
         totals = meta["scanned_totals"][row["planner"]]
         assert totals["disambiguation"] == row["disambiguation_successes"]
         assert totals["arrival"] == row["arrival_successes"]
     for case in meta["cases"]:
-        want = {(r["planner"]): r for r in table.per_case if r["case"] == case["id"]}
+        want = {(r["planner"]): r for r in table_cases if r["case"] == case["id"]}
         for planner, out in case["planners"].items():
             assert out["disambiguation"] == want[planner]["disambiguation"]
             if out["route"]:

@@ -112,66 +112,86 @@ def crossing_case_file(tmp_path):
     return path, case
 
 
+def threshold_segmenter():
+    """A 'trained' 1x1-conv segmenter with known output: vessel iff intensity < 0.5 (the case images are 0.3 / 0.9)."""
+    import torch
+
+    from angionav.segmentation.inference import Segmenter
+
+    net = torch.nn.Conv2d(1, 1, 1)
+    with torch.no_grad():
+        net.weight.fill_(-40.0), net.bias.fill_(20.0)
+    return Segmenter(net.eval(), 0.5, None, 1, run_id="toy/threshold")
+
+
 def test_table3_scores_each_planner_on_a_case_file(tmp_path):
-    """End to end on a hand-built crossing: the real graph builder, both baselines, both metrics."""
+    """End to end on a hand-built crossing through Pipeline: the real graph builder, both baselines, both metrics."""
+    from angionav.evaluation.table3 import PlanningRequestError, Variant, run_cases
     from angionav.planning.cases import Case, read_cases
-    from angionav.planning.table3 import run_table3
 
     path, case = crossing_case_file(tmp_path)
-    res = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], base_dir=tmp_path,
-                     graph_kwargs={"min_spur_length": 3.0})
-    by = {r["planner"]: r for r in res.per_case}
+    both = Variant("", ["dijkstra", "heuristic"])
+    rows, per_case = run_cases(read_cases(path), both, base_dir=tmp_path, graph_cfg={"min_spur_length": 3.0})
+    by = {r["planner"]: r for r in per_case}
     assert not by["dijkstra"]["disambiguation"] and not by["dijkstra"]["arrival"]
     assert by["heuristic"]["disambiguation"] and by["heuristic"]["arrival"]
-    rows = {r["planner"]: r for r in res.rows}
+    rows = {r["planner"]: r for r in rows}
     assert rows["heuristic"]["disambiguation"].startswith("1 / 1 (100.0%)") and rows["dijkstra"]["cases"] == 1
     assert rows["dijkstra"]["paper_disambiguation"] == "12 / 20"
-    # The whole-pipeline path: masks from a segmenter (here a threshold of the image) give the same answer.
-    pred = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], masks="predicted", base_dir=tmp_path,
-                      segment=lambda image: image < 0.6, graph_kwargs={"min_spur_length": 3.0})
-    assert [(r["planner"], r["disambiguation"], r["arrival"]) for r in pred.per_case] == \
+    # The whole-pipeline path: masks from a segmenter (a threshold of the image) give the same answer.
+    pred_rows, pred = run_cases(read_cases(path), both, threshold_segmenter(), "predicted", tmp_path,
+                                graph_cfg={"min_spur_length": 3.0})
+    assert [(r["planner"], r["disambiguation"], r["arrival"]) for r in pred] == \
         [("dijkstra", False, False), ("heuristic", True, True)]
-    assert {r["masks"] for r in pred.rows} == {"predicted"}
-    with pytest.raises(ValueError, match="needs segment="):
-        run_table3(read_cases(path), planners=["dijkstra"], masks="predicted", base_dir=tmp_path)
+    assert {r["masks"] for r in pred_rows} == {"predicted"}
+    with pytest.raises(PlanningRequestError, match="needs a segmentation run"):
+        run_cases(read_cases(path), both, None, "predicted", tmp_path)
     # Without a label map the on-route crossing is still judged against the true route.
     unlabelled = Case(**{**case.__dict__, "labels": None})
-    res = run_table3([unlabelled], planners=["dijkstra", "heuristic"], base_dir=tmp_path,
-                     graph_kwargs={"min_spur_length": 3.0})
-    assert [r["disambiguation"] for r in res.per_case] == [False, True]
+    _, res = run_cases([unlabelled], both, base_dir=tmp_path, graph_cfg={"min_spur_length": 3.0})
+    assert [r["disambiguation"] for r in res] == [False, True]
 
 
-def test_table3_command_line_writes_csv_latex_and_per_case_results(tmp_path):
+def test_a_new_scorer_is_one_more_entry(tmp_path):
+    """Adding a metric to Table III: one function in the scorers mapping gives its columns in every row."""
+    from angionav.evaluation.table3 import SCORERS, Variant, run_cases
+    from angionav.planning.cases import read_cases
+
+    path, _ = crossing_case_file(tmp_path)
+    long = {**SCORERS, "long": lambda case, inputs, route_rc: len(route_rc) > 40}
+    rows, per_case = run_cases(read_cases(path), Variant("", ["dijkstra", "heuristic"]), base_dir=tmp_path,
+                               scorers=long, graph_cfg={"min_spur_length": 3.0}, keep_paths=True)
+    for row in rows:
+        mine = [r for r in per_case if r["planner"] == row["planner"]]
+        assert row["long_successes"] == sum(len(r["path"]) > 40 for r in mine)
+        assert row["disambiguation_successes"] == sum(r["disambiguation"] for r in mine)
+
+
+def test_table3_from_evaluate_writes_csv_latex_provenance_and_per_case_results(tmp_path):
     import csv
 
+    from hydra import compose, initialize_config_dir
+
+    from angionav.evaluation import entry
+    from angionav.evaluation.table3 import Variant, run_cases
     from angionav.planning.cases import read_cases
-    from angionav.planning.table3 import run_table3
-    from angionav.planning.table3_cli import main
+    from conftest import REPO
 
     path, _ = crossing_case_file(tmp_path)
     out = tmp_path / "results"
-    main(["--cases", f"toy={path}", "--planners", "dijkstra", "heuristic", "--out-dir", str(out), "--name", "t3",
-          "--planner-config", ""])
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={out}", "name=t3",
+                                             f"table3.cases.phantom={path}", "table3.planners=[dijkstra,heuristic]",
+                                             "table3.masks=[ground_truth]", "table3.planner_conf=null",
+                                             "+table3.graph.min_spur_length=3.0"])
+    entry.run(cfg)
     rows = list(csv.DictReader(open(out / "t3.csv")))
-    direct = run_table3(read_cases(path), planners=["dijkstra", "heuristic"], base_dir=tmp_path).rows
+    direct, _ = run_cases(read_cases(path), Variant("", ["dijkstra", "heuristic"]), base_dir=tmp_path,
+                          dataset="phantom", graph_cfg={"min_spur_length": 3.0})
     assert [(r["planner"], r["dataset"], int(r["disambiguation_successes"]), int(r["arrival_successes"]))
-            for r in rows] == [(r["planner"], "toy", r["disambiguation_successes"], r["arrival_successes"])
+            for r in rows] == [(r["planner"], "phantom", r["disambiguation_successes"], r["arrival_successes"])
                                for r in direct]
-    assert r"\begin{tabular}" in (out / "t3.tex").read_text()
+    assert {"commit", "segmentation_run", "reasoning_run", "segmentation_config_hash"} <= set(rows[0])
+    tex = (out / "t3.tex").read_text()
+    assert r"\begin{tabular}" in tex and f"commit {rows[0]['commit']}" in tex
     assert len(list(csv.DictReader(open(out / "t3_cases.csv")))) == 2
-
-
-@pytest.mark.parametrize("given, message", [
-    (["runA", "runB"], "give one run, or dataset=run pairs"),
-    (["toy=runA", "runB"], "give one run, or dataset=run pairs"),
-    (["arcade=runA"], "segmentation_run names datasets without cases: arcade"),
-    ([], "--masks predicted needs --segmentation-run for toy"),
-])
-def test_table3_command_line_refuses_segmentation_runs_that_do_not_fit(tmp_path, capsys, given, message):
-    from angionav.planning.table3_cli import main
-
-    path, _ = crossing_case_file(tmp_path)
-    with pytest.raises(SystemExit):
-        main(["--cases", f"toy={path}", "--planners", "dijkstra", "--masks", "predicted",
-              *(["--segmentation-run", *given] if given else []), "--out-dir", str(tmp_path)])
-    assert message in capsys.readouterr().err

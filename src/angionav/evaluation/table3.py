@@ -128,11 +128,13 @@ def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[
 def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: str = "ground_truth",
               base_dir: str | Path = ".", arcade_root: str | Path | None = None, dataset: str | None = None,
               keep_paths: bool = False, scorers: Mapping[str, Scorer] | None = None,
-              max_point_distance_px: float = 15.0) -> tuple[list[dict], list[dict]]:
+              max_point_distance_px: float = 15.0, graph_cfg: Mapping[str, Any] | None = None
+              ) -> tuple[list[dict], list[dict]]:
     """(rows, per_case) of one variant: every case with every planner through ``Pipeline``.
 
     ``masks="ground_truth"`` gives the case's mask to a pipeline without a segmenter (planning alone, on the
     image's own grid); ``"predicted"`` lets ``segmenter`` segment the image, on its grid (the whole pipeline).
+    ``graph_cfg`` overrides the reasoning run's graph settings (as plan.py's ``graph``).
     """
     scorers = dict(SCORERS if scorers is None else scorers)
     unknown = [p for p in variant.planners if p not in PLANNERS]
@@ -143,7 +145,7 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
     if masks == "predicted" and segmenter is None:
         raise PlanningRequestError("masks=predicted needs a segmentation run")
     reasoner = variant.reasoner
-    graph_cfg = dict(reasoner.graph_cfg) if reasoner is not None else {}
+    graph_cfg = {**(dict(reasoner.graph_cfg) if reasoner is not None else {}), **dict(graph_cfg or {})}
     pipes = {}
     for planner in variant.planners:
         if planner.startswith("gat") and reasoner is None:
@@ -230,7 +232,7 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
                     arcade_root: str | Path | None = None, max_cases: int | None = None,
                     all_routes: bool = False, diagnostics: bool = False,
                     compare: Mapping[str, str] | None = None, planner_conf: str | None = "conf/planner",
-                    max_point_distance_px: float = 15.0) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+                    max_point_distance_px: float = 15.0, graph: Mapping[str, Any] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
     Row kinds: the planners on apparent-crossing cases; ``all_routes``: on every case; ``compare``
@@ -281,7 +283,8 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
                                         {"gat": {"length_weight": 0.01}}, reasoner))
             for variant in variants:
                 found, cases_rows = run_cases(chosen, variant, segmenter, source, Path(path).parent, arcade_root,
-                                              dataset, max_point_distance_px=max_point_distance_px)
+                                              dataset, max_point_distance_px=max_point_distance_px,
+                                              graph_cfg=graph)
                 prov = {**_provenance(segmenter, "segmentation"), **_provenance(
                     variant.reasoner if any(p.startswith("gat") for p in variant.planners) else None, "reasoning")}
                 rows += [{**r, **prov} for r in found]
