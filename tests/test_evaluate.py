@@ -77,10 +77,11 @@ def test_find_runs_errors(tmp_path):
 def test_load_run_restores_the_checkpoint_weights(sweep):
     for run_dir in find_runs(sweep):
         cfg, module = load_run(run_dir)
-        saved = torch.load(run_dir / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=False)["state_dict"]
+        saved = torch.load(run_dir / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=True)["state_dict"]
         assert set(module.state_dict()) == set(saved)
         assert all(torch.equal(module.state_dict()[k], v) for k, v in saved.items())
-        assert not module.training and cfg.run_name == run_dir.relative_to(sweep).parts[0]
+        assert not module.training
+        assert run_dir.relative_to(sweep).parts[0] == f"{cfg.run_name}-{open_run(run_dir).config_hash}"
 
 
 def test_evaluate_reproduces_the_logged_val_scores(rows):

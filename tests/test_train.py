@@ -83,3 +83,59 @@ def test_missing_dataset_is_one_line_error(tmp_path):
     assert "Traceback" not in done.stderr
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and str(missing) in errors[0]
+
+
+def _final_val_loss(run_dir) -> float:
+    from omegaconf import OmegaConf
+
+    return float(OmegaConf.load(run_dir / "done.yaml").metrics["val/loss"])
+
+
+@pytest.mark.slow  # three tiny training processes
+def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
+    """SIGKILL after an epoch-end checkpoint, resume with ckpt_path=last: the same final val/loss as a run that was
+    never interrupted (the checkpoint carries torch, numpy, Python and albumentations random states)."""
+    common = [sys.executable, str(REPO / "train.py"), *TINY, "data.num_samples.train=8", "trainer.max_steps=24",
+              "trainer.max_epochs=-1", "checkpoint_every_n_steps=4", "trainer.check_val_every_n_epoch=2"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    whole = tmp_path / "whole"
+    done = subprocess.run([*common, f"hydra.run.dir={whole}"], cwd=REPO, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    killed = tmp_path / "killed"
+    last = killed / "checkpoints" / "last.ckpt"
+    proc = subprocess.Popen([*common, f"hydra.run.dir={killed}"], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline, step_at_kill = time.time() + 300, 0
+    while time.time() < deadline and proc.poll() is None:
+        if last.exists():
+            try:
+                step_at_kill = torch.load(last, map_location="cpu", weights_only=True)["global_step"]
+            except Exception:  # being written
+                step_at_kill = 0
+            if step_at_kill >= 8:
+                proc.send_signal(signal.SIGKILL)
+                break
+        time.sleep(0.05)
+    proc.wait()
+    assert not (killed / "done.yaml").exists(), "the run should have been killed mid-way"
+    resumed = subprocess.run([*common, f"hydra.run.dir={killed}", "ckpt_path=last"], cwd=REPO, env=env,
+                             capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 24
+    assert _final_val_loss(killed) == pytest.approx(_final_val_loss(whole), abs=1e-6)
+
+
+def test_a_finished_run_is_skipped_and_another_config_refused(tmp_path):
+    from angionav.errors import RunError
+
+    first = train(tmp_path, ["trainer.max_epochs=1"])
+    stamp = (tmp_path / "checkpoints" / "last.ckpt").stat().st_mtime_ns
+    again = train(tmp_path, ["trainer.max_epochs=1"])
+    assert again["val/loss"] == first["val/loss"] and (tmp_path / "checkpoints" / "last.ckpt").stat().st_mtime_ns == stamp
+    with pytest.raises(RunError, match=r"another config \(differs in optimizer.lr\)"):
+        train(tmp_path, ["trainer.max_epochs=1", "optimizer.lr=0.5"])
+    (tmp_path / "done.yaml").unlink()  # an unfinished run: resumed only on request
+    with pytest.raises(RunError, match="resume it with ckpt_path=last"):
+        train(tmp_path, ["trainer.max_epochs=1"])
+    hparams = list((tmp_path / "csv").glob("version_*/hparams.yaml"))
+    assert hparams and "config_hash" in hparams[0].read_text() and "optimizer" in hparams[0].read_text()

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import logging
+import random
 import shutil
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
@@ -32,6 +34,82 @@ def run_dir_of(cfg: DictConfig) -> Path:
     return Path(HydraConfig.get().runtime.output_dir)
 
 
+def _generator_state(gen: np.random.Generator) -> dict:
+    state = gen.bit_generator.state  # 128-bit ints: kept as text, so the checkpoint stays weights_only-loadable
+    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in state["state"].items()},
+            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+
+
+def _set_generator_state(gen: np.random.Generator, saved: dict) -> None:
+    gen.bit_generator.state = {**saved, "state": {k: int(v) for k, v in saved["state"].items()}}
+
+
+def _compose_of(trainer: L.Trainer):
+    """The training set's albumentations Compose (it draws from its own generators), or None."""
+    datasets = getattr(trainer.datamodule, "datasets", None) or {}
+    return getattr(datasets.get("train"), "transform", None)
+
+
+def _albumentations_generators(compose) -> list:
+    """Every (numpy Generator, random.Random) pair a Compose and its transforms draw from."""
+    if compose is None:
+        return []
+    nodes = [compose, *getattr(compose, "transforms", [])]
+    return [(n.random_generator, n.py_random) for n in nodes if hasattr(n, "random_generator")]
+
+
+class RNGState(L.Callback):
+    """Puts every random-number state of a run into its checkpoints and restores it on resume: torch (CPU and
+    CUDA), numpy's global state, Python's ``random`` and the albumentations generators of the training transform.
+
+    With them, a run resumed from a checkpoint taken at the end of an epoch draws the same sampler order,
+    augmentations and dropout as the uninterrupted run. (A checkpoint taken mid-epoch resumes with the next
+    epoch's state right, but the rest of the interrupted epoch is drawn anew: Lightning does not fast-forward a
+    plain DataLoader.) Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
+    """
+
+    def __init__(self) -> None:
+        self._pending: dict | None = None
+
+    def state_dict(self) -> dict:
+        trainer = getattr(self, "_trainer", None)
+        version, mt, gauss = random.getstate()[0], random.getstate()[1], random.getstate()[2]
+        np_state = np.random.get_state()
+        return {
+            "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            "numpy": {"key": torch.from_numpy(np_state[1].astype(np.int64)), "name": np_state[0],
+                      "pos": int(np_state[2]), "has_gauss": int(np_state[3]), "cached": float(np_state[4])},
+            "python": {"version": version, "state": list(mt), "gauss": gauss},
+            "albumentations": [{"numpy": _generator_state(g), "python": [random_state[0], list(random_state[1]),
+                                                                         random_state[2]]}
+                               for g, r in _albumentations_generators(_compose_of(trainer) if trainer else None)
+                               for random_state in [r.getstate()]],
+        }
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self._pending = state_dict
+
+    def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
+        self._trainer = trainer
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        """Restore after everything that seeds (seed_everything, module and data setup) has run."""
+        state, self._pending = self._pending, None
+        if not state:
+            return
+        torch.set_rng_state(state["torch"])
+        if state["cuda"] and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda"])
+        n = state["numpy"]
+        np.random.set_state((n["name"], n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"]))
+        p = state["python"]
+        random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
+        for (gen, py), saved in zip(_albumentations_generators(_compose_of(trainer)), state["albumentations"]):
+            _set_generator_state(gen, saved["numpy"])
+            py.setstate((saved["python"][0], tuple(saved["python"][1]), saved["python"][2]))
+
+
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
     checkpoints = run_dir / "checkpoints"
     periodic = bool(cfg.checkpoint_every_n_steps)
@@ -42,7 +120,7 @@ def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
     last = ModelCheckpoint(dirpath=checkpoints, every_n_train_steps=cfg.checkpoint_every_n_steps, save_top_k=0,
                            save_last=True, enable_version_counter=False) if periodic else None
     extra = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
-    return [c for c in (best, last, *extra) if c is not None]
+    return [c for c in (best, last, RNGState(), *extra) if c is not None]
 
 
 def build_logger(cfg: DictConfig, run_dir: Path):
