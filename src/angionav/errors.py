@@ -28,10 +28,6 @@ class RunError(AngionavError):
     holds non-finite or pickled non-weight data, or does not fit its config (raised by ``angionav.runs``)."""
 
 
-CheckpointError = RunError
-"""The former name of :class:`RunError`."""
-
-
 class NoVesselsError(AngionavError):
     """Segmentation found no vessel (or nothing a graph can be built from)."""
 

@@ -85,7 +85,7 @@ def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path] | Sequence[t
     """Every run's prediction on the same ``n_images`` images.
 
     Args:
-        run_dirs: segmentation run directories, globs or sweeps (``evaluation.runs.find_runs``), or what
+        run_dirs: segmentation run directories, globs or sweeps (``angionav.runs.find_runs``), or what
             :func:`load_segmentation_runs` returned for them.
         images: "split" (the first images of the first run's ``split``, as ``evaluate.py`` reads them) or
             "phantom" (phantom test seeds from ``phantom_first_seed``, rendered at the first run's input size).
