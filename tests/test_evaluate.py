@@ -99,16 +99,18 @@ def test_load_run_errors(sweep, tmp_path):
     no_ckpt = tmp_path / "no_ckpt"
     (no_ckpt / "checkpoints").mkdir(parents=True)
     shutil.copy(source / "config.yaml", no_ckpt / "config.yaml")
-    with pytest.raises(RunError, match="checkpoint not found"):
+    with pytest.raises(RunError, match="has no checkpoints/best.ckpt or checkpoints/last.ckpt"):
         load_run(no_ckpt)
-    with pytest.raises(RunError, match="no config.yaml or .hydra/config.yaml"):
-        load_run(tmp_path)
+    no_cfg = tmp_path / "no_cfg"
+    shutil.copytree(source / "checkpoints", no_cfg / "checkpoints")
+    with pytest.raises(RunError, match=r"no saved config \(config.yaml or .hydra/config.yaml\)"):
+        load_run(no_cfg)
     wider = tmp_path / "wider"
     shutil.copytree(source, wider, ignore=shutil.ignore_patterns(".hydra"))
     cfg = OmegaConf.load(wider / "config.yaml")
     cfg.model.base_width = 8  # the config no longer describes the saved weights
     OmegaConf.save(cfg, wider / "config.yaml")
-    with pytest.raises(RunError, match="cannot load .*best.ckpt"):
+    with pytest.raises(RunError, match="best.ckpt does not fit the model in its config"):
         load_run(wider)
 
 

@@ -206,3 +206,13 @@ def test_config_hash_tells_configs_apart_but_not_seeds():
     # the run folder carries the hash: two learning rates never share a folder, two seeds share the parent
     assert hyd_a.hydra.run.dir != hyd_b.hydra.run.dir
     assert hyd_a.hydra.run.dir.endswith(f"scarunet-{config_hash(a)}/seed0")
+
+
+def test_export_command_line(tmp_path, capsys):
+    from angionav.runs import main
+
+    run = darkness_run(tmp_path / "seg")
+    assert main(["export", str(run), str(tmp_path / "models" / "dark")]) == 0
+    assert open_run(tmp_path / "models" / "dark").state_dict()["bias"].item() == 20.0
+    assert main(["export", str(tmp_path / "nothing"), str(tmp_path / "x")]) == 2
+    assert capsys.readouterr().err.startswith("error: checkpoint not found")

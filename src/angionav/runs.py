@@ -505,3 +505,29 @@ def load_run(path: str | Path, checkpoint: str = "best", kind: str | None = None
     """(config, LightningModule with the trained weights) of a run folder or shipped model (``open_run``)."""
     run = open_run(path, kind=kind, checkpoint=checkpoint)
     return run.config, run.module()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m angionav.runs export RUN models/NAME [--checkpoint best] [--command "python train.py ..."]``."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m angionav.runs", description="Export a run as a shipped model.")
+    sub = parser.add_subparsers(dest="verb", required=True)
+    export = sub.add_parser("export", help="write model.pt (fp16), config.yaml and README.md from a run")
+    export.add_argument("run")
+    export.add_argument("out_dir")
+    export.add_argument("--checkpoint", default="best")
+    export.add_argument("--command", default=None)
+    args = parser.parse_args(argv)
+    try:
+        out = export_run(args.run, args.out_dir, checkpoint=args.checkpoint, command=args.command)
+    except RunError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {out / MODEL_FILE}, {out / 'config.yaml'}, {out / 'README.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
