@@ -5,8 +5,12 @@
 # to the cases file; "phantom:<seed>" and "arcade:<split>/<name>" images are built in):
 #   python plan.py cases=<file.jsonl>
 # Points are image pixels, x = column, y = row. Errors print one line to stderr and exit with status 2.
+# Every key is typed and range-checked against angionav.settings.PlanSchema: an unknown key (with or without
+# +) or a wrong value is a one-line error.
 defaults:
   - planner: gat_transitions  # conf/planner/: dijkstra | heuristic | gat | gat_transitions (name + options)
+  - graph: inherit            # conf/graph/: inherit (the reasoning run's settings) | default; graph.closing_radius=3
+  - paths: default            # conf/paths/: data roots
   - _self_
 
 image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
@@ -16,20 +20,21 @@ mask: null                  # optional vessel mask file (same size as the image)
 frame: null                 # frame of a multi-frame DICOM/TIFF; null picks the darkest (most contrast) frame
 spacing: null               # [s_row, s_col] mm per pixel; null reads the DICOM header (else lengths in pixels)
 cases: null                 # JSONL cases file: batch mode
-use_case_masks: false       # batch: plan on the cases' own masks instead of segmenting the images
-arcade_root: null           # where "arcade:" cases are read from (e.g. the ARCADE folder of the shared data)
+use_case_masks: true        # batch: a case's mask (its "mask" file, or a built-in image's ground truth) replaces
+                            # segmentation; false segments every image
+arcade_root: ${paths.arcade}  # where "arcade:" cases are read from
 out_dir: outputs/plan       # overlay PNGs and JSON records go here
 
 segmentation_run: runs/demo/segmentation   # run directory (or its .ckpt); null: every case brings a mask
 reasoning_run: runs/demo/reasoning         # GAT run directory (or .ckpt); needed by the gat planners
 patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
 device: cpu                 # cpu | cuda | auto
-threshold: null             # mask = prob >= threshold; null: the segmentation run's own
-input_size: null            # model grid side; null: the segmentation run's training size
+threshold: null             # in (0, 1): mask = prob >= threshold; null: the segmentation run's own
+input_size: null            # model grid side (a multiple of the model's divisor); null: the run's training size
 max_point_distance_px: 15.0 # source/target may lie at most this far from the vessel mask (image pixels);
                             # it replaces planner.options.snap_tolerance_px, which counts model-grid pixels
-uncertain_margin: 0.15      # flag a crossing whose probability is within this of 0.5
-graph: {}                   # build_vessel_graph options over the reasoning run's (closing_radius, min_spur_length, ...)
+uncertain_margin: 0.15      # in [0, 0.5]: flag a crossing whose probability is within this of 0.5
+max_image_pixels: 50000000  # largest width x height decoded (checked from the header first), image and mask
 
 hydra:
   run:

@@ -178,7 +178,7 @@ def test_cli_plans_a_route(tmp_path: Path, cross_files) -> None:
     image, mask = cross_files
     proc = _cli(*base(image, mask))
     assert proc.returncode == 0, proc.stderr
-    assert (image.parent / "out" / "img_route.json").is_file() and "px," in proc.stdout
+    assert (image.parent / "out" / "img_png_dijkstra.json").is_file() and "px," in proc.stdout
 
 
 def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files, capsys) -> None:
@@ -191,13 +191,13 @@ def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files
               "meta": {"phantom_config": {"size": 64}}}]
     cases = tmp_path / "cases.jsonl"
     cases.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
-    code, err = run_plan([f"cases={cases}", "use_case_masks=true", "segmentation_run=null", "planner=dijkstra",
+    code, err = run_plan([f"cases={cases}", "segmentation_run=null", "planner=dijkstra",
                           f"out_dir={tmp_path / 'batch'}"], capsys)
     assert code == 2 and "Traceback" not in err
     errors = err.strip().splitlines()
-    assert len(errors) == 2 and errors[0].startswith("error: case far: source [60, 60]")
-    assert errors[1].startswith("error: case ph: source [0, 0]")
-    record = json.loads((tmp_path / "batch" / "good.json").read_text())
+    assert len(errors) == 2 and errors[0].startswith("error: case far (line 2): source [60, 60]")
+    assert errors[1].startswith("error: case ph (line 3): source [0, 0]")
+    record = json.loads((tmp_path / "batch" / "good_dijkstra.json").read_text())
     assert record["source_xy"] == [6, 32] and len(record["route_xy"]) > 10
 
 

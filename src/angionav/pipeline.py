@@ -20,10 +20,13 @@ from scipy import ndimage
 from angionav.checkpoints import Segmenter
 from angionav.data.io import as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
+from angionav.data.io import MIN_SIDE
 from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.types import VesselGraph
 from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
+from angionav.settings import (DEFAULT_MAX_IMAGE_PIXELS, check_planner_options, check_point, check_range,
+                               check_spacing)
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
 
 if TYPE_CHECKING:
@@ -31,6 +34,36 @@ if TYPE_CHECKING:
 
 MIN_VESSEL_PIXELS = 20
 """Fewer mask pixels than this (model grid) count as "no vessels found"."""
+MAX_VESSEL_FRACTION = 0.35
+"""A vessel tree covers well under this share of an angiogram (ARCADE masks: 2-15 %); more is not a vessel tree."""
+MIN_TREE_SPAN = 0.25
+"""The largest connected vessel structure must span at least this share of the grid's longer side."""
+
+
+def check_vessel_like(mask: np.ndarray, source: str, how: str) -> None:
+    """Refuse a mask that is no vessel tree: speckle (pure noise through a segmenter) or a flood.
+
+    A coronary tree is one thin, connected structure that runs across much of the image. Two tests, both
+    on the model grid: the mask covers at most ``MAX_VESSEL_FRACTION`` of the image, and its largest
+    8-connected component spans (bounding box) at least ``MIN_TREE_SPAN`` of the longer side.
+
+    Raises:
+        NoVesselsError: with the measured coverage or span.
+    """
+    fraction = float(mask.mean())
+    if fraction > MAX_VESSEL_FRACTION:
+        raise NoVesselsError(f"the {how} of {source} marks {fraction:.0%} of the image as vessel (a vessel tree "
+                             f"covers under {MAX_VESSEL_FRACTION:.0%}): not an angiogram, or pure noise")
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return
+    sizes = np.bincount(labels.ravel())[1:]
+    sl = ndimage.find_objects(labels)[int(np.argmax(sizes))]
+    span = max(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) / max(mask.shape)
+    if span < MIN_TREE_SPAN:
+        raise NoVesselsError(f"no vessel tree found in {source}: the {how}'s largest connected structure spans "
+                             f"{span:.0%} of the image (at least {MIN_TREE_SPAN:.0%} expected; {n} fragments): "
+                             "pure noise or not an angiogram")
 
 
 @dataclass
@@ -162,7 +195,7 @@ class Pipeline:
     def __init__(self, segmenter: Segmenter | None, graph_cfg: dict | None = None, reasoner: Reasoner | None = None,
                  planner: str = "gat_transitions", max_point_distance_px: float = 15.0,
                  uncertain_margin: float = 0.15, planner_options: dict | None = None,
-                 input_size: int | None = None) -> None:
+                 input_size: int | None = None, max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS) -> None:
         if planner not in PLANNERS:
             raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
         if planner.startswith("gat") and reasoner is None:
@@ -176,10 +209,22 @@ class Pipeline:
         except ValueError as exc:
             raise ConfigError(f"graph: {exc}") from None
         self._build_kwargs = build_kwargs(self.graph_cfg)
-        self.max_point_distance_px, self.uncertain_margin = float(max_point_distance_px), float(uncertain_margin)
+        self.max_point_distance_px = check_range(max_point_distance_px, "max_point_distance_px", 0.0, low_open=True)
+        self.uncertain_margin = check_range(uncertain_margin, "uncertain_margin", 0.0, 0.5)
         self.planner_options = dict(planner_options or {})
         self.planner_options.pop("snap_tolerance_px", None)  # set from max_point_distance_px (image pixels)
+        check_planner_options(planner, self.planner_options)
         self.input_size = input_size if input_size is not None else (segmenter.input_size if segmenter else None)
+        multiple = segmenter.size_multiple if segmenter else 1
+        if self.input_size is not None:
+            side = max(MIN_SIDE, multiple)
+            if isinstance(self.input_size, bool) or not isinstance(self.input_size, int) or self.input_size < side \
+                    or self.input_size % multiple:
+                raise ConfigError(f"input_size must be a whole number of pixels >= {side} and a multiple of {multiple} "
+                                  f"(the segmentation model's size divisor), got {self.input_size!r}")
+        if isinstance(max_image_pixels, bool) or not isinstance(max_image_pixels, int) or max_image_pixels < 1:
+            raise ConfigError(f"max_image_pixels must be a positive whole number, got {max_image_pixels!r}")
+        self.max_image_pixels = max_image_pixels
 
     @classmethod
     def from_config(cls, cfg) -> Pipeline:
@@ -192,28 +237,33 @@ class Pipeline:
             from angionav.checkpoints import Reasoner
 
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
-        graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
+        given = {k: v for k, v in dict(cfg.get("graph") or {}).items() if v is not None}  # null: the run's value
+        graph_cfg = {**(rsn.graph_cfg if rsn else {}), **given}
         return cls(seg, graph_cfg, rsn, str(cfg.planner.name), cfg.max_point_distance_px, cfg.uncertain_margin,
-                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"))
+                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"),
+                   int(cfg.get("max_image_pixels") or DEFAULT_MAX_IMAGE_PIXELS))
 
-    def _check_point(self, name: str, xy, image_shape: tuple[int, int], far: np.ndarray, resize: Resize):
-        try:
-            x, y = (float(v) for v in xy)
-        except (TypeError, ValueError):
-            raise PointError(f"{name} must be [x, y] in image pixels, got {xy!r}") from None
+    def _check_point(self, name: str, xy, image_shape: tuple[int, int], mask_image: np.ndarray):
+        """(row, col) of an [x, y] point inside the image and within ``max_point_distance_px`` of the mask.
+
+        The distance is measured on the image's own pixels (the mask as given or resized back), not on the
+        model grid, so the number in the message is the one the user can check on the image.
+        """
+        x, y = check_point(xy, name)
         h, w = image_shape
         if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
             raise PointError(f"{name} [{x:g}, {y:g}] is outside the {w}x{h} image")
-        r, c = np.clip(np.round(resize.rc_to_model((y, x))).astype(int), 0, np.array(far.shape) - 1)
-        if far[r, c] > self.max_point_distance_px:
-            raise PointError(f"{name} [{x:g}, {y:g}] is {far[r, c]:.1f} px from the nearest vessel (limit "
+        rr, cc = np.nonzero(mask_image)
+        dist = float(np.sqrt(((rr - y) ** 2 + (cc - x) ** 2).min())) if rr.size else float("inf")
+        if dist > self.max_point_distance_px:
+            raise PointError(f"{name} [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel (limit "
                              f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel")
         return (y, x)
 
     def _segment(self, img_model: np.ndarray, mask, shape: tuple[int, int], resize: Resize):
         """(mask on the image grid, mask on the model grid), from the given mask or from the segmenter."""
         if mask is not None:
-            mask_image = load_mask(mask, shape)
+            mask_image = load_mask(mask, shape, self.max_image_pixels)
             return mask_image, resize.mask_to_model(mask_image)
         if self.segmenter is None:
             raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
@@ -236,9 +286,13 @@ class Pipeline:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
         t = {"start": time.perf_counter()}
-        loaded = as_loaded(image, frame)
+        check_point(source_xy, "source"), check_point(target_xy, "target")
+        spacing = check_spacing(spacing)
+        if frame is not None and (isinstance(frame, bool) or not isinstance(frame, (int, np.integer))):
+            raise ConfigError(f"frame must be a whole number (or null for the darkest frame), got {frame!r}")
+        loaded = as_loaded(image, frame, self.max_image_pixels)
         img, source = loaded.image, loaded.path
-        spacing, how = (tuple(spacing), "given") if spacing is not None else (loaded.spacing, loaded.spacing_source)
+        spacing, how = (spacing, "given") if spacing is not None else (loaded.spacing, loaded.spacing_source)
         multiple = self.segmenter.size_multiple if self.segmenter else 1
         resize = plan_resize(img.shape, self.input_size, multiple)
         img_model = resize.image_to_model(img)
@@ -248,10 +302,10 @@ class Pipeline:
         if mask_model.sum() < MIN_VESSEL_PIXELS:
             raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
                                  "check that it is an angiogram with contrast-filled vessels")
+        check_vessel_like(mask_model, source, "given mask" if mask is not None else "segmentation")
         f = resize.factor
-        far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
-        src_rc = self._check_point("source", source_xy, img.shape, far, resize)
-        tgt_rc = self._check_point("target", target_xy, img.shape, far, resize)
+        src_rc = self._check_point("source", source_xy, img.shape, mask_image)
+        tgt_rc = self._check_point("target", target_xy, img.shape, mask_image)
         # Lengths are reported in mm (or image pixels); the graph's own units follow the model's training.
         spacing_model = resize.spacing_to_model(spacing)
         graph_spacing = spacing_model if self.graph_cfg["spacing"] == "sample" else (1.0, 1.0)
@@ -293,14 +347,31 @@ class Pipeline:
                               timings=timings)
 
 
+def safe_stem(name: str, max_length: int = 120) -> str:
+    """A file-name stem from any text: letters, digits, ``-``, ``_`` and ``.`` are kept, every other
+    character (``/``, ``\\``, ``:``, spaces, ...) becomes ``_``; leading dots go (no ``..`` or hidden files).
+
+    ``"../../etc/passwd"`` -> ``"etc_passwd"``; ``"/abs/x"`` -> ``"abs_x"``; ``""`` -> ``"case"``.
+    """
+    import re
+
+    stem = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._") or "case"
+    stem = re.sub(r"\.{2,}", ".", stem)
+    return stem[:max_length]
+
+
 def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route",
                   reference_rc: np.ndarray | None = None) -> tuple[Path, Path]:
     """Write ``<stem>.png`` (overlay) and ``<stem>.json`` (route record) under ``out_dir``; returns both paths.
 
+    ``stem`` passes through :func:`safe_stem`, so nothing is written outside ``out_dir``.
     ``reference_rc``: an optional (K, 2) (row, col) true route to draw as dots (phantom cases know it).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    stem = safe_stem(stem)
+    if (out / stem).resolve().parent != out.resolve():  # safe_stem leaves no separator; belt and braces
+        raise ConfigError(f"output name {stem!r} would leave out_dir {out}")
     g, rs = result.graph, result.resize
     markers = [DecisionMarker(c.rc, f"{c.kind[0].upper()}: {c.decision}"
                               + ("" if c.probability is None else f" p={c.probability:.2f}") + (" !" if c.unlikely else ""),

@@ -21,6 +21,8 @@ from angionav.errors import InputImageError, one_line
 
 MIN_SIDE = 16
 """Smallest accepted image side in pixels: below it no vessel graph can be built."""
+DEFAULT_MAX_PIXELS = 50_000_000
+"""Largest decoded image (width x height) accepted unless the caller says otherwise (about 7000 x 7000)."""
 _CHANNEL_TOLERANCE = 0.02
 """Channels differing by at most this (fraction of full range) count as identical (JPEG chroma noise)."""
 _MAGIC = {b"\x89PNG\r\n\x1a\n": "PNG", b"\xff\xd8\xff": "JPEG", b"II*\x00": "TIFF", b"MM\x00*": "TIFF"}
@@ -76,22 +78,33 @@ def sniff_format(path: str | Path) -> str:
     raise InputImageError(f"not a supported image (PNG, JPEG, TIFF or DICOM): {p}")
 
 
-def load_image(path: str | Path, frame: int | None = None) -> LoadedImage:
-    """Read an angiogram file as an (H, W) float32 image in [0, 1].
+def load_image(path: str | Path, frame: int | None = None, max_pixels: int | None = None) -> LoadedImage:
+    """Read an angiogram file as an (H, W) float32 image in [0, 1]: the one reader of PNG/JPEG/TIFF/DICOM.
 
     Args:
-        path: PNG, JPEG, TIFF (8/16 bit, multi-page allowed) or DICOM file.
+        path: PNG, JPEG, TIFF (8/16 bit, multi-page allowed; tifffile reads what Pillow cannot) or DICOM file.
         frame: frame (page) index for multi-frame files; None picks the darkest frame, the one with
             most contrast agent in an XA cine run. Ignored for single-frame files unless it is not 0/None.
+            DICOM frames are decoded one at a time (pydicom's pixel API, so installed decoder plugins apply).
+        max_pixels: largest width x height accepted, checked from the header before the pixels are decoded
+            (None: ``DEFAULT_MAX_PIXELS``).
     Raises:
         InputImageError: for any problem with the file, with a one-line message.
     """
+    limit = DEFAULT_MAX_PIXELS if max_pixels is None else int(max_pixels)
     fmt = sniff_format(path)
-    loaded = _load_dicom(path, frame) if fmt == "DICOM" else _load_raster(path, fmt, frame)
+    loaded = _load_dicom(path, frame, limit) if fmt == "DICOM" else _load_raster(path, fmt, frame, limit)
     h, w = loaded.image.shape
     if min(h, w) < MIN_SIDE:
         raise InputImageError(f"image is {w}x{h} pixels (width x height); at least {MIN_SIDE}x{MIN_SIDE} is needed: {path}")
     return loaded
+
+
+def check_size(width: int, height: int, limit: int, path: str | Path) -> None:
+    """Refuse an image whose decoded size ``width x height`` exceeds ``limit`` pixels, before decoding it."""
+    if int(width) * int(height) > limit:
+        raise InputImageError(f"image is {width}x{height} pixels ({int(width) * int(height) / 1e6:.0f} MP), more than "
+                              f"the limit of {limit / 1e6:g} MP (max_image_pixels): {path}")
 
 
 def to_greyscale(array: np.ndarray, name: str = "image") -> np.ndarray:
@@ -148,37 +161,72 @@ def _stretch(values: np.ndarray) -> np.ndarray:
     return np.zeros(values.shape, np.float32) if hi <= lo else ((values - lo) / (hi - lo)).astype(np.float32)
 
 
-def _pick_frame(frames: list[np.ndarray] | np.ndarray, frame: int | None, path: str | Path) -> int:
-    n = len(frames)
+def _frame_index(n: int, frame: int | None, path: str | Path) -> int | None:
+    """The checked frame index of an ``n``-frame file; None when the darkest frame is to be found."""
     if frame is None:
-        return int(np.argmin([float(np.mean(f)) for f in frames])) if n > 1 else 0
+        return None if n > 1 else 0
     if not -n <= frame < n:
         raise InputImageError(f"frame {frame} is out of range: the file has {n} frame(s) (0..{n - 1}): {path}")
     return frame % n
 
 
-def _load_raster(path: str | Path, fmt: str, frame: int | None) -> LoadedImage:
+def _load_raster(path: str | Path, fmt: str, frame: int | None, limit: int = DEFAULT_MAX_PIXELS) -> LoadedImage:
     from PIL import Image, UnidentifiedImageError
 
+    pillow_limit = Image.MAX_IMAGE_PIXELS
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
+            # Our own limit, checked from the header before decoding, replaces Pillow's (one message for both).
+            Image.MAX_IMAGE_PIXELS = None
             with Image.open(path) as img:
+                Image.MAX_IMAGE_PIXELS = pillow_limit
+                check_size(*img.size, limit, path)
                 n_frames = int(getattr(img, "n_frames", 1))
-                if n_frames > 1 and frame is None:
-                    pages = [_page(img, i) for i in range(n_frames)]
-                    index = _pick_frame(pages, None, path)
-                    array = pages[index]
-                else:
-                    index = _pick_frame([None] * n_frames, frame, path)
-                    array = _page(img, index)
+                index = _frame_index(n_frames, frame, path)
+                if index is None:  # the darkest page, decoding one page at a time
+                    means = [float(np.mean(_page(img, i))) for i in range(n_frames)]
+                    index = int(np.argmin(means))
+                array = _page(img, index)
+    except Image.DecompressionBombError as exc:
+        raise InputImageError(f"image is too large to decode safely ({one_line(exc)}): {path}") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError) as exc:
-        raise InputImageError(f"could not decode {fmt} file (truncated or corrupt: {one_line(exc)}): {path}") from None
+        if fmt != "TIFF":
+            raise InputImageError(f"could not decode {fmt} file (truncated or corrupt: {one_line(exc)}): {path}") \
+                from None
+        array, index, n_frames = _tiff_page(path, frame, limit, exc)
+    finally:
+        Image.MAX_IMAGE_PIXELS = pillow_limit
     grey = to_greyscale(array, name=f"{fmt} image {Path(path).name}")
     bits = 8 if grey.dtype == np.uint8 or grey.dtype == np.bool_ else 16 if grey.dtype.itemsize == 2 else 32
     if grey.dtype == np.bool_:
         grey = grey.astype(np.uint8) * 255
-    return LoadedImage(normalise_intensity(grey, bits), None, "none", str(path), fmt, bits, index, n_frames)
+    try:
+        image = normalise_intensity(grey, bits)
+    except InputImageError as err:
+        raise InputImageError(f"{err}: {path}") from None
+    return LoadedImage(image, None, "none", str(path), fmt, bits, index, n_frames)
+
+
+def _tiff_page(path: str | Path, frame: int | None, limit: int, pil_error: BaseException):
+    """(array, index, pages) of a TIFF that Pillow cannot open (float, many samples, other codecs): tifffile."""
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tif:
+            pages = tif.pages
+            n = len(pages)
+            for p in pages:
+                check_size(p.imagewidth, p.imagelength, limit, path)
+            index = _frame_index(n, frame, path)
+            if index is None:
+                index = int(np.argmin([float(np.mean(pages[i].asarray())) for i in range(n)]))
+            return np.asarray(pages[index].asarray()), index, n
+    except InputImageError:
+        raise
+    except Exception as exc:  # tifffile raises many types for a damaged file
+        raise InputImageError(f"could not decode TIFF file (truncated or corrupt: {one_line(pil_error)}; "
+                              f"tifffile: {one_line(exc)}): {path}") from None
 
 
 def _page(img, index: int) -> np.ndarray:
@@ -223,9 +271,9 @@ def dicom_spacing(ds) -> tuple[tuple[float, float] | None, str]:
     return None, "none"
 
 
-def _load_dicom(path: str | Path, frame: int | None) -> LoadedImage:
+def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PIXELS) -> LoadedImage:
     import pydicom
-    from pydicom.pixels import apply_modality_lut, apply_voi_lut
+    from pydicom.pixels import apply_modality_lut, apply_voi_lut, iter_pixels, pixel_array
 
     try:
         ds = pydicom.dcmread(path, force=True)
@@ -234,17 +282,22 @@ def _load_dicom(path: str | Path, frame: int | None) -> LoadedImage:
     if "PixelData" not in ds:
         raise InputImageError(f"DICOM file has no pixel data (not an image object): {path}")
     try:
-        pixels = ds.pixel_array
+        rows, cols = int(ds.Rows), int(ds.Columns)
+        n_frames = int(getattr(ds, "NumberOfFrames", 1) or 1)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise InputImageError(f"DICOM header lacks a usable Rows/Columns/NumberOfFrames ({one_line(exc)}): {path}") \
+            from None
+    check_size(cols, rows, limit, path)
+    index = _frame_index(n_frames, frame, path)
+    try:  # one frame decoded at a time (pydicom.pixels runs the installed decoder plugins)
+        if index is None:
+            means = [float(np.mean(f)) for f in iter_pixels(ds)]
+            index = int(np.argmin(means))
+        pixels = pixel_array(ds, index=index) if n_frames > 1 else pixel_array(ds)
     except Exception as exc:
         raise InputImageError(f"could not decode DICOM pixel data (truncated, or an unsupported compression: "
                               f"{one_line(exc)}): {path}") from None
-    n_frames = int(getattr(ds, "NumberOfFrames", 1) or 1)
     samples = int(getattr(ds, "SamplesPerPixel", 1) or 1)
-    if n_frames > 1:
-        index = _pick_frame(pixels, frame, path)
-        pixels = pixels[index]
-    else:
-        index = _pick_frame([pixels], frame, path)
     grey = to_greyscale(pixels, name=f"DICOM image {Path(path).name}") if samples > 1 or pixels.ndim != 2 else pixels
     windowed = "WindowCenter" in ds or "VOILUTSequence" in ds
     try:
@@ -265,23 +318,29 @@ def _load_dicom(path: str | Path, frame: int | None) -> LoadedImage:
 
 
 
-def as_loaded(image: str | Path | np.ndarray, frame: int | None = None) -> LoadedImage:
+def as_loaded(image: str | Path | np.ndarray, frame: int | None = None, max_pixels: int | None = None) -> LoadedImage:
     """A file path (see :func:`load_image`) or an (H, W) float array in [0, 1] as a LoadedImage."""
     if isinstance(image, (str, Path)):
-        return load_image(image, frame)
+        return load_image(image, frame, max_pixels)
     arr = np.asarray(image)
     if arr.ndim != 2:
         raise InputImageError(f"image array must be (H, W) greyscale, got shape {arr.shape}")
     return LoadedImage(arr.astype(np.float32), None, "none", "array", "array", 32)
 
 
-def load_mask(mask: str | Path | np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+def load_mask(mask: str | Path | np.ndarray, shape: tuple[int, int], max_pixels: int | None = None) -> np.ndarray:
     """A vessel mask file (any format :func:`load_image` reads; vessel = value >= 0.5) or array as (H, W) bool.
 
     Raises:
-        InputImageError: unreadable, or not of ``shape`` (H, W), the image's size.
+        InputImageError: unreadable, too large, or not of ``shape`` (H, W), the image's size.
     """
-    m = load_image(mask).image >= 0.5 if isinstance(mask, (str, Path)) else np.asarray(mask).astype(bool)
+    if isinstance(mask, (str, Path)):
+        try:
+            m = load_image(mask, max_pixels=max_pixels).image >= 0.5
+        except InputImageError as err:
+            raise InputImageError(f"mask: {err}") from None
+    else:
+        m = np.asarray(mask).astype(bool)
     if m.shape != tuple(shape):
         raise InputImageError(f"mask is {m.shape[1]}x{m.shape[0]} pixels but the image is {shape[1]}x{shape[0]}")
     return m

@@ -18,6 +18,7 @@ An *apparent-crossing case* is one with at least one crossing with ``on_route`` 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,9 +67,12 @@ def _xy(rc) -> list[float]:
     return [round(float(rc[1]), 2), round(float(rc[0]), 2)]
 
 
-def _rc(xy) -> tuple[float, float]:
-    if len(xy) != 2:
-        raise ValueError(f"a point must be [x, y], got {xy}")
+def _rc(xy, name: str = "point") -> tuple[float, float]:
+    """[x, y] -> (row, col); exactly two finite numbers ("45", 12 and [1, "a"] are errors)."""
+    ok = isinstance(xy, (list, tuple)) and len(xy) == 2 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in xy)
+    if not ok:
+        raise ValueError(f"{name} must be [x, y] with two finite numbers, got {json.dumps(xy)}")
     return float(xy[1]), float(xy[0])
 
 
@@ -97,21 +101,35 @@ def case_to_json(case: Case) -> dict:
 
 
 def case_from_json(obj: dict, where: str = "case") -> Case:
-    """Parse one JSON object; raises ValueError naming ``where`` and the missing key."""
+    """Parse one JSON object; raises ValueError naming ``where`` and the missing key or bad value."""
+    if not isinstance(obj, dict):
+        raise ValueError(f"{where}: a case must be a JSON object {{...}}, got {type(obj).__name__}")
     for key in ("image", "source", "target"):
         if key not in obj:
             raise ValueError(f"{where}: missing required key '{key}'")
+    for key in ("image", "mask", "labels", "id"):
+        if obj.get(key) is not None and not isinstance(obj[key], (str, int)):
+            raise ValueError(f"{where}: '{key}' must be a string, got {json.dumps(obj[key])}")
+    try:
+        src, tgt = _rc(obj["source"], "source"), _rc(obj["target"], "target")
+        spacing = obj.get("spacing")
+        if spacing is not None:
+            spacing = _rc(spacing, "spacing")[::-1]
+            if min(spacing) <= 0:
+                raise ValueError(f"spacing must be > 0 mm per pixel, got {list(spacing)}")
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
     route = obj.get("true_route")
     return Case(
-        id=str(obj.get("id", where)), image=str(obj["image"]), source_rc=_rc(obj["source"]),
-        target_rc=_rc(obj["target"]), mask=obj.get("mask"), labels=obj.get("labels"),
+        id=str(obj.get("id", where)), image=str(obj["image"]), source_rc=src,
+        target_rc=tgt, mask=obj.get("mask"), labels=obj.get("labels"),
         true_route_rc=None if route is None else np.array([_rc(p) for p in route], dtype=np.float64).reshape(-1, 2),
         crossings=[CaseCrossing(rc=_rc(c["xy"]), radius_px=float(c.get("radius_px", 8.0)),
                                 vessels=tuple(int(v) for v in c["vessels"]), on_route=bool(c.get("on_route", False)))
                    for c in obj.get("crossings", [])],
         route_labels=[int(v) for v in obj.get("route_labels", [])],
         related=[(int(a), int(b)) for a, b in obj.get("related", [])],
-        spacing=None if obj.get("spacing") is None else tuple(float(s) for s in obj["spacing"]),
+        spacing=spacing,
         dataset=str(obj.get("dataset", "user")), meta=dict(obj.get("meta", {})))
 
 
@@ -123,6 +141,35 @@ def write_cases(path: str | Path, cases: list[Case]) -> Path:
         for case in cases:
             fh.write(json.dumps(case_to_json(case), separators=(",", ":")) + "\n")
     return path
+
+
+def parse_case_lines(path: str | Path) -> list[tuple[int, Case | str]]:
+    """Every non-blank line of a JSON Lines case file as (line number, Case) or (line number, error message).
+
+    A bad line (not JSON, not an object, a missing key, a point that is not two finite numbers) does not stop
+    the others; a case without ``id`` is called ``line<N>``.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read cases file {path}: {exc}") from None
+    out: list[tuple[int, Case | str]] = []
+    for n, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line)
+        except json.JSONDecodeError as err:
+            out.append((n, f"{path.name} line {n}: not valid JSON ({err.msg})"))
+            continue
+        try:
+            if isinstance(obj, dict) and "id" not in obj:
+                obj = {**obj, "id": f"line{n}"}
+            out.append((n, case_from_json(obj, where=f"{path.name} line {n}")))
+        except (ValueError, TypeError, KeyError) as exc:
+            out.append((n, str(exc)))
+    return out
 
 
 def read_cases(path: str | Path) -> list[Case]:
