@@ -13,6 +13,7 @@ def main(cfg: DictConfig) -> float | None:
     from angionav.train import run
 
     try:
+        __import__("angionav.settings").settings.check_ablations(cfg)  # model=unet ablation=no_simam: one line
         metrics = run(cfg)
     except AngionavError as err:  # a user's mistake (missing data, bad path): one line, no traceback
         print(f"error: {err}", file=sys.stderr)

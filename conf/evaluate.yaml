@@ -4,6 +4,11 @@
 #   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
 #   python evaluate.py table=table3 table3.reasoning_run=RUN table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
 # Writes <out_dir>/<name or table>.csv and .tex (booktabs).
+defaults:
+  - paths: default         # data roots (conf/paths/)
+  - graph: inherit         # graph options over each reasoning run's own (null: the run's value)
+  - _self_
+
 runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
 table: table1              # table1 | table2 | sweep | table3
 name: null                 # output file stem; null: the table name
@@ -27,7 +32,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.plan
   reasoning_run: null      # trained GAT run directory (the gat planners)
   segmentation_run: null   # trained segmentation run directory (masks=predicted), or one per dataset:
                            # 'table3.segmentation_run={phantom: RUN, arcade: RUN}'
-  arcade_root: ../shared/data/arcade
+  arcade_root: ${paths.arcade}
   max_cases: null          # only the first N cases of each file
 
 hydra:

@@ -2,9 +2,14 @@
 #   python figures.py                                   # every bundle below, into experiments/figure_data/
 #   python figures.py segmentation.runs='runs/table2_cpu/*/*' routes.enabled=false
 # Bundles hold image pixels (ARCADE may not be redistributed): experiments/figure_data/ is not committed.
+defaults:
+  - paths: default         # data roots (conf/paths/)
+  - graph: default         # graph construction of the graphs bundle (conf/graph/): graph.closing_radius=3
+  - _self_
+
 out_dir: experiments/figure_data
 device: cpu
-arcade_root: ../shared/data/arcade
+arcade_root: ${paths.arcade}
 segmentation:              # qualitative segmentation comparison
   enabled: true
   runs: runs/table1_cpu/*/seed0    # run dirs, globs or sweeps: one prediction column per run
@@ -19,7 +24,11 @@ graphs:                    # ground-truth-mask vessel graphs with bifurcations v
   n_images: 3
   scan_images: 40          # keep the n_images of the first 40 with the most crossing nodes (null: the first n_images)
   phantom_size: 512
-  graph_kwargs: {}         # arguments of angionav.graph.build_vessel_graph
+  graph_kwargs:            # arguments of angionav.graph.build_vessel_graph, from the graph group
+    closing_radius: ${graph.closing_radius}
+    closing_shape: ${graph.closing_shape}
+    min_spur_length: ${graph.min_spur_length}
+    cluster_max_length: ${graph.cluster_max_length}
 routes:                    # the paper's Fig. 3(a): planners side by side on apparent-crossing cases
   enabled: true
   cases:

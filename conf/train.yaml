@@ -1,6 +1,8 @@
 # Training entry config: python train.py [group=choice ...] [key=value ...]
 defaults:
   - _self_                 # first, so that experiment/ and hparams_search/ override the values below
+  - paths: default         # data roots (conf/paths/)
+  - graph: default         # graph construction (conf/graph/), used by task=graph: graph.closing_radius=3
   - scale: cpu
   - data: phantom
   - model: scarunet

@@ -3,7 +3,7 @@ defaults:
   - /augment@augment: paper
 _target_: angionav.data.datamodule.SegmentationDataModule
 source: arcade
-root: ../shared/data/arcade
+root: ${paths.arcade}
 image_size: ${scale.image_size}
 batch_size: ${scale.batch_size}
 num_workers: 0

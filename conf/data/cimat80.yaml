@@ -3,7 +3,7 @@ defaults:
   - /augment@augment: paper
 _target_: angionav.data.datamodule.SegmentationDataModule
 source: cimat80
-root: ../shared/data/cimat_angios80
+root: ${paths.cimat80}
 image_size: ${scale.image_size}
 batch_size: ${scale.batch_size}
 num_workers: 0

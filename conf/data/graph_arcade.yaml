@@ -1,10 +1,10 @@
 # Labelled vessel graphs of ARCADE ground-truth masks (labels from the SYNTAX segments), cached
 _target_: angionav.reasoning.datamodule.GraphDataModule
 source: arcade
-cache_root: data/cache
-data_root: ../shared/data/arcade
+cache_root: ${paths.cache}
+data_root: ${paths.arcade}
 num_samples: {train: null, val: null}
-graph: {}
+graph: ${graph}            # the graph group (conf/graph/)
 patch_encoder: resnet18
 patch_weights: null
 features: ${features}

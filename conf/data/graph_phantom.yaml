@@ -2,11 +2,11 @@
 # cases use 100000.., never trained on)
 _target_: angionav.reasoning.datamodule.GraphDataModule
 source: phantom
-cache_root: data/cache
+cache_root: ${paths.cache}
 data_root: null
 num_samples: {train: 64, val: 16}
 seed: 0
-graph: {}                  # graph.dataset.DEFAULT_GRAPH_CFG keys (closing_radius, min_spur_length, ...)
+graph: ${graph}            # the graph group (conf/graph/): graph.closing_radius=3
 patch_encoder: resnet18    # resnet18 | none (features=no_patches skips the embedding)
 patch_weights: null        # local torchvision resnet18 state dict; null: random init (warned)
 features: ${features}

@@ -1,6 +1,7 @@
 # Built-in synthetic DSA phantom (angionav.data.phantom): disjoint seed ranges per split
 defaults:
   - /augment@augment: paper
+  - /schema/phantom@phantom
 _target_: angionav.data.datamodule.SegmentationDataModule
 source: phantom
 root: null
@@ -10,25 +11,5 @@ num_workers: 0
 train_repeats: 1
 seed: ${seed}               # augmentation seed (albumentations has its own generator)
 num_samples: {train: 64, val: 16, test: 16}
-phantom:                   # PhantomConfig fields (angionav.data.phantom.config); size comes from image_size
-  detector_size_mm: 170.0
-  source_detector_mm: 1100.0
-  source_isocentre_mm: 750.0
-  primary_angle_deg: [-40.0, 55.0]
-  secondary_angle_deg: [-35.0, 35.0]
-  standard_views: true
-  view_jitter_deg: 10.0
-  pan_fraction: 0.08
-  trees: [left, right]
-  tree_probabilities: [0.65, 0.35]
-  length_scale: 1.0
-  tortuosity: 1.0
-  difficulty: 0.5          # 0 easy .. 1 hard
-  contrast_per_mm: null
-  noise_poisson: null
-  noise_gaussian: null
-  blur_sigma_px: null
-  background_texture: null
-  vignetting: 0.25
-  catheter: true
-  border_px: 6
+# phantom: angionav.data.phantom.config.PhantomConfig's defaults (schema/phantom, registered by angionav.settings);
+# override any field: data.phantom.difficulty=0.8. size comes from image_size.

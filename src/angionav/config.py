@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig, OmegaConf
 
+import angionav.settings  # noqa: F401  (Hydra ConfigStore: structured configs that conf/ builds on)
+
 
 def run_name(model_name: str, ablations: DictConfig | dict | None) -> str:
     """``scarunet`` + ``{"simam": False, "se": False}`` -> ``scarunet-no_se-no_simam``."""

@@ -31,6 +31,7 @@ from angionav.data.datamodule import PHANTOM_SEED_OFFSETS, SegmentationDataModul
 from angionav.data.phantom import PhantomSegmentationDataset, generate_phantom
 from angionav.data.transforms import build_augmentation
 from angionav.errors import AngionavError
+from angionav.data.phantom.config import PHANTOM_SEED_START
 
 SIZE = 128
 """Phantom and model-grid side in pixels: small enough to train on 2 CPU cores in minutes."""
@@ -46,7 +47,7 @@ REASONING = ["task=graph", f"++data.phantom.size={SIZE}", "++data.phantom.diffic
              "trainer.enable_progress_bar=false"]
 """Compact training settings (Hydra overrides of conf/train.yaml). The GAT uses geometry features only:
 without local ResNet-18 weights the patch encoder would be random (see graph.patches)."""
-TEST_SEED = 100_000
+TEST_SEED = PHANTOM_SEED_START["test"]
 """Demo cases come from the phantom's test seed range (training uses 0.., validation 50000..)."""
 
 

@@ -243,6 +243,9 @@ ABLATION_PARAMS = {"coordatt": "use_coordatt", "simam": "use_simam", "se": "use_
                    "aux": "aux", "hybrid_loss": None}
 """Ablation (``ablations:`` key set by ``conf/ablation/*``) -> the model constructor argument it switches off
 (None: a loss setting that applies to every segmentation model)."""
+ABLATION_FILES = {"coordatt": "no_coordatt", "simam": "no_simam", "se": "no_se", "aspp": "no_aspp", "aux": "no_aux",
+                  "hybrid_loss": "dice_only"}
+"""Ablation key -> its ``conf/ablation/`` choice (what the user types after ``ablation=``)."""
 
 
 def check_ablations(cfg: Any) -> None:
@@ -261,9 +264,10 @@ def check_ablations(cfg: Any) -> None:
     for name in sorted(ablations):
         param = ABLATION_PARAMS.get(name, name)
         if param is not None and (params is None or param not in params):
-            offered = ", ".join(f"no_{a}" for a in supported) or "none"
-            raise ConfigError(f"ablation no_{name} does not apply to model {cfg.get('model_name', target)} "
-                              f"(it has no '{param}' argument); its ablations: {offered}")
+            offered = ", ".join(ABLATION_FILES.get(a, f"no_{a}") for a in supported) or "none"
+            raise ConfigError(f"ablation={ABLATION_FILES.get(name, f'no_{name}')} does not apply to "
+                              f"model={cfg.get('model_name', target)} (it has no '{param}' argument); "
+                              f"its ablations: {offered}")
 
 
 def _constructor_params(target: str) -> set[str] | None:
@@ -276,3 +280,23 @@ def _constructor_params(target: str) -> set[str] | None:
     except (ImportError, AttributeError, ValueError, TypeError):
         return None
 
+
+
+def register_configs() -> None:
+    """Hydra ConfigStore entries: ``schema/phantom`` (``PhantomConfig``'s defaults, the base of
+    ``conf/data/phantom.yaml``'s ``phantom:``, so the defaults are written once, in the dataclass) and the
+    plan and graph schemas. Runs on import of :mod:`angionav.config`, which every entry point imports."""
+    from dataclasses import asdict
+
+    from hydra.core.config_store import ConfigStore
+
+    from angionav.data.phantom.config import PhantomConfig
+
+    phantom = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(PhantomConfig()).items() if k != "size"}
+    cs = ConfigStore.instance()
+    cs.store(group="schema", name="phantom", node=phantom)
+    cs.store(group="schema", name="plan", node=PlanSchema)
+    cs.store(group="schema", name="graph", node=GraphSchema)
+
+
+register_configs()

@@ -20,7 +20,7 @@ from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
 from angionav.data.errors import DatasetError
 from angionav.data.transforms import build_augmentation
 
-PHANTOM_SEED_OFFSETS = {"train": 0, "val": 50_000, "test": 100_000}
+from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_OFFSETS  # noqa: E402
 """Phantom splits are disjoint seed ranges: split images are never generated twice."""
 
 

@@ -21,6 +21,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from angionav.data.phantom.config import PHANTOM_SEED_START
+
 log = logging.getLogger(__name__)
 
 KINDS = ("segmentation", "graphs", "routes")
@@ -81,7 +83,7 @@ def load_segmentation_runs(run_dirs: str | Path | Sequence[str | Path], checkpoi
 
 def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path] | Sequence[tuple], n_images: int = 4,
                         images: str = "split", split: str = "val", checkpoint: str = "best", device: str = "cpu",
-                        phantom_first_seed: int = 100000) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+                        phantom_first_seed: int = PHANTOM_SEED_START["test"]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Every run's prediction on the same ``n_images`` images.
 
     Args:
@@ -144,7 +146,7 @@ def _graph_record(graph, labels) -> dict[str, Any]:
 
 
 def graph_bundle(dataset: str, n_images: int = 3, arcade_root: str | Path | None = None,
-                 phantom_first_seed: int = 100000, phantom_size: int = 512,
+                 phantom_first_seed: int = PHANTOM_SEED_START["test"], phantom_size: int = 512,
                  graph_kwargs: Mapping[str, Any] | None = None,
                  scan_images: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Vessel graphs of ground-truth masks with their node types (0 endpoint, 1 bifurcation, 2 crossing, 3 other).

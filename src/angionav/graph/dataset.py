@@ -29,7 +29,7 @@ CODE_VERSION = "graph-v4"
 
 SOURCES = ("phantom", "arcade")
 SPLITS = ("train", "val", "test")
-PHANTOM_SEED_BASE = {"train": 0, "val": 50_000, "test": 100_000}
+from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_BASE  # noqa: E402
 DEFAULT_GRAPH_CFG: dict[str, Any] = {
     "closing_shape": "disk",
     "closing_radius": 1,
@@ -155,7 +155,7 @@ class VesselGraphDataset(InMemoryDataset):
             raise ValueError("source='arcade' needs data_root (the folder that holds syntax/)")
         if source == "phantom" and num_samples is None:
             raise ValueError("source='phantom' needs num_samples")
-        if source == "phantom" and (seed < 0 or seed + num_samples > 50_000):
+        if source == "phantom" and (seed < 0 or seed + num_samples > PHANTOM_SEED_BASE["val"]):
             raise ValueError("phantom seed + num_samples must stay below 50000 so splits never share seeds")
         self.source, self.split, self.workers = source, split, max(1, int(workers))
         self.num_samples, self.seed, self.patch_encoder = num_samples, int(seed), encoder

@@ -20,8 +20,9 @@ from scipy.spatial import cKDTree
 
 from angionav.planning.cases import Case, CaseInputs
 from angionav.planning.metrics import CaseCrossing, densify, path_labels
+from angionav.data.phantom.config import PHANTOM_SEED_START
 
-TEST_SEED_START = 100000
+TEST_SEED_START = PHANTOM_SEED_START["test"]
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
 ROUTE_SIMPLIFY_PX = {"phantom": 0.25, "arcade": 0.5}
 """True routes are stored as polylines simplified (Douglas-Peucker) to within this many pixels: the phantom's

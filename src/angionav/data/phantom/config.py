@@ -12,6 +12,9 @@ from typing import Any, Mapping
 import numpy as np
 
 DIFFICULTIES = {"easy": 0.0, "medium": 0.5, "hard": 1.0}
+PHANTOM_SEED_START = {"train": 0, "val": 50_000, "test": 100_000}
+"""The one place of the phantom's split seed ranges: split s uses seeds from PHANTOM_SEED_START[s] up to the next
+split's start (test: evaluation cases and demos, never trained on). Every module imports it from here."""
 
 
 @dataclass
