@@ -176,7 +176,7 @@ def run(cfg: DictConfig) -> int:
             print(f"error: case {case['label']}: {err}", file=sys.stderr)
             failed += 1
             continue
-        except Exception as exc:  # noqa: BLE001 - one case's bug must not stop the batch
+        except Exception as exc:  # one case's bug must not stop the batch
             if not batch:
                 raise
             from angionav.errors import one_line

@@ -16,7 +16,6 @@ import cv2
 import numpy as np
 import pytest
 from PIL import Image
-
 from test_bad_input import plan_entry, run_plan
 from test_io import _write_dicom
 from test_pipeline import cross_image, darkness_run
@@ -357,3 +356,16 @@ def test_x_png_and_x_dcm_do_not_overwrite_each_other(world, capsys) -> None:
     _route(world, _odd_file(world, "dicom"), capsys, "img_dcm")
     assert json.loads((world["out"] / "img_png_dijkstra.json").read_text())["image"].endswith("img.png")
     assert json.loads((world["out"] / "img_dcm_dijkstra.json").read_text())["image"].endswith("img.dcm")
+
+
+@pytest.mark.slow
+def test_cli_refuses_appended_unknown_keys(world) -> None:
+    """The real command line (``python plan.py``): ``+max_point_distance=1`` (a typo) and ``+foo=1`` exit 2."""
+    from test_bad_input import _cli
+
+    for extra in ("+max_point_distance=1", "+foo=1"):
+        proc = _cli(*args(world), extra)
+        lines = proc.stderr.strip().splitlines()
+        assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: config: unknown key")
+        assert extra[1:].split("=")[0] in lines[0] and "Traceback" not in proc.stderr
+    assert not world["out"].exists() or not any(world["out"].glob("*.json"))

@@ -113,4 +113,4 @@ def test_scale_is_the_one_place_of_the_training_input_size() -> None:
         if path.parent.name in ("scale", "experiment"):
             continue
         text = path.read_text()
-        assert not re.search(r"^\s*(image_size|img_size):\s*\d", text, re.M), path
+        assert not re.search(r"^\s*(image_size|img_size):\s*\d", text, re.MULTILINE), path

@@ -18,15 +18,19 @@ import numpy as np
 from scipy import ndimage
 
 from angionav.checkpoints import Segmenter
-from angionav.data.io import as_loaded, load_mask
+from angionav.data.io import MIN_SIDE, as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
-from angionav.data.io import MIN_SIDE
 from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.types import VesselGraph
 from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
-from angionav.settings import (DEFAULT_MAX_IMAGE_PIXELS, check_planner_options, check_point, check_range,
-                               check_spacing)
+from angionav.settings import (
+    DEFAULT_MAX_IMAGE_PIXELS,
+    check_planner_options,
+    check_point,
+    check_range,
+    check_spacing,
+)
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
 
 if TYPE_CHECKING:
@@ -286,7 +290,8 @@ class Pipeline:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
         t = {"start": time.perf_counter()}
-        check_point(source_xy, "source"), check_point(target_xy, "target")
+        for name, xy in (("source", source_xy), ("target", target_xy)):
+            check_point(xy, name)  # two finite numbers, before any file is read
         spacing = check_spacing(spacing)
         if frame is not None and (isinstance(frame, bool) or not isinstance(frame, (int, np.integer))):
             raise ConfigError(f"frame must be a whole number (or null for the darkest frame), got {frame!r}")

@@ -8,6 +8,8 @@ ranges (spacing > 0, margins in [0, 0.5], points as two finite numbers, ...). Th
 repeats them for train.py; a test keeps the two equal). Ablations are checked against the chosen model by
 :func:`check_ablations`.
 """
+# OmegaConf reads these dataclasses' annotations at run time: it needs typing's Optional/List/Dict.
+# ruff: noqa: UP006, UP035, UP045
 from __future__ import annotations
 
 import math
@@ -21,7 +23,6 @@ from omegaconf.errors import OmegaConfBaseException
 
 from angionav.data.io import DEFAULT_MAX_PIXELS as DEFAULT_MAX_IMAGE_PIXELS
 from angionav.errors import ConfigError, PointError, one_line
-
 
 
 @dataclass

@@ -273,7 +273,12 @@ def dicom_spacing(ds) -> tuple[tuple[float, float] | None, str]:
 
 def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PIXELS) -> LoadedImage:
     import pydicom
-    from pydicom.pixels import apply_modality_lut, apply_voi_lut, iter_pixels, pixel_array
+    from pydicom.pixels import (
+        apply_modality_lut,
+        apply_voi_lut,
+        iter_pixels,
+        pixel_array,
+    )
 
     try:
         ds = pydicom.dcmread(path, force=True)
