@@ -5,6 +5,7 @@ import hydra
 from omegaconf import DictConfig
 
 import angionav.config  # noqa: F401  (registers resolvers before Hydra composes)
+import angionav.data.phantom.config  # noqa: F401  (Hydra ConfigStore: schema/phantom, PhantomConfig's defaults)
 from angionav.errors import AngionavError
 
 

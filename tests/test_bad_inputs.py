@@ -15,10 +15,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+import torch
+from omegaconf import OmegaConf
 from PIL import Image
 from test_bad_input import plan_entry, run_plan
 from test_io import _write_dicom
-from test_pipeline import cross_image, darkness_run
+from test_pipeline import cross_image, darkness_run, write_run
 
 SRC, TGT = (6, 32), (49, 6)
 
@@ -193,6 +195,18 @@ def test_runs_missing_or_corrupt(world, capsys) -> None:
     bad = darkness_run(world["dir"] / "bad")
     (bad / "checkpoints" / "best.ckpt").write_bytes(b"junk" * 8)
     assert_refused(world, args(world, mask=False) + [f"segmentation_run={bad}"], capsys, "corrupt")
+    graph_run = darkness_run(world["dir"] / "graph_run")
+    cfg = OmegaConf.load(graph_run / "config.yaml")
+    cfg.task = "graph"
+    OmegaConf.save(cfg, graph_run / "config.yaml")
+    assert_refused(world, args(world, mask=False) + [f"segmentation_run={graph_run}"], capsys,
+                   "is a reasoning run", "not a segmentation run")
+    assert_refused(world, [o for o in args(world) if o != "planner=dijkstra"]
+                   + ["planner=gat", f"reasoning_run={world['seg']}"], capsys, "is a segmentation run")
+    nan = write_run(world["dir"] / "nan", {"_target_": "torch.nn.Conv2d", "in_channels": 1, "out_channels": 1,
+                                           "kernel_size": 1},
+                    {"weight": torch.full((1, 1, 1, 1), float("nan")), "bias": torch.zeros(1)})
+    assert_refused(world, args(world, mask=False) + [f"segmentation_run={nan}"], capsys, "has NaN or Inf weights")
 
 
 def test_pure_noise_is_no_route(world, capsys) -> None:

@@ -282,22 +282,3 @@ def _constructor_params(target: str) -> set[str] | None:
         return None
 
 
-
-def register_configs() -> None:
-    """Hydra ConfigStore entries: ``schema/phantom`` (``PhantomConfig``'s defaults, the base of
-    ``conf/data/phantom.yaml``'s ``phantom:``, so the defaults are written once, in the dataclass) and the
-    plan and graph schemas. Runs on import of :mod:`angionav.config`, which every entry point imports."""
-    from dataclasses import asdict
-
-    from hydra.core.config_store import ConfigStore
-
-    from angionav.data.phantom.config import PhantomConfig
-
-    phantom = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(PhantomConfig()).items() if k != "size"}
-    cs = ConfigStore.instance()
-    cs.store(group="schema", name="phantom", node=phantom)
-    cs.store(group="schema", name="plan", node=PlanSchema)
-    cs.store(group="schema", name="graph", node=GraphSchema)
-
-
-register_configs()

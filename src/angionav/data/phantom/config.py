@@ -146,3 +146,18 @@ def _pair(value: Any, name: str) -> tuple[float, float]:
     if len(pair) != 2 or pair[0] > pair[1]:
         raise ValueError(f"{name} must be (min, max) with min <= max, got {value!r}")
     return pair  # type: ignore[return-value]
+
+
+def _register_schema() -> None:
+    """Store PhantomConfig's defaults (``size`` aside: it comes from ``image_size``) in Hydra's ConfigStore as
+    ``schema/phantom``: ``conf/data/phantom.yaml`` composes it under ``data.phantom``, so the defaults are written
+    only here and ``data.phantom.difficulty=0.8`` works without ``+``. Runs on import of this module."""
+    from dataclasses import asdict
+
+    from hydra.core.config_store import ConfigStore
+
+    node = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(PhantomConfig()).items() if k != "size"}
+    ConfigStore.instance().store(group="schema", name="phantom", node=node)
+
+
+_register_schema()
