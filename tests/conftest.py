@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+import angionav.data.phantom.config  # noqa: F401  (Hydra ConfigStore: schema/phantom, as train.py registers it)
+
 os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 

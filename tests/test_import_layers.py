@@ -18,7 +18,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("angionav.data", "angionav.visualize"),
     ("angionav.graph", "angionav.segmentation"),
     ("angionav.planning", "angionav.reasoning"),
-    ("angionav.pipeline",),
+    ("angionav.pipeline", "angionav.settings"),
     ("angionav.evaluation",),
     ("angionav.train",),
     ("angionav.demo",),

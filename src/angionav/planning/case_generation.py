@@ -17,10 +17,11 @@ import numpy as np
 from scipy.ndimage import binary_closing, binary_dilation, distance_transform_edt
 
 from angionav.planning.cases import Case, CaseInputs
+from angionav.data.phantom.config import PHANTOM_SEED_START
 from angionav.planning.metrics import CaseCrossing, path_labels
 from angionav.planning.phantom_truth import mask_digest, phantom_arrays, phantom_label_map  # noqa: F401
 
-TEST_SEED_START = 100000
+TEST_SEED_START = PHANTOM_SEED_START["test"]
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
 ROUTE_SIMPLIFY_PX = {"phantom": 0.25, "arcade": 0.5}
 """True routes are stored as polylines simplified (Douglas-Peucker) to within this many pixels: the phantom's

@@ -12,6 +12,9 @@ from typing import Any, Mapping
 import numpy as np
 
 DIFFICULTIES = {"easy": 0.0, "medium": 0.5, "hard": 1.0}
+PHANTOM_SEED_START = {"train": 0, "val": 50_000, "test": 100_000}
+"""The one place of the phantom's split seed ranges: split s uses seeds from PHANTOM_SEED_START[s] up to the next
+split's start (test: evaluation cases and demos, never trained on). Every module imports it from here."""
 
 
 @dataclass
@@ -143,3 +146,18 @@ def _pair(value: Any, name: str) -> tuple[float, float]:
     if len(pair) != 2 or pair[0] > pair[1]:
         raise ValueError(f"{name} must be (min, max) with min <= max, got {value!r}")
     return pair  # type: ignore[return-value]
+
+
+def _register_schema() -> None:
+    """Store PhantomConfig's defaults (``size`` aside: it comes from ``image_size``) in Hydra's ConfigStore as
+    ``schema/phantom``: ``conf/data/phantom.yaml`` composes it under ``data.phantom``, so the defaults are written
+    only here and ``data.phantom.difficulty=0.8`` works without ``+``. Runs on import of this module."""
+    from dataclasses import asdict
+
+    from hydra.core.config_store import ConfigStore
+
+    node = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(PhantomConfig()).items() if k != "size"}
+    ConfigStore.instance().store(group="schema", name="phantom", node=node)
+
+
+_register_schema()
