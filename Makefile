@@ -2,17 +2,20 @@
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
+PIP_VERSION       := 26.3.1
+PIP_TOOLS_VERSION := 7.7.0
 export NO_ALBUMENTATIONS_UPDATE := 1
 export WANDB_MODE ?= offline
 
-.PHONY: setup run test test-slow lock bench
+.PHONY: setup run test test-slow test-ci lint lock bench
 
 setup: $(VENV)/.installed
 
+# The lock holds every extra (dicom, notebooks, bench, cluster, wandb, dev) with hashes; the package goes on top.
 $(VENV)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(VENV)/bin/pip install --quiet --upgrade "pip>=24"
-	$(VENV)/bin/pip install --quiet -r environment.lock
+	$(VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)"
+	$(VENV)/bin/pip install --quiet --require-hashes -r environment.lock
 	$(VENV)/bin/pip install --quiet --no-deps -e .
 	touch $@
 
@@ -20,16 +23,30 @@ $(VENV)/.installed: environment.lock pyproject.toml
 run: setup
 	$(PY) -m angionav.demo
 
+# Default tier: everything but the slow / integration tests (under 5 minutes on 2 CPU cores).
 test: setup
 	$(PY) -m pytest -q
 
+# The slow tier: training subprocesses, notebooks, DDP, Optuna sweeps, the command line.
 test-slow: setup
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m "slow or integration" --timeout=1800
+
+# What CI runs: the default tier with timings and a per-test time limit.
+test-ci: setup
+	$(PY) -m pytest -q --durations=25 --timeout=300
+
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: setup
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
 
-# Regenerate environment.lock from requirements.in (needs pip-tools in the venv).
+# Regenerate environment.lock from pyproject.toml (core + all extras) and requirements.in (the target's exact
+# torch pins), with hashes. Same inputs, same index -> same lock (pip-compile keeps the pins already in the file).
 lock: setup
-	$(VENV)/bin/pip install --quiet pip-tools
-	$(VENV)/bin/pip-compile --quiet --no-emit-index-url --no-emit-find-links --strip-extras -o environment.lock requirements.in
+	$(VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)" "pip-tools==$(PIP_TOOLS_VERSION)"
+	$(VENV)/bin/pip-compile --quiet --generate-hashes --allow-unsafe --all-extras --strip-extras \
+	  --no-emit-index-url --no-emit-find-links --custom-compile-command "make lock" \
+	  --output-file environment.lock pyproject.toml requirements.in
+	cat .lock-header environment.lock > environment.lock.tmp && mv environment.lock.tmp environment.lock

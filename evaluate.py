@@ -1,16 +1,8 @@
-"""Evaluate training runs into result tables: ``python evaluate.py table=table1 runs='runs/table1_cpu/*/*'``."""
-import hydra
-from omegaconf import DictConfig
+"""Evaluate training runs into result tables: ``python evaluate.py table=table1 runs='runs/table1_cpu/*/*'``.
 
-import angionav.config  # noqa: F401  (registers resolvers before Hydra composes)
-
-
-@hydra.main(version_base="1.3", config_path="conf", config_name="evaluate")
-def main(cfg: DictConfig) -> None:
-    from angionav.evaluation.entry import main as evaluate
-
-    evaluate(cfg)
-
+The same as the ``angionav-evaluate`` console script (:func:`angionav.cli.evaluate`).
+"""
+from angionav.cli import evaluate as main
 
 if __name__ == "__main__":
     main()

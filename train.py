@@ -1,24 +1,8 @@
-"""Train a model: ``python train.py model=scarunet ablation=no_simam`` (see conf/train.yaml)."""
-import sys
+"""Train a model: ``python train.py model=scarunet ablation=no_simam`` (see conf/train.yaml).
 
-import hydra
-from omegaconf import DictConfig
-
-import angionav.config  # noqa: F401  (registers resolvers before Hydra composes)
-from angionav.errors import AngionavError
-
-
-@hydra.main(version_base="1.3", config_path="conf", config_name="train")
-def main(cfg: DictConfig) -> float | None:
-    from angionav.train import run
-
-    try:
-        metrics = run(cfg)
-    except AngionavError as err:  # a user's mistake (missing data, bad path): one line, no traceback
-        print(f"error: {err}", file=sys.stderr)
-        sys.exit(2)
-    return metrics.get(cfg.monitor)  # the value an Optuna sweep optimises
-
+The same as the ``angionav-train`` console script (:func:`angionav.cli.train`).
+"""
+from angionav.cli import train as main
 
 if __name__ == "__main__":
     main()

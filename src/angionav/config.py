@@ -1,7 +1,20 @@
-"""OmegaConf resolvers used by ``conf/`` (registered once, on import of the entry points)."""
+"""OmegaConf resolvers used by ``conf/`` (registered once, on import of the entry points), and where ``conf/`` is."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from omegaconf import DictConfig, OmegaConf
+
+
+def conf_dir() -> Path:
+    """The Hydra config directory: the repository's ``conf/`` in a source checkout, else the installed
+    ``angionav.conf`` package (the same files, shipped with the wheel). Works from any working directory."""
+    checkout = Path(__file__).resolve().parents[2] / "conf"  # src/angionav/config.py -> <repo>/conf
+    if (checkout / "train.yaml").is_file():
+        return checkout
+    from importlib.resources import files
+
+    return Path(str(files("angionav.conf")))
 
 
 def run_name(model_name: str, ablations: DictConfig | dict | None) -> str:

@@ -1,6 +1,6 @@
 """The main job: the whole pipeline on the built-in phantom, end to end, in a few minutes on 2 CPU cores.
 
-``python -m angionav.demo`` (run from the repository root, where ``conf/`` is):
+``python -m angionav.demo`` or ``angionav-demo`` (from any folder; run folders are made under the current one):
 
 1. prepares two small models under ``runs/demo/`` with ``angionav.train.run`` and compact configs: a SCAR-UNet
    segmenter trained on phantom images and a GAT trained on phantom vessel graphs. A model whose run
@@ -106,9 +106,7 @@ def ensure_run(run_dir: Path, overrides: list[str], retrain: bool = False, log=p
     import angionav.config  # noqa: F401  (resolvers of conf/train.yaml)
     from angionav.train import run
 
-    conf = Path("conf").resolve()
-    if not (conf / "train.yaml").is_file():
-        raise AngionavError(f"conf/train.yaml not found under {Path.cwd()}: run the demo from the repository root")
+    conf = angionav.config.conf_dir()
     if run_dir.exists():
         shutil.rmtree(run_dir)
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):

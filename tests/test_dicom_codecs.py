@@ -1,0 +1,136 @@
+"""DICOM as the cath lab exports it: compressed XA multi-frame files decode exactly and plan a route.
+
+JPEG Lossless (Process 14, selection value 1) is the usual transfer syntax of XA cine runs; JPEG 2000 is the
+other common one. The files are written here: JPEG 2000 with pydicom's encoder (pylibjpeg-openjpeg), JPEG Lossless
+SV1 with imagecodecs (libjpeg-turbo; pydicom has no encoder for it) and encapsulated with pydicom. Decoding uses
+the ``dicom`` extra (pylibjpeg + pylibjpeg-libjpeg / -openjpeg); without it these tests skip with a reason.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from angionav.data.io import load_image
+from test_bad_input import run_plan
+from test_pipeline import cross_image, darkness_run
+
+pydicom = pytest.importorskip("pydicom")
+from pydicom.uid import JPEG2000Lossless, JPEGLosslessSV1  # noqa: E402
+
+SIZE = 64
+BITS = 12
+
+
+def _decodable(uid) -> bool:
+    from pydicom.pixels import get_decoder
+
+    return get_decoder(uid).is_available
+
+
+def _frames() -> np.ndarray:
+    """(3, H, W) uint16, 12 bits stored: frame 1 shows the contrast-filled vessels, 0 and 2 fainter ones."""
+    image, _ = cross_image(SIZE)
+    full = 2**BITS - 1
+    contrast = np.round(image * full).astype(np.uint16)  # vessels 0.25, background 0.8 of full range
+    faint = np.round(np.where(image < 0.5, 0.7, 0.8) * full).astype(np.uint16)
+    frames = np.stack([faint, contrast, faint])
+    frames[:, 0, 0] = full  # pin each frame's range: the reader stretches min..max
+    frames[:, 0, 1] = 0
+    return frames
+
+
+def _dataset(frames: np.ndarray):
+    from pydicom.dataset import Dataset, FileMetaDataset
+    from pydicom.uid import ExplicitVRLittleEndian, XRayAngiographicImageStorage, generate_uid
+
+    meta = FileMetaDataset()
+    meta.MediaStorageSOPClassUID = XRayAngiographicImageStorage
+    meta.MediaStorageSOPInstanceUID = generate_uid()
+    meta.TransferSyntaxUID = ExplicitVRLittleEndian
+    ds = Dataset()
+    ds.file_meta = meta
+    ds.SOPClassUID, ds.SOPInstanceUID = meta.MediaStorageSOPClassUID, meta.MediaStorageSOPInstanceUID
+    ds.Modality = "XA"
+    ds.Rows, ds.Columns = frames.shape[-2:]
+    ds.NumberOfFrames = frames.shape[0]
+    ds.SamplesPerPixel, ds.PhotometricInterpretation = 1, "MONOCHROME2"
+    ds.BitsAllocated, ds.BitsStored, ds.HighBit, ds.PixelRepresentation = 16, BITS, BITS - 1, 0
+    ds.PixelSpacing = [0.3, 0.3]
+    ds.PixelData = frames.tobytes()
+    return ds
+
+
+def write_jpeg_lossless_sv1(path: Path, frames: np.ndarray) -> Path:
+    """An XA multi-frame file in JPEG Lossless, Non-Hierarchical, First-Order Prediction (Process 14, SV1)."""
+    imagecodecs = pytest.importorskip("imagecodecs", reason="imagecodecs (dev extra) encodes JPEG Lossless")
+    from pydicom.encaps import encapsulate
+
+    ds = _dataset(frames)
+    encoded = [imagecodecs.jpeg8_encode(f, lossless=True, predictor=1, bitspersample=BITS) for f in frames]
+    assert all(b"\xff\xc3" in e[:64] for e in encoded)  # SOF3: lossless, Huffman
+    ds.PixelData = encapsulate(encoded)
+    ds["PixelData"].VR = "OB"
+    ds["PixelData"].is_undefined_length = True
+    ds.file_meta.TransferSyntaxUID = JPEGLosslessSV1
+    ds.save_as(path, enforce_file_format=True)
+    return path
+
+
+def write_jpeg2000_lossless(path: Path, frames: np.ndarray) -> Path:
+    """An XA multi-frame file in JPEG 2000 Image Compression (Lossless Only), encoded by pydicom."""
+    from pydicom.pixels import get_encoder
+
+    if not get_encoder(JPEG2000Lossless).is_available:
+        pytest.skip("no JPEG 2000 encoder (pylibjpeg-openjpeg, in the dicom extra)")
+    ds = _dataset(frames)
+    ds.compress(JPEG2000Lossless)
+    ds.save_as(path, enforce_file_format=True)
+    return path
+
+
+WRITERS = {"jpeg_lossless_sv1": (write_jpeg_lossless_sv1, JPEGLosslessSV1),
+           "jpeg2000_lossless": (write_jpeg2000_lossless, JPEG2000Lossless)}
+
+
+@pytest.fixture(params=sorted(WRITERS))
+def compressed(request, tmp_path: Path) -> tuple[Path, np.ndarray]:
+    write, uid = WRITERS[request.param]
+    if not _decodable(uid):
+        pytest.skip(f"no decoder for {uid.name}: pip install '.[dicom]'")
+    frames = _frames()
+    path = write(tmp_path / f"{request.param}.dcm", frames)
+    assert pydicom.dcmread(path, stop_before_pixels=True).file_meta.TransferSyntaxUID == uid
+    return path, frames
+
+
+def test_compressed_frames_decode_exactly(compressed) -> None:
+    path, frames = compressed
+    for k in range(len(frames)):
+        out = load_image(path, frame=k)
+        assert out.num_frames == 3 and out.frame == k and out.format == "DICOM"
+        np.testing.assert_allclose(out.image, frames[k] / (2**BITS - 1), atol=1e-6)
+    assert load_image(path).spacing == (0.3, 0.3)
+
+
+def test_plan_a_route_on_a_compressed_cine_run(compressed, tmp_path: Path, capsys) -> None:
+    """plan.py segments the contrast frame (a known 'trained' segmenter), no mask given, and finds the route
+    the same image gives as an uncompressed PNG."""
+    import cv2
+
+    path, frames = compressed
+    seg = darkness_run(tmp_path / "seg", image_size=SIZE)
+    png = tmp_path / "frame1.png"
+    cv2.imwrite(str(png), np.round(frames[1] / (2**BITS - 1) * 255).astype(np.uint8))
+    records = []
+    for image, name in ((path, "dcm"), (png, "png")):
+        frame = ["frame=1"] if name == "dcm" else []
+        code, err = run_plan([f"image={image}", "source=[6,32]", "target=[49,6]", "planner=dijkstra", *frame,
+                              f"segmentation_run={seg}", f"out_dir={tmp_path / name}"], capsys)
+        assert code == 0, err
+        records.append(json.loads((tmp_path / name / f"{image.stem}_route.json").read_text()))
+    dcm, ref = records
+    assert len(dcm["route_xy"]) > 10 and dcm["route_xy"] == ref["route_xy"]
+    assert dcm["route_xy"][0] != dcm["route_xy"][-1]
