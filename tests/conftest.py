@@ -39,3 +39,15 @@ def _few_threads():
     import torch
 
     torch.set_num_threads(min(2, torch.get_num_threads()))
+
+
+# Fixtures that train tiny models in subprocesses (train.py, module-scoped): every test that uses one is in the
+# integration tier, deselected by default (`make test-slow` runs it).
+_SUBPROCESS_FIXTURES = {"sweep", "rows", "runs", "bundles"}
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if _SUBPROCESS_FIXTURES & set(getattr(item, "fixturenames", ())) and item.path.name in (
+                "test_evaluate.py", "test_figures.py"):
+            item.add_marker(pytest.mark.integration)

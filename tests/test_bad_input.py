@@ -167,6 +167,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
                           timeout=120, env=env)
 
 
+@pytest.mark.integration
 def test_cli_unknown_config_key_and_missing_file(tmp_path: Path) -> None:
     proc = _cli("no_such_key=1")
     assert_one_line_error(proc.returncode, proc.stderr, "config:", "no_such_key", "conf/plan.yaml")
@@ -174,6 +175,7 @@ def test_cli_unknown_config_key_and_missing_file(tmp_path: Path) -> None:
     assert_one_line_error(proc.returncode, proc.stderr, "image file not found", "absent.png")
 
 
+@pytest.mark.integration
 def test_cli_plans_a_route(tmp_path: Path, cross_files) -> None:
     image, mask = cross_files
     proc = _cli(*base(image, mask))

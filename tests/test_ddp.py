@@ -5,9 +5,11 @@ import os
 import subprocess
 import sys
 
+import pytest
 import torch
-
 from conftest import REPO
+
+pytestmark = [pytest.mark.slow, pytest.mark.integration]
 
 
 def test_ddp_two_cpu_processes(tmp_path):

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from angionav.data.io import load_image
 from test_bad_input import run_plan
 from test_pipeline import cross_image, darkness_run
+
+from angionav.data.io import load_image
 
 pydicom = pytest.importorskip("pydicom")
 from pydicom.uid import JPEG2000Lossless, JPEGLosslessSV1  # noqa: E402

@@ -149,6 +149,7 @@ def test_evaluate_cli_writes_table1(sweep, tmp_path):
     assert [c[0] for c in cells[1:]] == ["U-Net", "SCAR-UNet"]
 
 
+@pytest.mark.integration
 def test_cli_errors_are_one_line(tmp_path):
     done = evaluate_cli(tmp_path, f"runs={tmp_path / 'nowhere'}", "fps.enabled=false")
     assert done.returncode == 2

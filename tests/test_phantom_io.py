@@ -83,6 +83,7 @@ def test_cli_writes_images_masks_and_json(tmp_path, capsys):
     np.testing.assert_array_equal(mask > 0, generate_phantom(4, SMALL).mask)
 
 
+@pytest.mark.integration
 def test_cli_runs_as_a_module(tmp_path):
     out = tmp_path / "mod"
     result = subprocess.run([sys.executable, "-m", "angionav.data.phantom.cli", "--out", str(out), "--num", "1",

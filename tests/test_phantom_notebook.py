@@ -6,6 +6,8 @@ import pytest
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "phantom.ipynb"
 
+pytestmark = [pytest.mark.slow, pytest.mark.integration]
+
 
 def test_notebook_runs_small_and_writes_figures(tmp_path, monkeypatch):
     nbclient = pytest.importorskip("nbclient")

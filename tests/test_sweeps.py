@@ -7,11 +7,13 @@ import subprocess
 import sys
 
 import pytest
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from angionav.evaluation.runs import find_runs, logged_metrics
-from conftest import REPO
+
+pytestmark = [pytest.mark.slow, pytest.mark.integration]
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
 TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",

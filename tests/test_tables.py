@@ -146,6 +146,7 @@ def test_write_table_refuses_an_empty_table(tmp_path: Path):
 
 
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
+@pytest.mark.integration
 def test_latex_compiles(tmp_path: Path):
     rows = [rate_row("Shortest path", {"disambiguation": 12, "arrival": 11}, 20),
             rate_row("GAT_reasoning", {"disambiguation": 19, "arrival": 18}, 20)]

@@ -46,6 +46,8 @@ def test_same_seed_same_metrics(tmp_path):
     assert first["val/dice"] == second["val/dice"] and first["val/loss"] == second["val/loss"]
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_killed_run_resumes_to_the_same_step(tmp_path):
     """Kill training mid-way, resume with ckpt_path=last, and finish at max_steps."""
     args = [sys.executable, str(REPO / "train.py"), *TINY, "data.num_samples.train=8", "trainer.max_steps=60",
@@ -73,6 +75,7 @@ def test_killed_run_resumes_to_the_same_step(tmp_path):
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 60
 
 
+@pytest.mark.integration
 def test_missing_dataset_is_one_line_error(tmp_path):
     """train.py on a dataset root that does not exist: one `error:` line naming the path, exit 2."""
     missing = tmp_path / "no_arcade_here"
