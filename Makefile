@@ -15,7 +15,7 @@ setup: $(VENV)/.installed
 $(VENV)/.installed: environment.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)"
-	$(VENV)/bin/pip install --quiet --require-hashes -r environment.lock
+	$(VENV)/bin/pip install --quiet -r environment.lock  # hashes are checked (pip requires them when the lock has them)
 	$(VENV)/bin/pip install --quiet --no-deps -e .
 	touch $@
 

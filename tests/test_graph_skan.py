@@ -1,4 +1,4 @@
-"""Cross-check against skan on the same skeletons of real ARCADE masks.
+"""Cross-check against skan on the same skeletons: phantom masks always, real ARCADE masks when present.
 
 Unpruned, our graph and skan's must agree on endpoints, junctions (skan's adjacent junction pixels merged
 into one blob, as we do), node degrees, edge counts and every branch length. Pruned, the differences must be
@@ -19,16 +19,19 @@ from angionav.graph.skeleton import close_mask, skeleton_of
 skan = pytest.importorskip("skan")
 ARCADE = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "arcade"
 L_MIN = 10.0
-pytestmark = pytest.mark.real_data
 
 
 def arcade_masks(count: int) -> list[tuple[str, np.ndarray]]:
+    """four phantom masks (256 px, crossings and bifurcations), plus ``count`` ARCADE val masks if present."""
+    from angionav.data.phantom import generate_phantom
+
+    phantoms = [(f"phantom:{seed}", generate_phantom(seed, {"size": 256}).mask) for seed in range(4)]
     if not (ARCADE / "syntax" / "val").is_dir():
-        pytest.skip(f"ARCADE data not found at {ARCADE} (../shared/data/arcade from the repo root)")
+        return phantoms
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
 
     names = sorted(list_arcade_names(ARCADE, "val"), key=lambda s: (len(s), s))[:count]
-    return [(n, load_arcade_sample(ARCADE, "val", n).mask) for n in names]
+    return phantoms + [(n, load_arcade_sample(ARCADE, "val", n).mask) for n in names]
 
 
 def skan_graph(skel: np.ndarray) -> dict:

@@ -28,18 +28,17 @@ def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion k / n (z = 1.96: 95 %), as fractions in [0, 1].
 
     Unlike the normal approximation it stays inside [0, 1] and is not degenerate at k = 0 or k = n,
-    which matters for 20-case tables such as Table III.
+    which matters for 20-case tables such as Table III. Computed by scipy (``binomtest(k, n).proportion_ci(
+    method="wilson")``, at the confidence level that ``z`` gives).
     """
     if n <= 0:
         raise ValueError(f"a rate needs at least one case, got n={n}")
     if not 0 <= k <= n:
         raise ValueError(f"successes must lie in [0, n], got k={k}, n={n}")
-    p = k / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    centre = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    from scipy.stats import binomtest, norm
+
+    ci = binomtest(k, n).proportion_ci(confidence_level=2 * norm.cdf(z) - 1, method="wilson")
+    return max(0.0, float(ci.low)), min(1.0, float(ci.high))
 
 
 def rate_cell(k: int, n: int, z: float = 1.96) -> str:

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-from angionav.config import conf_dir
 from angionav.planning import PLANNERS
 from angionav.planning.table3 import ceiling_scores, oracle_scores, run_table3, write_table3
 
@@ -68,7 +67,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="add rows: GAT planners on ground-truth labels (oracle) and the graph's ceiling")
     parser.add_argument("--name", default="table3")
     parser.add_argument("--out-dir", default="experiments/results")
-    parser.add_argument("--planner-config", default=str(conf_dir() / "planner"),
+    parser.add_argument("--planner-config", default="conf/planner",
                         help="folder of <planner>.yaml files whose 'options' go to plan_route ('' for none)")
     args = parser.parse_args(argv)
     from angionav.planning.cases import read_cases
