@@ -2,6 +2,7 @@
 
 The same as the ``angionav-evaluate`` console script (:func:`angionav.cli.evaluate`).
 """
+
 from angionav.cli import evaluate as main
 
 if __name__ == "__main__":

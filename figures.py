@@ -2,6 +2,7 @@
 
 The same as the ``angionav-figures`` console script (:func:`angionav.cli.figures`).
 """
+
 from angionav.cli import figures as main
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
 """Package layout that pyproject.toml cannot express alone: src/angionav plus the root conf/ as angionav.conf."""
+
 from setuptools import find_packages, setup
 
 setup(

@@ -2,6 +2,7 @@
 
 The same as the ``angionav-train`` console script (:func:`angionav.cli.train`).
 """
+
 from angionav.cli import train as main
 
 if __name__ == "__main__":

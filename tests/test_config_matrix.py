@@ -1,31 +1,46 @@
 """Every ``experiment=`` composes, and every ``model=`` with each ``ablation=`` that applies to it composes and
 instantiates (tiny sizes): a renamed key, a broken interpolation or a wrong ``_target_`` fails here, not hours
 into a run."""
+
 from __future__ import annotations
 
 import pytest
 import torch
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 import angionav.config  # noqa: F401
 from angionav.segmentation.blocks import ASPP, CoordAttention, SimAM, SqueezeExcitation
-from conftest import REPO
 
 CONF = REPO / "conf"
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
 ABLATIONS = sorted(p.stem for p in (CONF / "ablation").glob("*.yaml"))
-SEGMENTATION_MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml")
-                             if "segmentation" in OmegaConf.load(p).model._target_)
-GRAPH_MODELS = sorted(p.stem for p in (CONF / "model").glob("*.yaml")
-                      if "reasoning" in OmegaConf.load(p).model._target_)
-TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.deeplab_encoder=resnet18",
-        "scale.transunet.resnet_layers=[1,1,1]", "scale.transunet.resnet_channels=[16,32,64]",
-        "scale.transunet.stem_channels=8", "scale.transunet.norm_groups=4", "scale.transunet.vit_depth=1",
-        "scale.transunet.vit_dim=32", "scale.transunet.heads=2", "scale.transunet.head_channels=16",
-        "scale.transunet.decoder_channels=[16,8,8,4]", "scale.swinunet.embed_dim=12",
-        "scale.swinunet.depths=[1,1,1,1]", "scale.swinunet.num_heads=[1,1,2,2]", "scale.swinunet.window_size=4"]
+SEGMENTATION_MODELS = sorted(
+    p.stem for p in (CONF / "model").glob("*.yaml") if "segmentation" in OmegaConf.load(p).model._target_
+)
+GRAPH_MODELS = sorted(
+    p.stem for p in (CONF / "model").glob("*.yaml") if "reasoning" in OmegaConf.load(p).model._target_
+)
+TINY = [
+    "scale.image_size=64",
+    "scale.unet_width=4",
+    "scale.deeplab_encoder=resnet18",
+    "scale.transunet.resnet_layers=[1,1,1]",
+    "scale.transunet.resnet_channels=[16,32,64]",
+    "scale.transunet.stem_channels=8",
+    "scale.transunet.norm_groups=4",
+    "scale.transunet.vit_depth=1",
+    "scale.transunet.vit_dim=32",
+    "scale.transunet.heads=2",
+    "scale.transunet.head_channels=16",
+    "scale.transunet.decoder_channels=[16,8,8,4]",
+    "scale.swinunet.embed_dim=12",
+    "scale.swinunet.depths=[1,1,1,1]",
+    "scale.swinunet.num_heads=[1,1,2,2]",
+    "scale.swinunet.window_size=4",
+]
 # Which module each model ablation removes from SCAR-UNet (no_aux removes the auxiliary head's parameters).
 REMOVES = {"no_se": SqueezeExcitation, "no_coordatt": CoordAttention, "no_simam": SimAM, "no_aspp": ASPP}
 
@@ -64,8 +79,13 @@ def test_model_and_ablation_compose_and_instantiate(model, ablation):
     net = instantiate(cfg.model)
     assert isinstance(net, torch.nn.Module) and sum(p.numel() for p in net.parameters()) > 0
     name = cfg.run_name
-    assert name == (model if ablation in (None,) else f"{model}-{ablation}" if ablation != "dice_only"
-                    else f"{model}-no_hybrid_loss")
+    assert name == (
+        model
+        if ablation in (None,)
+        else f"{model}-{ablation}"
+        if ablation != "dice_only"
+        else f"{model}-no_hybrid_loss"
+    )
     if model == "scarunet" and ablation in REMOVES:
         full = instantiate(make([f"model={model}", *TINY]).model)
         kind = REMOVES[ablation]

@@ -5,6 +5,7 @@ other common one. The files are written here: JPEG 2000 with pydicom's encoder (
 SV1 with imagecodecs (libjpeg-turbo; pydicom has no encoder for it) and encapsulated with pydicom. Decoding uses
 the ``dicom`` extra (pylibjpeg + pylibjpeg-libjpeg / -openjpeg); without it these tests skip with a reason.
 """
+
 from __future__ import annotations
 
 import json
@@ -91,8 +92,10 @@ def write_jpeg2000_lossless(path: Path, frames: np.ndarray) -> Path:
     return path
 
 
-WRITERS = {"jpeg_lossless_sv1": (write_jpeg_lossless_sv1, JPEGLosslessSV1),
-           "jpeg2000_lossless": (write_jpeg2000_lossless, JPEG2000Lossless)}
+WRITERS = {
+    "jpeg_lossless_sv1": (write_jpeg_lossless_sv1, JPEGLosslessSV1),
+    "jpeg2000_lossless": (write_jpeg2000_lossless, JPEG2000Lossless),
+}
 
 
 @pytest.fixture(params=sorted(WRITERS))
@@ -127,8 +130,18 @@ def test_plan_a_route_on_a_compressed_cine_run(compressed, tmp_path: Path, capsy
     records = []
     for image, name in ((path, "dcm"), (png, "png")):
         frame = ["frame=1"] if name == "dcm" else []
-        code, err = run_plan([f"image={image}", "source=[6,32]", "target=[49,6]", "planner=dijkstra", *frame,
-                              f"segmentation_run={seg}", f"out_dir={tmp_path / name}"], capsys)
+        code, err = run_plan(
+            [
+                f"image={image}",
+                "source=[6,32]",
+                "target=[49,6]",
+                "planner=dijkstra",
+                *frame,
+                f"segmentation_run={seg}",
+                f"out_dir={tmp_path / name}",
+            ],
+            capsys,
+        )
         assert code == 0, err
         records.append(json.loads((tmp_path / name / f"{image.stem}_route.json").read_text()))
     dcm, ref = records

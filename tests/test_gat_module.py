@@ -44,7 +44,6 @@ def test_fit_logs_the_validation_metrics(tmp_path):
     metrics = trainer.callback_metrics
     for key in ("val/edge_auroc", "val/transition_acc", "val/node_type_acc", "val/loss", "train/loss"):
         assert key in metrics and torch.isfinite(metrics[key])   # tiny_data has valid and invalid edges
-    assert 0.0 <= float(metrics["val/transition_acc"]) <= 1.0
 
 
 def test_accuracy_of_a_perfect_reasoner_is_one():

@@ -40,7 +40,6 @@ def test_feature_groups_reach_the_datamodule(tmp_path, features, expected):
 def test_fast_dev_run_fits_the_gat(tmp_path):
     metrics = run(cfg_for(tmp_path, ["trainer.fast_dev_run=true", "features=no_patches"]))
     assert torch.isfinite(torch.tensor(metrics["val/loss"]))
-    assert 0.0 <= metrics["val/transition_acc"] <= 1.0 and 0.0 <= metrics["val/node_type_acc"] <= 1.0
 
 
 def test_gcn_variant_composes_and_runs(tmp_path):

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from angionav.data.phantom import render_tubes
+from angionav.data.phantom import generate_phantom, render_tubes
 from angionav.data.phantom.realism import (
     summarise, vessel_contrast, vessel_fraction, vessel_widths_px, yolo_polygon_mask,
 )
@@ -51,7 +51,9 @@ def test_crossing_summary_counts_routes_and_images():
     summary = crossing_summary(rows)
     assert summary["images"] == 3
     assert summary["crossings_mean"] == pytest.approx(np.mean([r["crossings"] for r in rows]))
-    assert 0.0 <= summary["routes_through_crossing"] <= 1.0
+    samples = [generate_phantom(seed, {"size": 128}) for seed in range(3)]
+    through = sum(bool(r.crossings) for s in samples for r in s.routes)
+    assert summary["routes_through_crossing"] == pytest.approx(through / sum(len(s.routes) for s in samples))
 
 
 @pytest.mark.real_data

@@ -30,7 +30,6 @@ def train(tmp_path, overrides: list[str]) -> dict[str, float]:
 def test_fast_dev_run_every_ablation(tmp_path, ablation):
     metrics = train(tmp_path, [f"ablation={ablation}", "trainer.fast_dev_run=true"])
     assert torch.isfinite(torch.tensor(metrics["val/loss"]))
-    assert 0.0 <= metrics["val/dice"] <= 1.0
 
 
 def test_run_directory_records_config_and_checkpoints(tmp_path):

@@ -3,6 +3,7 @@
 The root scripts ``train.py``, ``evaluate.py`` and ``figures.py`` call these same functions. The configs come from
 :func:`angionav.config.conf_dir`, so the commands work from any folder (outputs go under the current one).
 """
+
 from __future__ import annotations
 
 import sys
