@@ -114,9 +114,20 @@ def ceiling_scores(case: Case, inputs: CaseInputs, graph, tol_px: float = 2.0):
 
 
 def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[str, dict]:
-    """planner -> the ``options`` mapping of ``<folder>/<planner>.yaml`` (the Hydra ``planner`` group)."""
+    """planner -> the ``options`` mapping of ``<folder>/<planner>.yaml`` (the Hydra ``planner`` group).
+
+    A relative ``folder`` that does not exist from the working directory is read from the shipped configs
+    (``conf/planner`` -> ``angionav.config.conf_dir() / "planner"``), so the command works from any folder.
+    """
     from omegaconf import OmegaConf
 
+    from angionav.config import conf_dir
+
+    if folder and not Path(folder).is_dir() and not Path(folder).is_absolute():
+        parts = Path(folder).parts
+        shipped = conf_dir().joinpath(*parts[1:]) if parts and parts[0] == "conf" else conf_dir() / folder
+        if shipped.is_dir():
+            folder = shipped
     out = {}
     for name in planners:
         path = Path(folder) / f"{name}.yaml" if folder else None
