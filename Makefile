@@ -43,10 +43,13 @@ bench: setup
 	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
 
 # Regenerate environment.lock from pyproject.toml (core + all extras) and requirements.in (the target's exact
-# torch pins), with hashes. Same inputs, same index -> same lock (pip-compile keeps the pins already in the file).
+# torch pins), then hash it for the target (tools/hash_lock.py: pip's own resolver reports the sha256 of each
+# file it would install here; pip-compile --generate-hashes would hash every platform's files, over an hour).
+# Same inputs, same index -> same lock (pip-compile keeps the pins already in the file).
 lock: setup
 	$(VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)" "pip-tools==$(PIP_TOOLS_VERSION)"
-	$(VENV)/bin/pip-compile --quiet --generate-hashes --allow-unsafe --all-extras --strip-extras \
+	$(VENV)/bin/pip-compile --quiet --allow-unsafe --all-extras --strip-extras \
 	  --no-emit-index-url --no-emit-find-links --custom-compile-command "make lock" \
 	  --output-file environment.lock pyproject.toml requirements.in
+	$(PY) tools/hash_lock.py environment.lock
 	cat .lock-header environment.lock > environment.lock.tmp && mv environment.lock.tmp environment.lock

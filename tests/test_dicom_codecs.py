@@ -143,7 +143,7 @@ def test_plan_a_route_on_a_compressed_cine_run(compressed, tmp_path: Path, capsy
             capsys,
         )
         assert code == 0, err
-        records.append(json.loads((tmp_path / name / f"{image.stem}_route.json").read_text()))
+        records.append(json.loads((tmp_path / name / f"{image.stem}_{image.suffix[1:]}_dijkstra.json").read_text()))
     dcm, ref = records
     assert len(dcm["route_xy"]) > 10 and dcm["route_xy"] == ref["route_xy"]
     assert dcm["route_xy"][0] != dcm["route_xy"][-1]

@@ -21,7 +21,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("angionav.pipeline", "angionav.settings"),
     ("angionav.evaluation",),
     ("angionav.train",),
-    ("angionav.demo",),
+    ("angionav.demo", "angionav.cli"),
 ]
 
 
