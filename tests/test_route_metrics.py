@@ -1,0 +1,128 @@
+"""Topological path success, two-sided arrival and the per-junction measures on hand-built cases."""
+import numpy as np
+import pytest
+
+from angionav.evaluation.route_metrics import (
+    ChainVessel, Cluster, RouteTruth, configuration_accuracy, densify, junction_transitions, score_route,
+    straight_line, topological_success, truth_from_polyline, two_sided_arrival,
+)
+
+P = np.array([[100.0, 20.0], [100.0, 320.0]])  # parent, left to right along row 100, radius 4
+
+
+def _truth(vessels, radii, branch_arcs, route_parts):
+    chain = [ChainVessel.from_polyline(i, np.asarray(v, float), r, b)
+             for i, (v, r, b) in enumerate(zip(vessels, radii, branch_arcs))]
+    path = np.concatenate([np.asarray(p, float) for p in route_parts])
+    path = densify(path, 0.5)
+    return RouteTruth(chain, path[-1].copy(), path, np.full(len(path), float(min(radii))))
+
+
+def _walk(*points):
+    """8-connected-ish pixel route through the given corner points."""
+    return np.rint(densify(np.asarray(points, float), 1.0))
+
+
+@pytest.fixture
+def branch_with_x():
+    """Parent P, child C leaving it at column 150 (arc 130) towards (250, 300), and an unrelated vessel X that
+    crosses C at (175, 225) at 90 degrees."""
+    c = np.array([[100.0, 150.0], [250.0, 300.0]])
+    truth = _truth([P, c], [4.0, 3.0], [130.0, None], [[[100, 20], [100, 150]], [[250, 300]]])
+    return truth, c
+
+
+def test_true_route_passes_and_noise_is_tolerated(branch_with_x):
+    truth, _ = branch_with_x
+    route = _walk([100, 20], [100, 150], [250, 300])
+    assert topological_success(route, truth).success
+    jitter = route + np.random.default_rng(0).integers(-1, 2, size=route.shape)
+    assert topological_success(jitter, truth).success
+    assert two_sided_arrival(route, truth)["arrival"]
+
+
+def test_wrong_turn_at_x_crossing_fails(branch_with_x):
+    truth, _ = branch_with_x
+    wrong = _walk([100, 20], [100, 150], [175, 225], [275, 125])  # turns onto X at the crossing
+    res = topological_success(wrong, truth)
+    assert not res.success and res.fail_index > 0 and res.furthest_vessel == 1
+    assert not two_sided_arrival(wrong, truth)["arrival"]
+    clusters = [Cluster((175.0, 225.0), 10.0, "crossing-x")]
+    assert junction_transitions(_walk([100, 20], [100, 150], [250, 300]), truth, clusters)[0]["correct"]
+    rec = junction_transitions(wrong, truth, clusters)[0]
+    assert rec["passed"] and not rec["correct"]
+
+
+def test_straight_line_fails(branch_with_x):
+    truth, _ = branch_with_x
+    line = straight_line((100, 20), (250, 300))
+    assert not topological_success(line, truth).success
+    assert not two_sided_arrival(line, truth)["arrival"]
+
+
+def test_switch_away_from_branch_point_fails():
+    """The route runs along the parent past the child's branch point and cuts across to the child later."""
+    c = np.array([[100.0, 150.0], [160.0, 210.0], [160.0, 300.0]])
+    truth = _truth([P, c], [4.0, 3.0], [130.0, None], [[[100, 20], [100, 150]], [[160, 210], [160, 300]]])
+    assert topological_success(_walk([100, 20], [100, 150], [160, 210], [160, 300]), truth).success
+    shortcut = _walk([100, 20], [100, 280], [160, 280], [160, 300])
+    assert not topological_success(shortcut, truth).success
+
+
+def test_shortcut_through_a_loop_fails():
+    """One vessel that loops over itself at (100, 120): the route jumps across the self-crossing."""
+    loop = np.array([[100.0, 20.0], [100.0, 200.0], [180.0, 200.0], [180.0, 120.0], [40.0, 120.0]])
+    truth = _truth([loop], [4.0], [None], [loop])
+    assert topological_success(_walk(*loop), truth).success
+    shortcut = _walk([100, 20], [100, 120], [40, 120])
+    assert np.linalg.norm(shortcut[-1] - truth.target_rc) <= 1.0  # it does reach the target
+    assert not topological_success(shortcut, truth).success
+    arr = two_sided_arrival(shortcut, truth)
+    assert arr["reached"] and arr["precision"] > 0.9 and arr["recall"] < 0.9 and not arr["arrival"]
+
+
+def test_child_to_parent_return_fails():
+    """C leaves P at column 100, loops below and above P, crossing it at columns 180 and 260, and ends below P.
+    The route leaves C at the first crossing, runs along P and rejoins C at the second: every pixel is near
+    some chain vessel, but the walk would have to return from the child into its parent."""
+    c = np.array([[100.0, 100.0], [150.0, 130.0], [150.0, 180.0], [50.0, 180.0], [50.0, 260.0], [150.0, 260.0]])
+    truth = _truth([P, c], [4.0, 3.0], [80.0, None], [[[100, 20], [100, 100]], c[1:]])
+    assert topological_success(_walk([100, 20], *c), truth).success
+    ret = _walk([100, 20], [100, 100], [150, 130], [150, 180], [100, 180], [100, 260], [150, 260])
+    assert np.linalg.norm(ret[-1] - truth.target_rc) <= 1.0
+    dist = [np.linalg.norm(ret[:, None] - v.points_rc[None], axis=2).min(1) - (v.radius_px.max() + 4) for v in truth.chain]
+    assert (np.minimum(*dist) <= 0.5).all()  # every route pixel is on P or on C
+    assert not topological_success(ret, truth).success
+
+
+def test_route_must_end_at_target(branch_with_x):
+    truth, _ = branch_with_x
+    short = _walk([100, 20], [100, 150], [200, 250])
+    res = topological_success(short, truth)
+    assert not res.success and not res.reached_target and res.fail_index == -1
+
+
+def test_truth_from_polyline_cuts_runs_into_a_chain():
+    path = np.array([[100.0, 20.0], [100.0, 150.0], [250.0, 300.0]])
+    dense = densify(path, 1.0)
+    labels = np.where(dense[:, 1] <= 150, 1, 3)
+    truth = truth_from_polyline(dense, labels, np.full(len(dense), 3.0))
+    assert [v.label for v in truth.chain] == [1, 3]
+    assert truth.chain[0].branch_arc == pytest.approx(130.0, abs=1.0)
+    assert topological_success(_walk([100, 20], [100, 150], [250, 300]), truth).success
+    assert not topological_success(_walk([100, 20], [100, 300], [250, 300]), truth).success
+
+
+def test_configuration_accuracy_counts_whole_clusters():
+    trans = np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 4, 5], [1, 4, 6], [1, 5, 6]])
+    truth = np.array([1, 0, 0, 0, 1, 0])
+    pred = np.array([0.9, 0.2, 0.1, 0.6, 0.8, 0.1])  # group 1 wrong on one pair
+    acc = configuration_accuracy(trans, pred, truth, kinds={0: "crossing-x", 1: "bifurcation"})
+    assert acc["all"] == (1, 2) and acc["crossing-x"] == (1, 1) and acc["bifurcation"] == (0, 1)
+
+
+def test_score_route_reports_every_measure(branch_with_x):
+    truth, _ = branch_with_x
+    out = score_route(_walk([100, 20], [100, 150], [250, 300]), truth, [Cluster((175.0, 225.0), 10.0)])
+    assert out["topological"] and out["arrival"] and out["junctions"][0]["correct"]
+    assert score_route(None, truth)["topological"] is False
