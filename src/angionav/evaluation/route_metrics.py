@@ -492,4 +492,31 @@ __all__ = [
     "ChainVessel", "RouteTruth", "TopologyResult", "Cluster", "truth_from_phantom", "truth_from_polyline",
     "radius_along", "topological_success", "two_sided_arrival", "coverage_both_ways", "graph_clusters",
     "junction_transitions", "configuration_accuracy", "straight_line", "score_route", "densify", "arc_length",
+    "resample", "off_route_pixel_costs", "random_pixel_costs",
 ]
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Pixel costs for the ceilings and the random walk
+
+
+def off_route_pixel_costs(edge_paths: list[np.ndarray], truth: RouteTruth, on_route_cost: float = 1e-3
+                          ) -> list[np.ndarray]:
+    """Per edge, (K,) cost of each skeleton pixel: 1 when it lies farther than r + COVER_MARGIN_PX from the true
+    route (r: the true route's local radius), else ``on_route_cost``. Summed without a cap, the cheapest route
+    is the one of least off-route length the graph allows (ties: the shortest): the ceiling of a graph
+    representation. (Capping each edge's cost, as p = exp(-off) clipped at 1e-6 did, made a long, wholly wrong
+    edge cost the same as one with 14 bad pixels.)"""
+    out = []
+    tol = truth.radius_px + COVER_MARGIN_PX
+    for path in edge_paths:
+        d, j = truth.tree.query(np.asarray(path, dtype=np.float64))
+        out.append(np.where(d > tol[j], 1.0, on_route_cost))
+    return out
+
+
+def random_pixel_costs(edge_paths: list[np.ndarray], seed: int) -> list[np.ndarray]:
+    """Per edge, (K,) pixel costs that sum to a random weight in [0, 1) per edge (Dijkstra on random edge
+    weights: the random skeleton walk of the sanity rows)."""
+    rng = np.random.default_rng(seed)
+    return [np.full(len(p), w / max(len(p), 1)) for p, w in zip(edge_paths, rng.random(len(edge_paths)))]

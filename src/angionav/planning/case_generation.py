@@ -23,6 +23,15 @@ from angionav.planning.metrics import CaseCrossing, densify, path_labels
 
 TEST_SEED_START = 100000
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
+CROSSING_TEST_SEED_START = 200000
+"""The held-out crossing cases (``experiments/cases/phantom_crossings_test.jsonl``) come from seeds >= this, inside
+the evaluation range and apart from the older ``phantom_test.jsonl`` (100000..), so nothing was tuned on them."""
+X_MIN_ANGLE_DEG = 25.0
+"""A genuine crossing at a smaller angle, or whose overlap is longer than ``SIDE_OVERLAP_FACTOR`` x the summed
+radii, is side-by-side (the two lumens merge into one band); otherwise it is X-type."""
+SIDE_OVERLAP_FACTOR = 5.0
+BIFURCATION_MARGIN_PX = 10.0
+"""A crossing is beside a bifurcation when a branch point lies within half its overlap + 2 r + this of its centre."""
 ROUTE_SIMPLIFY_PX = {"phantom": 0.25, "arcade": 0.5}
 """True routes are stored as polylines simplified (Douglas-Peucker) to within this many pixels: the phantom's
 sub-pixel centrelines tightly, ARCADE's skeleton staircases by half a pixel."""
@@ -86,17 +95,105 @@ def phantom_inputs(seed: int, config: dict | None = None, expected_digest: str |
 
 
 def crossing_radius_px(sample, crossing) -> float:
-    """Extent (px) of an apparent crossing: half the summed tube widths over sin(angle), plus 4 px, in [6, 40]."""
+    """Extent (px) of an apparent crossing: half the summed tube widths over sin(angle), or half its overlap
+    length along the vessels (:func:`overlap_length_px`) when longer, plus 4 px, in [6, 150]."""
     va, vb = sample.vessels[crossing.a], sample.vessels[crossing.b]
     width = 2 * (va.radius_px[max(crossing.index_a, 0)] + vb.radius_px[max(crossing.index_b, 0)])
     angle = np.deg2rad(crossing.angle_deg) if np.isfinite(crossing.angle_deg) else np.pi / 2
-    return float(np.clip(4.0 + 0.5 * width / max(np.sin(angle), 0.1), 6.0, 40.0))
+    half = max(0.5 * width / max(np.sin(angle), 0.1), 0.5 * overlap_length_px(sample, crossing))
+    return float(np.clip(4.0 + half, 6.0, 150.0))
+
+
+def _overlap_run(v, near: np.ndarray, index: int) -> float:
+    """Arc length (px) of the run of ``near`` centreline points of ``v`` around ``index``."""
+    if not near[index]:
+        return 0.0
+    lo, hi = index, index
+    while lo > 0 and near[lo - 1]:
+        lo -= 1
+    while hi + 1 < len(near) and near[hi + 1]:
+        hi += 1
+    return float(np.linalg.norm(np.diff(v.points_rc[lo: hi + 1], axis=0), axis=1).sum())
+
+
+def overlap_length_px(sample, crossing) -> float:
+    """Length (px) over which the two projected tubes of a crossing overlap: the longer of the runs, on either
+    vessel, of centreline points closer than r_a + r_b to the other vessel's projected centreline around the
+    crossing."""
+    va, vb = sample.vessels[crossing.a], sample.vessels[crossing.b]
+    out = 0.0
+    for v, w, idx in ((va, vb, crossing.index_a), (vb, va, crossing.index_b)):
+        if idx < 0:
+            continue
+        d, j = cKDTree(w.points_rc).query(v.points_rc)
+        near = d <= v.radius_px + w.radius_px[j]
+        out = max(out, _overlap_run(v, near, int(idx)))
+    return out
+
+
+def vessel_relation(vessels, a: int, b: int) -> str:
+    """"ancestor" (one is an ancestor of the other), "sibling" (same parent) or "unrelated"."""
+    def ancestors(v):
+        out = []
+        while vessels[v].parent is not None:
+            v = vessels[v].parent
+            out.append(v)
+        return out
+
+    if a in ancestors(b) or b in ancestors(a):
+        return "ancestor"
+    if vessels[a].parent is not None and vessels[a].parent == vessels[b].parent:
+        return "sibling"
+    return "unrelated"
+
+
+def crossing_tags(sample) -> list[dict]:
+    """Per apparent crossing of a phantom sample: type ("x" or "side"), angle_deg, overlap_px, relation,
+    bifurcation_px (distance from the centre to the nearest branch point) and genuine (no branch point within
+    half the overlap + 2 r + BIFURCATION_MARGIN_PX: not an overlap of a vessel with its ancestor or sibling at their
+    branch point, nor a crossing beside a bifurcation)."""
+    bif = np.array([b.rc for b in sample.bifurcations]).reshape(-1, 2)
+    tags = []
+    for c in sample.crossings:
+        va, vb = sample.vessels[c.a], sample.vessels[c.b]
+        ra, rb = float(va.radius_px[max(c.index_a, 0)]), float(vb.radius_px[max(c.index_b, 0)])
+        overlap = overlap_length_px(sample, c)
+        angle = float(c.angle_deg) if np.isfinite(c.angle_deg) else 90.0
+        side = angle < X_MIN_ANGLE_DEG or overlap > SIDE_OVERLAP_FACTOR * (ra + rb)
+        d_bif = float(np.linalg.norm(bif - np.asarray(c.rc), axis=1).min()) if len(bif) else np.inf
+        genuine = d_bif > 0.5 * overlap + 2 * max(ra, rb) + BIFURCATION_MARGIN_PX
+        tags.append(dict(type="side" if side else "x", angle_deg=round(angle, 1), overlap_px=round(overlap, 1),
+                         relation=vessel_relation(sample.vessels, c.a, c.b),
+                         bifurcation_px=round(min(d_bif, 1e4), 1), genuine=bool(genuine)))
+    return tags
+
+
+def route_self_overlap(sample, route) -> bool:
+    """True when the true route overlaps itself in 2D: two of its centreline points whose tubes overlap
+    (closer than r_i + r_j) though they are far apart along the route (more than 4 (r_i + r_j) + 10 px of arc:
+    the left main seen end-on, a branch folding back over its parent)."""
+    from angionav.evaluation.route_metrics import truth_from_phantom
+
+    truth = truth_from_phantom(sample, route)
+    pts, rad = truth.path_rc, truth.radius_px
+    arc = truth.path_arc
+    pairs = cKDTree(pts).query_pairs(2 * float(rad.max()), output_type="ndarray")
+    if len(pairs) == 0:
+        return False
+    i, j = pairs[:, 0], pairs[:, 1]
+    close = np.linalg.norm(pts[i] - pts[j], axis=1) < rad[i] + rad[j]
+    far = np.abs(arc[i] - arc[j]) > 4 * (rad[i] + rad[j]) + 10
+    return bool((close & far).any())
 
 
 def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: int | None = None,
-                  only_crossing: bool = True) -> list[Case]:
+                  only_crossing: bool = True, genuine_only: bool = False) -> list[Case]:
     """Cases from phantom seeds: every true route (or only those passing an apparent crossing).
 
+    Each case's ``meta`` carries ``crossing_tags`` (:func:`crossing_tags`, in the order of ``crossings``),
+    ``self_overlap`` (:func:`route_self_overlap`) and ``genuine_types``: the types ("x", "side") of the genuine
+    crossings on the route that are not crossings of two of the route's own vessels. ``genuine_only``: keep
+    only routes that do not overlap themselves and pass at least one genuine crossing (the crossing cases).
     Stops after the seed at which ``min_cases`` is reached, when given.
     """
     from angionav.data.phantom.generate import generate_phantom
@@ -106,8 +203,15 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
         s = generate_phantom(int(seed), config)
         related = lineage_pairs({v.id: (() if v.parent is None else (v.parent,)) for v in s.vessels})
         radii = [crossing_radius_px(s, c) for c in s.crossings]
+        tags = crossing_tags(s)
         for r, route in enumerate(s.routes):
             if only_crossing and not route.crossings:
+                continue
+            own = set(route.vessels)
+            genuine = sorted({tags[i]["type"] for i in route.crossings
+                              if tags[i]["genuine"] and not {s.crossings[i].a, s.crossings[i].b} <= own})
+            overlap = route_self_overlap(s, route)
+            if genuine_only and (overlap or not genuine):
                 continue
             crossings = [CaseCrossing(rc=(float(c.rc[0]), float(c.rc[1])), radius_px=radii[i], vessels=(c.a, c.b),
                                       on_route=i in route.crossings) for i, c in enumerate(s.crossings)]
@@ -116,7 +220,8 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
                 target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc, ROUTE_SIMPLIFY_PX["phantom"]),
                 crossings=crossings, route_labels=list(route.vessels), related=related,
                 spacing=tuple(s.spacing), dataset="phantom",
-                meta={"mask_sha1": mask_digest(s.mask), **({"phantom_config": config} if config else {})}))
+                meta={"mask_sha1": mask_digest(s.mask), "crossing_tags": tags, "self_overlap": overlap,
+                      "genuine_types": genuine, **({"phantom_config": config} if config else {})}))
         if min_cases is not None and len(cases) >= min_cases:
             break
     return cases
@@ -242,9 +347,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--first-seed", type=int, default=TEST_SEED_START)
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
     parser.add_argument("--split", default="val")
+    parser.add_argument("--genuine-only", action="store_true",
+                        help="phantom: only routes that pass a genuine crossing and do not overlap themselves")
     args = parser.parse_args(argv)
     if args.source == "phantom":
-        cases = phantom_cases(range(args.first_seed, args.first_seed + 100 * args.min_cases), min_cases=args.min_cases)
+        cases = phantom_cases(range(args.first_seed, args.first_seed + 100 * args.min_cases), min_cases=args.min_cases,
+                              genuine_only=args.genuine_only)
     else:
         cases = arcade_cases(args.arcade_root, args.split)
     path = write_cases(args.out, cases)

@@ -203,3 +203,51 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     return PlannedRoute(planner=planner, cost=float(cost), nodes=nodes, edges=edges, pixel_path=pixel_path,
                         smoothed_path=smooth_path(pixel_path, graph.mask, smoothing_sigma_px), length=length,
                         decisions=decisions, source_snap_px=src.distance_px, target_snap_px=tgt.distance_px)
+
+
+def plan_with_pixel_costs(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
+                          pixel_cost: list[np.ndarray], search: str = "node",
+                          snap_tolerance_px: float = 15.0) -> PlannedRoute:
+    """The cheapest route when every skeleton pixel has its own cost (uncapped, any value >= 0).
+
+    A piece (an edge, or the part of a split edge) costs the sum of ``pixel_cost[e][i]`` over its pixels
+    i0 < i <= i1 (each pixel paid once along a route). Used for the ceilings of a graph (pixel cost 1 off the
+    true route, a tiny cost on it: the route of least off-route length the graph allows) and the random-walk
+    sanity row (a random cost per edge); ``search`` is "node" (states are nodes) or "transition" (states are
+    (node, incoming edge), free continuations: a route may pass a junction more than once).
+    """
+    if len(pixel_cost) != graph.num_edges:
+        raise ValueError(f"pixel_cost covers {len(pixel_cost)} edges but the graph has {graph.num_edges}")
+    if search not in ("node", "transition"):
+        raise ValueError(f"search must be 'node' or 'transition', got '{search}'")
+    routing = prepare(graph)
+    src = routing.snap(source_rc, snap_tolerance_px, "source")
+    tgt = routing.snap(target_rc, snap_tolerance_px, "target")
+    sg = SearchGraph(routing, [src, tgt])
+    s, t = sg.point_nodes
+    if sg.components()[s] != sg.components()[t]:
+        raise PlanningError("source and target lie on different vessel components")
+    cum = [np.concatenate([[0.0], np.cumsum(np.asarray(c, dtype=np.float64))]) for c in pixel_cost]
+
+    def cost(p: int) -> float:
+        pc = sg.pieces[p]
+        return float(cum[pc.parent][pc.i1 + 1] - cum[pc.parent][pc.i0 + 1])
+
+    if s == t:
+        found = ([], 0.0)
+    elif search == "node":
+        found = node_search(sg, s, t, cost)
+    else:
+        found = transition_search(sg, s, t, cost, lambda g, a, b: 0.0)
+    if found is None:
+        raise PlanningError("no route between source and target")
+    steps, total = found
+    rules = routing.rules_cache.setdefault(("pixel-cost",), JunctionRules(graph, routing.groups))
+    nodes, edges, pixel_path, _ = _assemble(sg, steps, rules, None, "dijkstra")
+    if len(pixel_path) == 0:
+        pixel_path = np.array([src.rc], dtype=np.int64)
+    metric = np.asarray(graph.spacing, dtype=np.float64)
+    length = float(np.linalg.norm(np.diff(pixel_path, axis=0) * metric, axis=1).sum())
+    return PlannedRoute(planner=f"pixel-cost/{search}", cost=float(total), nodes=nodes, edges=edges,
+                        pixel_path=pixel_path, smoothed_path=pixel_path.astype(np.float64), length=length,
+                        source_snap_px=src.distance_px, target_snap_px=tgt.distance_px)
