@@ -9,7 +9,8 @@ transitions). Methods:
   target), ``random_walk`` (Dijkstra on random edge weights, seeded by the case);
 * the planners of ``planning.PLANNERS`` (``gat`` / ``gat_transitions`` need a reasoner or a scores function);
 * ceilings: the route of least off-route length (uncapped pixel costs, ``route_metrics.off_route_pixel_costs``)
-  over node states (``ceiling_node``) and over (node, incoming edge) states (``ceiling_state``).
+  over node states (``ceiling_node``), over (node, incoming edge) states (``ceiling_state``) and over those
+  states on the crossing-aware clusters (``ceiling_crossing``, ``graph.crossings``).
 
 Rows give successes / cases with 95 % Wilson intervals (``scipy.stats.binomtest(...).proportion_ci``), overall and
 per crossing type (cases whose route passes a genuine X-type / side-by-side crossing), and per-junction transition
@@ -30,7 +31,7 @@ from angionav.evaluation.route_metrics import (
 )
 
 SANITY = ("true_route", "straight_line", "random_walk")
-CEILINGS = ("ceiling_node", "ceiling_state")
+CEILINGS = ("ceiling_node", "ceiling_state", "ceiling_crossing")
 KINDS = ("crossing-x", "crossing-side", "bifurcation", "other")
 
 
@@ -107,10 +108,13 @@ def method_routes(case, graph, truth: RouteTruth, methods: Sequence[str], scores
             elif m in CEILINGS:
                 costs = off_route_pixel_costs(graph.edge_paths, truth)
                 path = plan_with_pixel_costs(graph, case.source_rc, case.target_rc, costs,
-                                             search="node" if m == "ceiling_node" else "transition").pixel_path
-            elif m in PLANNERS:
-                path = plan_route(graph, case.source_rc, case.target_rc, planner=m, scores=scores,
-                                  **(planner_kwargs or {}).get(m, {})).pixel_path
+                                             search="node" if m == "ceiling_node" else "transition",
+                                             clusters="crossing" if m == "ceiling_crossing" else "graph").pixel_path
+            elif m.split(":")[0] in PLANNERS:  # "planner" or "planner:variant" (options under either name)
+                base = m.split(":")[0]
+                opts = (planner_kwargs or {}).get(m, (planner_kwargs or {}).get(base, {}))
+                path = plan_route(graph, case.source_rc, case.target_rc, planner=base, scores=scores,
+                                  **opts).pixel_path
             else:
                 raise ValueError(f"unknown method '{m}'")
         except PlanningError as e:
@@ -208,10 +212,23 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--methods", nargs="+",
                         default=list(SANITY) + [p for p in PLANNERS if not p.startswith("gat")] + list(CEILINGS))
     parser.add_argument("--max-cases", type=int, default=None)
+    parser.add_argument("--seeds", nargs=2, type=int, default=None, metavar=("FIRST", "COUNT"),
+                        help="instead of --cases: the crossing cases of these phantom seeds (e.g. training seeds "
+                             "0.. to choose planner options without touching the held-out ones)")
+    parser.add_argument("--planner-options", default="{}",
+                        help='JSON: planner -> plan_route keyword arguments, e.g. \'{"crossing_aware": {"turn_weight": 0.1}}\'')
     parser.add_argument("--out", default="experiments/results/table3_topology")
     args = parser.parse_args(argv)
-    cases = read_cases(args.cases)[: args.max_cases or None]
-    records = evaluate_cases(cases, args.methods, progress=True)
+    import json
+
+    if args.seeds:
+        from angionav.planning.case_generation import phantom_cases
+
+        cases = phantom_cases(range(args.seeds[0], args.seeds[0] + args.seeds[1]), genuine_only=True)
+    else:
+        cases = read_cases(args.cases)
+    cases = cases[: args.max_cases or None]
+    records = evaluate_cases(cases, args.methods, planner_kwargs=json.loads(args.planner_options), progress=True)
     rows = summarise(records, args.methods)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

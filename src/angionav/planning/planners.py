@@ -10,6 +10,12 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
   ``diameter_prior_weight * |log(d_ij / median d)|``, and ``length_weight`` * normalised length.
 * ``gat_transitions``: search over (junction, incoming edge) states paying ``-log q(group, a, b)`` per
   continuation, plus ``edge_weight * -log p_ij`` and ``length_weight`` * normalised length.
+* ``crossing_aware``: search over (junction, incoming edge) states on the crossing-aware clusters of
+  ``graph.crossings`` (long bridges of shallow crossings and merged bands joined into one cluster, arms paired
+  into through-paths by a maximum-weight matching). At a cluster called a crossing, leaving by any arm but the
+  incoming arm's partner costs ``crossing_penalty``; elsewhere continuations are free (the target decides at a
+  bifurcation); pieces cost their normalised length. With ``scores`` (a transition scorer's GraphScores over
+  the crossing-aware clusters) a continuation costs ``transition_weight * -log q`` instead.
 """
 from __future__ import annotations
 
@@ -25,7 +31,7 @@ from angionav.planning.scores import GraphScores
 from angionav.planning.search import Step, node_search, transition_search
 from angionav.planning.smoothing import smooth_path
 
-PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions")
+PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "crossing_aware")
 _EPS = 1e-6
 
 
@@ -84,6 +90,33 @@ def _transition_cost_fn(scores: GraphScores):
     return cost
 
 
+def crossing_routing(graph: VesselGraph, **cluster_kwargs):
+    """(RoutingGraph over the crossing-aware clusters of ``graph``, CrossingClusters), cached with the graph."""
+    from angionav.graph.crossings import crossing_clusters, with_clusters
+    from angionav.planning.routing_graph import RoutingGraph
+
+    base = prepare(graph)
+    key = ("crossing-clusters", tuple(sorted(cluster_kwargs.items())))
+    if key not in base.rules_cache:
+        cc = crossing_clusters(graph, **cluster_kwargs)
+        base.rules_cache[key] = (RoutingGraph(with_clusters(graph, cc)), cc)
+    return base.rules_cache[key]
+
+
+def _crossing_cost_fn(cc, penalty: float, scores: GraphScores | None, transition_weight: float,
+                      rules: JunctionRules | None = None, turn_weight: float = 0.0):
+    def cost(group: int, a: int, b: int) -> float:
+        if scores is not None and scores.transition_prob:
+            q = scores.transition_prob.get((group, a, b))
+            if q is not None:
+                return -transition_weight * float(np.log(np.clip(q, _EPS, 1 - _EPS)))
+        partner = cc.partner.get(group)
+        if partner is None:
+            return turn_weight * rules.turns(group)[(a, b)] if turn_weight and rules is not None else 0.0
+        return 0.0 if partner.get(a) == b else penalty
+    return cost
+
+
 def _component_summary(sg: SearchGraph, labels: np.ndarray, node: int) -> str:
     """'N px, x a..b, y c..d' for the component holding ``node``."""
     members = set(np.flatnonzero(labels == labels[node]).tolist())
@@ -139,7 +172,9 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
                planner: str = "dijkstra", scores: GraphScores | None = None, snap_tolerance_px: float = 15.0,
                length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
                straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
-               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0) -> PlannedRoute:
+               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, crossing_penalty: float = 2.0,
+               transition_weight: float = 1.0, cluster_kwargs: dict | None = None,
+               turn_weight: float = 0.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -153,6 +188,10 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
             diameter_prior_weight: ``gat`` priors on theta_ij and |log(d_ij / median d)|. edge_weight: weight
             of -log p_ij in ``gat_transitions``.
         smoothing_sigma_px: Gaussian scale of the smoothing step (px).
+        crossing_penalty, transition_weight, cluster_kwargs: ``crossing_aware``: cost of leaving a crossing by
+            a non-partner arm, weight of -log q when ``scores`` has transition probabilities, and keyword
+            arguments of ``graph.crossings.crossing_clusters``; turn_weight: cost per radian of turn at the
+            clusters that are not crossings.
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -162,6 +201,9 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
     routing = prepare(graph)
+    cc = None
+    if planner == "crossing_aware":
+        routing, cc = crossing_routing(graph, **(cluster_kwargs or {}))
     src = routing.snap(source_rc, snap_tolerance_px, "source")
     tgt = routing.snap(target_rc, snap_tolerance_px, "target")
     sg = SearchGraph(routing, [src, tgt])
@@ -187,6 +229,11 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     elif planner == "gat":
         ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_prior_weight)
         found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
+    elif planner == "crossing_aware":
+        found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p],
+                                  _crossing_cost_fn(cc, crossing_penalty, scores, transition_weight,
+                                                    JunctionRules(graph, routing.groups) if turn_weight else None,
+                                                    turn_weight))
     else:
         ec = _edge_costs(graph, scores, planner, 0.0, 0.0)
         found = transition_search(sg, s, t, lambda p: edge_weight * frac[p] * ec[sg.pieces[p].parent]
@@ -195,7 +242,10 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
         raise PlanningError(f"planner '{planner}' found no route from source (x={source_rc[1]:g}, y={source_rc[0]:g}) "
                             f"to target (x={target_rc[1]:g}, y={target_rc[0]:g}) that its rules allow")
     steps, cost = found
-    nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, scores, planner)
+    nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, scores if cc is None else None, planner)
+    if cc is not None:
+        for d in decisions:
+            d["is_crossing_predicted"] = cc.is_crossing(d["group"])
     if len(pixel_path) == 0:
         pixel_path = np.array([src.rc], dtype=np.int64)
     metric = np.asarray(graph.spacing, dtype=np.float64)
@@ -207,20 +257,21 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
 
 def plan_with_pixel_costs(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
                           pixel_cost: list[np.ndarray], search: str = "node",
-                          snap_tolerance_px: float = 15.0) -> PlannedRoute:
+                          snap_tolerance_px: float = 15.0, clusters: str = "graph") -> PlannedRoute:
     """The cheapest route when every skeleton pixel has its own cost (uncapped, any value >= 0).
 
     A piece (an edge, or the part of a split edge) costs the sum of ``pixel_cost[e][i]`` over its pixels
     i0 < i <= i1 (each pixel paid once along a route). Used for the ceilings of a graph (pixel cost 1 off the
     true route, a tiny cost on it: the route of least off-route length the graph allows) and the random-walk
     sanity row (a random cost per edge); ``search`` is "node" (states are nodes) or "transition" (states are
-    (node, incoming edge), free continuations: a route may pass a junction more than once).
+    (node, incoming edge), free continuations: a route may pass a junction more than once); ``clusters`` is
+    "graph" (the graph's junction groups) or "crossing" (the crossing-aware clusters of ``crossing_aware``).
     """
     if len(pixel_cost) != graph.num_edges:
         raise ValueError(f"pixel_cost covers {len(pixel_cost)} edges but the graph has {graph.num_edges}")
     if search not in ("node", "transition"):
         raise ValueError(f"search must be 'node' or 'transition', got '{search}'")
-    routing = prepare(graph)
+    routing = prepare(graph) if clusters == "graph" else crossing_routing(graph)[0]
     src = routing.snap(source_rc, snap_tolerance_px, "source")
     tgt = routing.snap(target_rc, snap_tolerance_px, "target")
     sg = SearchGraph(routing, [src, tgt])

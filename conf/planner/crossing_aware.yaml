@@ -1,0 +1,9 @@
+# Search over (junction, incoming edge) states on crossing-aware clusters (graph.crossings): long bridges of
+# shallow crossings and merged bands joined into one cluster, arms paired into through-paths by a maximum-weight
+# matching on direction and width continuity; leaving a crossing by a non-partner arm costs crossing_penalty.
+name: crossing_aware
+options:
+  snap_tolerance_px: 15.0
+  length_weight: 1.0        # x arc length / image diagonal
+  crossing_penalty: 2.0     # in image diagonals of length
+  smoothing_sigma_px: 2.0
