@@ -4,7 +4,8 @@ Graphs: ground-truth masks of phantom evaluation images and, when ``../shared/da
 Queries: the source/target pairs of the case files. For each graph: GAT inference (VesselData + forward,
 once per graph) and every planner's search (``plan_route``, smoothing included), timed with
 ``time.perf_counter`` over ``--repeats`` repeats; the CSV gives medians, 90th percentiles and the ratio to
-Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms).
+Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms) and, for ``crossing_aware``,
+the crossing-aware clusters built once per graph ("crossing_clusters") and their sum with its search.
 
     python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
 """
@@ -64,7 +65,8 @@ def main() -> None:
     for dataset, path, root in sources:
         cases = read_cases(path)
         images = list(dict.fromkeys(c.image for c in cases))[: args.graphs]
-        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search")}
+        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search",
+                                                         "crossing_clusters", "crossing_clusters+search")}
         sizes = []
         for image in images:
             mine = [c for c in cases if c.image == image]
@@ -74,6 +76,10 @@ def main() -> None:
             infer = time_ms(lambda: score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image)), args.repeats)
             times["gat_inference"] += infer
             scores = score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image))
+            from angionav.graph.crossings import crossing_clusters
+
+            clusters = time_ms(lambda: crossing_clusters(graph), args.repeats)
+            times["crossing_clusters"] += clusters
             for case in mine:
                 for planner in PLANNERS:
                     try:
@@ -85,6 +91,8 @@ def main() -> None:
                     times[planner] += t
                     if planner == "gat_transitions":
                         times["gat_inference+search"] += [x + float(np.median(infer)) for x in t]
+                    if planner == "crossing_aware":
+                        times["crossing_clusters+search"] += [x + float(np.median(clusters)) for x in t]
         base = float(np.median(times["dijkstra"]))
         for name, values in times.items():
             if not values:

@@ -116,3 +116,23 @@ def test_lineage_pairs_hold_every_ancestor():
     # 0 -> 1 -> 3, 0 -> 2; 4 has two possible parents (1 or 2), as SYNTAX "9" has 6 or 7.
     pairs = lineage_pairs({0: (), 1: (0,), 2: (0,), 3: (1,), 4: (1, 2)})
     assert pairs == [(0, 1), (0, 2), (0, 3), (0, 4), (1, 3), (1, 4), (2, 4)]
+
+
+def test_arcade_polygon_crossings_skip_parent_child_and_siblings(tmp_path):
+    from angionav.data.arcade import SYNTAX_NAMES
+    from angionav.planning.case_generation import arcade_polygon_crossings
+
+    idx = {n: i for i, n in enumerate(SYNTAX_NAMES)}
+
+    def rect(cls, r0, c0, r1, c1):  # YOLO polygon, normalised x y pairs
+        pts = [(c0, r0), (c1, r0), (c1, r1), (c0, r1)]
+        return f"{cls} " + " ".join(f"{x / 100:.4f} {y / 100:.4f}" for x, y in pts)
+
+    lines = [rect(idx["6"], 40, 0, 50, 60),   # LAD proximal, horizontal
+             rect(idx["7"], 40, 55, 50, 100),  # its child: overlaps 6 where they join
+             rect(idx["13"], 0, 20, 100, 30),  # distal LCX (child of 11) crossing the LAD: unrelated
+             rect(idx["11"], 0, 40, 45, 48)]   # LCX proximal: a sibling of 6 (both leave 5), overlapping it
+    (tmp_path / "a.txt").write_text("\n".join(lines) + "\n")
+    found = arcade_polygon_crossings(tmp_path / "a.txt", (100, 100))
+    assert [tuple(SYNTAX_NAMES[s] for s in c["segments"]) for c in found] == [("6", "13")]
+    assert found[0]["area_px"] >= 90 and abs(found[0]["rc"][0] - 45) < 1.5 and abs(found[0]["rc"][1] - 25) < 1.5

@@ -334,6 +334,78 @@ def arcade_cases(root, split: str = "val", names: list[str] | None = None, **gra
     return cases
 
 
+ARCADE_MIN_OVERLAP_PX = 10
+"""Two SYNTAX polygons that share fewer pixels than this only touch at their outlines."""
+
+
+def arcade_polygon_crossings(label_path, shape: tuple[int, int], min_overlap_px: int = ARCADE_MIN_OVERLAP_PX
+                             ) -> list[dict]:
+    """Apparent crossings mined from one image's SYNTAX polygons: every connected overlap (>= ``min_overlap_px``
+    pixels) of two segment polygons that are neither ancestor and descendant in the SYNTAX tree (parent and child
+    segments overlap where they join) nor siblings (same parent: they overlap at their shared branch point).
+    Returns dicts rc (overlap centroid, (row, col)), area_px, segments (class indices, a < b)."""
+    import cv2
+
+    from angionav.data.arcade import SYNTAX_NAMES
+
+    names, parents, index, related = _syntax_tables()
+    related = {frozenset(p) for p in related}
+    h, w = shape
+    layers: list[tuple[int, np.ndarray]] = []
+    for line in open(label_path).read().splitlines():
+        values = line.split()
+        if len(values) < 7 or int(values[0]) >= len(SYNTAX_NAMES):
+            continue
+        xy = np.asarray(values[1:], dtype=np.float64).reshape(-1, 2) * (w, h)
+        layer = np.zeros(shape, np.uint8)
+        cv2.fillPoly(layer, [np.round(xy * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+        layers.append((int(values[0]), layer > 0))
+    out = []
+    for i, (a, la) in enumerate(layers):
+        for b, lb in layers[i + 1:]:
+            if a == b or frozenset((a, b)) in related:
+                continue
+            if set(parents[names[a]]) & set(parents[names[b]]):
+                continue  # siblings
+            both = la & lb
+            if both.sum() < min_overlap_px:
+                continue
+            count, lab = cv2.connectedComponents(both.astype(np.uint8), connectivity=8)
+            for k in range(1, count):
+                rr, cc = np.nonzero(lab == k)
+                if len(rr) >= min_overlap_px:
+                    out.append(dict(rc=(float(rr.mean()), float(cc.mean())), area_px=int(len(rr)),
+                                    segments=(min(a, b), max(a, b))))
+    return out
+
+
+def arcade_crossing_counts(root, cases: list[Case], split: str = "val", reach_px: float = 3.0) -> dict:
+    """How many ARCADE ``cases`` pass a polygon crossing (:func:`arcade_polygon_crossings`, 512 x 512 images): the
+    chain holds one of its two segments and the true route comes within the overlap's equivalent radius
+    (sqrt(area / pi)) + ``reach_px`` of its centroid. Returns dict(images, crossings, cases, cases_passing)."""
+    from angionav.data.arcade import split_dir
+    from angionav.planning.metrics import densify
+
+    by_image: dict[str, list[dict]] = {}
+    base = split_dir(root, split)
+    for case in cases:
+        name = case.image.split("/", 1)[1]
+        if name not in by_image:
+            by_image[name] = arcade_polygon_crossings(base / "labels" / f"{name}.txt", (512, 512))
+    passing = 0
+    for case in cases:
+        found = by_image[case.image.split("/", 1)[1]]
+        route = densify(case.true_route_rc, 0.5)
+        for c in found:
+            radius = np.sqrt(c["area_px"] / np.pi) + reach_px
+            if set(c["segments"]) & set(case.route_labels) and \
+                    np.linalg.norm(route - np.asarray(c["rc"]), axis=1).min() <= radius:
+                passing += 1
+                break
+    return dict(images=len(by_image), crossings=sum(len(v) for v in by_image.values()), cases=len(cases),
+                cases_passing=passing)
+
+
 def main(argv: list[str] | None = None) -> None:
     """``python -m angionav.planning.case_generation phantom|arcade OUT.jsonl [...]``: write a case file."""
     import argparse

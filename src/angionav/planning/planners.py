@@ -14,8 +14,8 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
   ``graph.crossings`` (long bridges of shallow crossings and merged bands joined into one cluster, arms paired
   into through-paths by a maximum-weight matching). At a cluster called a crossing, leaving by any arm but the
   incoming arm's partner costs ``crossing_penalty``; elsewhere continuations are free (the target decides at a
-  bifurcation); pieces cost their normalised length. With ``scores`` (a transition scorer's GraphScores over
-  the crossing-aware clusters) a continuation costs ``transition_weight * -log q`` instead.
+  bifurcation; ``turn_weight`` adds a cost per radian of turn there); pieces cost their normalised length.
+  It needs no model scores (``scores`` is ignored).
 """
 from __future__ import annotations
 
@@ -103,13 +103,8 @@ def crossing_routing(graph: VesselGraph, **cluster_kwargs):
     return base.rules_cache[key]
 
 
-def _crossing_cost_fn(cc, penalty: float, scores: GraphScores | None, transition_weight: float,
-                      rules: JunctionRules | None = None, turn_weight: float = 0.0):
+def _crossing_cost_fn(cc, penalty: float, rules: JunctionRules | None = None, turn_weight: float = 0.0):
     def cost(group: int, a: int, b: int) -> float:
-        if scores is not None and scores.transition_prob:
-            q = scores.transition_prob.get((group, a, b))
-            if q is not None:
-                return -transition_weight * float(np.log(np.clip(q, _EPS, 1 - _EPS)))
         partner = cc.partner.get(group)
         if partner is None:
             return turn_weight * rules.turns(group)[(a, b)] if turn_weight and rules is not None else 0.0
@@ -173,8 +168,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
                length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
                straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
                edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, crossing_penalty: float = 2.0,
-               transition_weight: float = 1.0, cluster_kwargs: dict | None = None,
-               turn_weight: float = 0.0) -> PlannedRoute:
+               cluster_kwargs: dict | None = None, turn_weight: float = 0.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -188,10 +182,9 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
             diameter_prior_weight: ``gat`` priors on theta_ij and |log(d_ij / median d)|. edge_weight: weight
             of -log p_ij in ``gat_transitions``.
         smoothing_sigma_px: Gaussian scale of the smoothing step (px).
-        crossing_penalty, transition_weight, cluster_kwargs: ``crossing_aware``: cost of leaving a crossing by
-            a non-partner arm, weight of -log q when ``scores`` has transition probabilities, and keyword
-            arguments of ``graph.crossings.crossing_clusters``; turn_weight: cost per radian of turn at the
-            clusters that are not crossings.
+        crossing_penalty, cluster_kwargs, turn_weight: ``crossing_aware``: cost of leaving a crossing by a
+            non-partner arm (in image diagonals of length), keyword arguments of
+            ``graph.crossings.crossing_clusters``, and cost per radian of turn at clusters that are not crossings.
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -231,7 +224,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
         found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
     elif planner == "crossing_aware":
         found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p],
-                                  _crossing_cost_fn(cc, crossing_penalty, scores, transition_weight,
+                                  _crossing_cost_fn(cc, crossing_penalty,
                                                     JunctionRules(graph, routing.groups) if turn_weight else None,
                                                     turn_weight))
     else:
