@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from angionav.evaluation.route_metrics import (
-    ChainVessel, Cluster, RouteTruth, configuration_accuracy, densify, junction_transitions, score_route,
+    ChainVessel, Cluster, RouteTruth, configuration_accuracy, densify, join_ends, junction_transitions, score_route,
     straight_line, topological_success, truth_from_polyline, two_sided_arrival,
 )
 
@@ -126,3 +126,14 @@ def test_score_route_reports_every_measure(branch_with_x):
     out = score_route(_walk([100, 20], [100, 150], [250, 300]), truth, [Cluster((175.0, 225.0), 10.0)])
     assert out["topological"] and out["arrival"] and out["junctions"][0]["correct"]
     assert score_route(None, truth)["topological"] is False
+
+
+def test_join_ends_only_through_the_lumen(branch_with_x):
+    truth, _ = branch_with_x
+    mask = np.zeros((300, 330), bool)
+    mask[96:105, 10:160] = True
+    route = _walk([100, 20], [100, 150])
+    joined = join_ends(route[3:-3], (100, 20), (100, 150), mask)
+    assert np.allclose(joined[0], (100, 20)) and np.allclose(joined[-1], (100, 150))
+    outside = join_ends(route[3:], (130, 20), (100, 150), mask)  # (130, 20) is outside the lumen
+    assert np.allclose(outside[0], route[3]) and len(outside) == len(route) - 3

@@ -8,6 +8,7 @@ transitions). Methods:
 * sanity rows: ``true_route`` (the phantom's own centreline: 100 % by construction), ``straight_line`` (source to
   target), ``random_walk`` (Dijkstra on random edge weights, seeded by the case);
 * the planners of ``planning.PLANNERS`` (``gat`` / ``gat_transitions`` need a reasoner or a scores function);
+* graph routes have their ends joined to the case's source and target through the lumen (``join_ends``);
 * ceilings: the route of least off-route length (uncapped pixel costs, ``route_metrics.off_route_pixel_costs``)
   over node states (``ceiling_node``), over (node, incoming edge) states (``ceiling_state``) and over those
   states on the crossing-aware clusters (``ceiling_crossing``, ``graph.crossings``).
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from angionav.evaluation.route_metrics import (
-    Cluster, RouteTruth, graph_clusters, off_route_pixel_costs, random_pixel_costs, score_route, straight_line,
+    Cluster, RouteTruth, graph_clusters, join_ends, off_route_pixel_costs, random_pixel_costs, score_route, straight_line,
     truth_from_phantom,
 )
 
@@ -119,7 +120,10 @@ def method_routes(case, graph, truth: RouteTruth, methods: Sequence[str], scores
                 raise ValueError(f"unknown method '{m}'")
         except PlanningError as e:
             err = str(e)
-        out[m] = (path, 1000 * (time.perf_counter() - t0), err)
+        ms = 1000 * (time.perf_counter() - t0)
+        if m not in ("true_route", "straight_line") and graph.mask is not None:
+            path = join_ends(path, case.source_rc, case.target_rc, graph.mask)
+        out[m] = (path, ms, err)
     return out
 
 

@@ -22,6 +22,9 @@ and, for the per-junction measures, the vessel graph's junction clusters. Defini
   - the first point is on the root within ``w`` of its start, and the last point is on the last chain vessel
     and within ``REACH_TOL_PX`` (5 px) of the target.
 
+  Graph routes are judged with their ends joined to the given source and target (:func:`join_ends`, a straight
+  join kept only where it runs inside the mask): a skeleton stops about a radius short of a vessel's end.
+
   A wrong turn at a crossing (onto a vessel not in the chain, or onto a chain vessel away from its branch
   point) cannot be explained, nor can a straight line that leaves the lumen.
 * **Two-sided arrival**: the last route point is within 5 px of the target, at least 90 % of the route's arc
@@ -472,6 +475,28 @@ def configuration_accuracy(transitions: np.ndarray, predicted_prob: np.ndarray, 
 # Sanity routes
 
 
+def join_ends(route_rc: np.ndarray | None, source_rc, target_rc, mask: np.ndarray) -> np.ndarray | None:
+    """The route with straight joins from ``source_rc`` to its first point and from its last point to
+    ``target_rc``, each added only when it runs inside ``mask`` (the lumen): a skeleton stops about a radius short
+    of a vessel's end, and the route a user asked for starts and ends at the given points."""
+    if route_rc is None or len(route_rc) == 0:
+        return route_rc
+    route = np.asarray(route_rc, dtype=np.float64)
+    parts = [route]
+
+    def inside(a, b) -> bool:
+        seg = densify(np.stack([a, b]), 0.5)
+        idx = np.clip(np.rint(seg).astype(np.int64), 0, np.array(mask.shape) - 1)
+        return bool(mask[idx[:, 0], idx[:, 1]].all())
+
+    src, tgt = np.asarray(source_rc, dtype=np.float64), np.asarray(target_rc, dtype=np.float64)
+    if np.linalg.norm(route[0] - src) > 0.5 and inside(src, route[0]):
+        parts.insert(0, src[None])
+    if np.linalg.norm(route[-1] - tgt) > 0.5 and inside(route[-1], tgt):
+        parts.append(tgt[None])
+    return np.concatenate(parts)
+
+
 def straight_line(source_rc, target_rc) -> np.ndarray:
     """(K, 2) points 1 px apart on the segment from source to target (the trivial baseline)."""
     return densify(np.stack([np.asarray(source_rc, float), np.asarray(target_rc, float)]), 1.0)
@@ -492,7 +517,7 @@ __all__ = [
     "ChainVessel", "RouteTruth", "TopologyResult", "Cluster", "truth_from_phantom", "truth_from_polyline",
     "radius_along", "topological_success", "two_sided_arrival", "coverage_both_ways", "graph_clusters",
     "junction_transitions", "configuration_accuracy", "straight_line", "score_route", "densify", "arc_length",
-    "resample", "off_route_pixel_costs", "random_pixel_costs",
+    "resample", "off_route_pixel_costs", "random_pixel_costs", "join_ends",
 ]
 
 

@@ -11,8 +11,8 @@ share). ``crossing_clusters`` starts from the graph's junction groups (bridges <
    arm and leaving along the other) and width continuity (- ``width_weight`` * |log(w_a / w_b)|), allowing only
    pairs that turn at most ``straight_deg``;
 3. calls a group a crossing when the matching is perfect (two through-paths); a bridge longer than
-   ``band_min_length`` x the arms' median width is merged only when it is ``band_width_ratio`` x wider than
-   them (two lumens side by side; a chain of two real bifurcations has a bridge as wide as its parent).
+   ``band_min_length`` x the widest arm is merged only when it is ``band_width_ratio`` x wider than that arm
+   (two lumens side by side; a vessel between two of its own bifurcations is no wider than where it comes from).
 
 The result keeps the graph's edges: a merged band's bridge becomes an internal edge of one cluster, which both
 through-paths traverse (the edge two vessels share), and a planner that searches over (node, incoming edge)
@@ -123,7 +123,7 @@ def crossing_clusters(graph: VesselGraph, max_bridge_px: float = 80.0, straight_
         arms_b = [x for x in b.external_edges if x != e]
         if len(arms_a) != 2 or len(arms_b) != 2 or set(arms_a) & set(arms_b):
             continue
-        arm_width = float(np.median(diam[arms_a + arms_b])) if diam is not None else 0.0
+        arm_width = float(np.max(diam[arms_a + arms_b])) if diam is not None else 0.0
         if diam is not None and lengths[e] > band_min_length * arm_width and diam[e] < band_width_ratio * arm_width:
             continue  # a long bridge no wider than its arms: a vessel between two bifurcations, not a band
         dirs_a, w_a = _arm_geometry(graph, a, arms_a)

@@ -172,11 +172,11 @@ def route_self_overlap(sample, route) -> bool:
     """True when the true route overlaps itself in 2D: two of its centreline points whose tubes overlap
     (closer than r_i + r_j) though they are far apart along the route (more than 4 (r_i + r_j) + 10 px of arc:
     the left main seen end-on, a branch folding back over its parent)."""
-    from angionav.evaluation.route_metrics import truth_from_phantom
-
-    truth = truth_from_phantom(sample, route)
-    pts, rad = truth.path_rc, truth.radius_px
-    arc = truth.path_arc
+    vessels = sample.vessels
+    ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
+    pts = np.concatenate([vessels[v].points_rc[(0 if i == 0 else 1): e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))])
+    rad = np.concatenate([vessels[v].radius_px[(0 if i == 0 else 1): e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     pairs = cKDTree(pts).query_pairs(2 * float(rad.max()), output_type="ndarray")
     if len(pairs) == 0:
         return False
