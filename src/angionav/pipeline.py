@@ -17,17 +17,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import ndimage
 
-from angionav.checkpoints import Segmenter
+from angionav.segmentation.inference import Segmenter
 from angionav.data.io import as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
 from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.types import VesselGraph
-from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
+from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route, score_graph
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
 
 if TYPE_CHECKING:
-    from angionav.checkpoints import Reasoner
+    from angionav.reasoning.loading import Reasoner
 
 MIN_VESSEL_PIXELS = 20
 """Fewer mask pixels than this (model grid) count as "no vessels found"."""
@@ -189,7 +189,7 @@ class Pipeline:
             else None
         rsn = None
         if cfg.get("reasoning_run") and str(cfg.planner.name).startswith("gat"):
-            from angionav.checkpoints import Reasoner
+            from angionav.reasoning.loading import Reasoner
 
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
@@ -223,7 +223,7 @@ class Pipeline:
         return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold
 
     def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
-             spacing: tuple[float, float] | None = None) -> PipelineResult:
+             spacing: tuple[float, float] | None = None, scores_fn=None) -> PipelineResult:
         """Plan a route on one angiogram.
 
         Args:
@@ -232,6 +232,7 @@ class Pipeline:
             mask: optional vessel mask (path or (H, W) array); replaces segmentation.
             frame: frame of a multi-frame file (None: the darkest frame).
             spacing: (s_row, s_col) mm per pixel; overrides the file's header.
+            scores_fn: graph -> GraphScores replacing the reasoner's (Table III's ground-truth-label rows).
         Raises:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
@@ -260,10 +261,12 @@ class Pipeline:
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
         scores, t["patches"] = None, t["graph"]
-        if self.reasoner is not None and self.planner.startswith("gat"):
+        if scores_fn is not None:
+            scores = scores_fn(graph)
+        elif self.reasoner is not None and self.planner.startswith("gat"):
             data = self.reasoner.graph_data(graph, img_model)
             t["patches"] = time.perf_counter()
-            scores = self.reasoner.score(graph, data)
+            scores = score_graph(self.reasoner.net, graph, data)
         t["gat"] = time.perf_counter()
         radius = float(ndimage.distance_transform_edt(mask_model).max())
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5

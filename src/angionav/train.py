@@ -2,9 +2,12 @@
 from __future__ import annotations
 
 import logging
+import random
+import shutil
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 import torch
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
@@ -12,6 +15,14 @@ from lightning.pytorch.callbacks import ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
 import angionav.config  # noqa: F401  (registers resolvers)
+from angionav.runs import (
+    RunError,
+    build_module,
+    config_diff,
+    config_hash,
+    git_commit,
+    load_weights_file,
+)
 
 log = logging.getLogger(__name__)
 
@@ -21,6 +32,82 @@ def run_dir_of(cfg: DictConfig) -> Path:
     if cfg.get("run_dir"):
         return Path(cfg.run_dir)
     return Path(HydraConfig.get().runtime.output_dir)
+
+
+def _generator_state(gen: np.random.Generator) -> dict:
+    state = gen.bit_generator.state  # 128-bit ints: kept as text, so the checkpoint stays weights_only-loadable
+    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in state["state"].items()},
+            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+
+
+def _set_generator_state(gen: np.random.Generator, saved: dict) -> None:
+    gen.bit_generator.state = {**saved, "state": {k: int(v) for k, v in saved["state"].items()}}
+
+
+def _compose_of(trainer: L.Trainer):
+    """The training set's albumentations Compose (it draws from its own generators), or None."""
+    datasets = getattr(trainer.datamodule, "datasets", None) or {}
+    return getattr(datasets.get("train"), "transform", None)
+
+
+def _albumentations_generators(compose) -> list:
+    """Every (numpy Generator, random.Random) pair a Compose and its transforms draw from."""
+    if compose is None:
+        return []
+    nodes = [compose, *getattr(compose, "transforms", [])]
+    return [(n.random_generator, n.py_random) for n in nodes if hasattr(n, "random_generator")]
+
+
+class RNGState(L.Callback):
+    """Puts every random-number state of a run into its checkpoints and restores it on resume: torch (CPU and
+    CUDA), numpy's global state, Python's ``random`` and the albumentations generators of the training transform.
+
+    With them, a run resumed from a checkpoint taken at the end of an epoch draws the same sampler order,
+    augmentations and dropout as the uninterrupted run. (A checkpoint taken mid-epoch resumes with the next
+    epoch's state right, but the rest of the interrupted epoch is drawn anew: Lightning does not fast-forward a
+    plain DataLoader.) Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
+    """
+
+    def __init__(self) -> None:
+        self._pending: dict | None = None
+
+    def state_dict(self) -> dict:
+        trainer = getattr(self, "_trainer", None)
+        version, mt, gauss = random.getstate()[0], random.getstate()[1], random.getstate()[2]
+        np_state = np.random.get_state()
+        return {
+            "torch": torch.get_rng_state(),
+            "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+            "numpy": {"key": torch.from_numpy(np_state[1].astype(np.int64)), "name": np_state[0],
+                      "pos": int(np_state[2]), "has_gauss": int(np_state[3]), "cached": float(np_state[4])},
+            "python": {"version": version, "state": list(mt), "gauss": gauss},
+            "albumentations": [{"numpy": _generator_state(g), "python": [random_state[0], list(random_state[1]),
+                                                                         random_state[2]]}
+                               for g, r in _albumentations_generators(_compose_of(trainer) if trainer else None)
+                               for random_state in [r.getstate()]],
+        }
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self._pending = state_dict
+
+    def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
+        self._trainer = trainer
+
+    def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        """Restore after everything that seeds (seed_everything, module and data setup) has run."""
+        state, self._pending = self._pending, None
+        if not state:
+            return
+        torch.set_rng_state(state["torch"])
+        if state["cuda"] and torch.cuda.is_available():
+            torch.cuda.set_rng_state_all(state["cuda"])
+        n = state["numpy"]
+        np.random.set_state((n["name"], n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"]))
+        p = state["python"]
+        random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
+        for (gen, py), saved in zip(_albumentations_generators(_compose_of(trainer)), state["albumentations"]):
+            _set_generator_state(gen, saved["numpy"])
+            py.setstate((saved["python"][0], tuple(saved["python"][1]), saved["python"][2]))
 
 
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
@@ -33,7 +120,7 @@ def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
     last = ModelCheckpoint(dirpath=checkpoints, every_n_train_steps=cfg.checkpoint_every_n_steps, save_top_k=0,
                            save_last=True, enable_version_counter=False) if periodic else None
     extra = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
-    return [c for c in (best, last, *extra) if c is not None]
+    return [c for c in (best, last, RNGState(), *extra) if c is not None]
 
 
 def build_logger(cfg: DictConfig, run_dir: Path):
@@ -42,41 +129,79 @@ def build_logger(cfg: DictConfig, run_dir: Path):
     return instantiate(cfg.logger, save_dir=str(run_dir))
 
 
-def build_module(cfg: DictConfig) -> L.LightningModule:
-    """The run's LightningModule around a freshly built (untrained) ``cfg.model``."""
-    net = instantiate(cfg.model)
-    scheduler = instantiate(cfg.scheduler) if cfg.get("scheduler") else None
-    return instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer), scheduler=scheduler)
+def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
+    """Check ``run_dir`` against this config before training; returns the checkpoint to resume (or None).
 
+    - a finished run (``done.yaml``) of the same config is never trained over: ``run`` skips it
+      (``overwrite=true`` trains it again from scratch);
+    - a folder holding another config's run is refused, naming the differing keys;
+    - checkpoints of an unfinished run are resumed only with ``ckpt_path=last``, else refused;
+    - the checkpoint to resume is loaded with ``weights_only=True`` first (a pickled object is refused).
 
-def git_commit() -> str:
-    """Short commit of the code that trains (``+dirty`` with uncommitted changes), or ``unknown``."""
-    from angionav.evaluation.tables import git_commit as commit_of
-
-    return commit_of(Path(__file__).resolve().parent)
+    Raises:
+        RunError: one line, naming the folder and what to do.
+    """
+    saved, ckpts = run_dir / "config.yaml", run_dir / "checkpoints"
+    if saved.is_file() and not cfg.get("overwrite"):
+        differ = config_diff(OmegaConf.load(saved), cfg)
+        if differ:
+            shown = ", ".join(differ[:8]) + (f" (+{len(differ) - 8} more)" if len(differ) > 8 else "")
+            raise RunError(f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
+                           "or pass overwrite=true to replace it")
+    if cfg.get("overwrite"):
+        for stale in (ckpts, run_dir / "csv"):
+            if stale.is_dir():
+                shutil.rmtree(stale)
+        (run_dir / "done.yaml").unlink(missing_ok=True)
+        return None
+    last = ckpts / "last.ckpt"
+    if cfg.get("ckpt_path") == "last":
+        if not last.is_file():
+            log.info("ckpt_path=last but no checkpoint in %s yet: starting from scratch", ckpts)
+            return None
+        load_weights_file(last)  # refuses a crafted checkpoint before Lightning unpickles it
+        return str(last)
+    if cfg.get("ckpt_path"):
+        load_weights_file(cfg.ckpt_path)
+        return str(cfg.ckpt_path)
+    if any(ckpts.glob("*.ckpt")):
+        raise RunError(f"{run_dir} already holds checkpoints of an unfinished run: resume it with ckpt_path=last, "
+                       "or pass overwrite=true to train again from scratch")
+    return None
 
 
 def run(cfg: DictConfig) -> dict[str, float]:
-    """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats)."""
+    """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats).
+
+    A finished run of the same config (``done.yaml`` in its folder) is skipped with a log line and its saved
+    metrics are returned; see :func:`prepare_run_dir` for what else is refused.
+    """
     torch.set_num_threads(cfg.get("num_threads") or torch.get_num_threads())
-    L.seed_everything(cfg.seed, workers=True)
     run_dir = run_dir_of(cfg)
+    done = run_dir / "done.yaml"
+    if done.is_file() and not cfg.get("overwrite"):
+        prepare_run_dir(cfg, run_dir)  # a different config in the folder is still an error
+        log.warning("run %s is already finished (%s): skipped; pass overwrite=true to train it again", run_dir, done)
+        return {k: float(v) for k, v in OmegaConf.to_container(OmegaConf.load(done)).get("metrics", {}).items()}
+    ckpt_path = prepare_run_dir(cfg, run_dir)
+    L.seed_everything(cfg.seed, workers=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(cfg, run_dir / "config.yaml", resolve=True)
-    OmegaConf.save({"commit": git_commit()}, run_dir / "commit.yaml")
+    chash = config_hash(cfg)
+    OmegaConf.save({"commit": git_commit(), "config_hash": chash}, run_dir / "commit.yaml")
 
     datamodule = instantiate(cfg.data)
     module = build_module(cfg)
+    logger = build_logger(cfg, run_dir)
+    if logger:  # the resolved config, as the logger's hyperparameters (hparams.yaml for the CSV logger)
+        logger.log_hyperparams({**OmegaConf.to_container(cfg, resolve=True), "config_hash": chash})
     trainer = L.Trainer(**OmegaConf.to_container(cfg.trainer, resolve=True), default_root_dir=str(run_dir),
-                        callbacks=build_callbacks(cfg, run_dir), logger=build_logger(cfg, run_dir))
-    ckpt_path = cfg.get("ckpt_path")
-    if ckpt_path == "last" and not (run_dir / "checkpoints" / "last.ckpt").exists():
-        log.info("ckpt_path=last but no checkpoint in %s yet: starting from scratch", run_dir / "checkpoints")
-        ckpt_path = None
-    elif ckpt_path == "last":
-        ckpt_path = str(run_dir / "checkpoints" / "last.ckpt")
+                        callbacks=build_callbacks(cfg, run_dir), logger=logger)
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     log.info("run %s finished at step %d: %s", cfg.run_name, trainer.global_step,
              {k: round(v, 4) for k, v in metrics.items() if k.startswith("val/")})
-    return {**metrics, "global_step": float(trainer.global_step)}
+    result = {**metrics, "global_step": float(trainer.global_step)}
+    if not trainer.interrupted:
+        OmegaConf.save({"global_step": trainer.global_step, "config_hash": chash, "metrics": result}, done)
+    return result
