@@ -53,13 +53,15 @@ def main() -> None:
     parser.add_argument("--graphs", type=int, default=10, help="graphs per dataset")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--reasoning-run", default=None)
+    parser.add_argument("--phantom-cases", default=str(REPO / "experiments" / "cases" / "phantom_test.jsonl"))
+    parser.add_argument("--no-arcade", action="store_true", help="phantom graphs only")
     parser.add_argument("--out", default=str(REPO / "experiments" / "benchmarks" / "planners.csv"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     rsn, weights = reasoner(args.reasoning_run)
-    sources = [("phantom", REPO / "experiments" / "cases" / "phantom_test.jsonl", None)]
+    sources = [("phantom", Path(args.phantom_cases), None)]
     arcade_root = REPO.parent / "shared" / "data" / "arcade"
-    if arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
+    if not args.no_arcade and arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
         sources.append(("arcade", REPO / "experiments" / "cases" / "arcade_val.jsonl", arcade_root))
     rows = []
     for dataset, path, root in sources:

@@ -137,3 +137,37 @@ def test_join_ends_only_through_the_lumen(branch_with_x):
     assert np.allclose(joined[0], (100, 20)) and np.allclose(joined[-1], (100, 150))
     outside = join_ends(route[3:], (130, 20), (100, 150), mask)  # (130, 20) is outside the lumen
     assert np.allclose(outside[0], route[3]) and len(outside) == len(route) - 3
+
+
+def test_uncapped_ceiling_costs_grow_with_wrong_length():
+    """A long, wholly wrong edge costs more than a short wrong one (clipped p = exp(-off) made both 13.8)."""
+    from angionav.evaluation.route_metrics import off_route_pixel_costs
+
+    path = densify(np.array([[10.0, 10.0], [10.0, 100.0]]), 1.0)
+    truth = truth_from_polyline(path, np.zeros(len(path), int), np.full(len(path), 2.0))
+    short_wrong = np.stack([np.full(20, 30), np.arange(10, 30)], 1)
+    long_wrong = np.stack([np.full(80, 30), np.arange(10, 90)], 1)
+    on_route = np.stack([np.full(80, 10), np.arange(10, 90)], 1)
+    cost = [c.sum() for c in off_route_pixel_costs([short_wrong, long_wrong, on_route], truth)]
+    assert cost[1] > cost[0] > 14 and cost[2] < 1
+    capped = [-np.log(np.clip(np.exp(-c), 1e-6, 1)) for c in cost[:2]]
+    assert capped[0] == capped[1]  # why the old ceiling was wrong
+
+
+def test_ceiling_route_prefers_fewer_wrong_pixels_over_shorter_length():
+    """Two ways from S to T: a long one that leaves the true route for ~20 px, a short one wrong for ~34 px."""
+    from planning_graphs import make_graph
+
+    from angionav.evaluation.route_metrics import off_route_pixel_costs
+    from angionav.planning.planners import plan_with_pixel_costs
+
+    nodes = [(10, 10), (10, 110)]
+    graph = make_graph(nodes, [(0, 1, [(10, 50), (30, 60), (10, 70)]),   # on the route but for a 20 px bump
+                               (0, 1, [(45, 40), (45, 80)])],             # short cut far from the route
+                       shape=(64, 128))
+    path = densify(np.array([[10.0, 10.0], [10.0, 110.0]]), 1.0)
+    truth = truth_from_polyline(path, np.zeros(len(path), int), np.full(len(path), 2.0))
+    costs = off_route_pixel_costs(graph.edge_paths, truth)
+    assert 14 < costs[0].sum() < costs[1].sum()
+    route = plan_with_pixel_costs(graph, (10, 10), (10, 110), costs)
+    assert route.edges == [0]

@@ -40,6 +40,7 @@ PLANNER_TITLES = {
     "heuristic": "Heuristic (topology features + rules)",
     "gat": "GAT edge scores (-log p shortest path)",
     "gat_transitions": "GAT continuations (junction-state search)",
+    "crossing_aware": "Crossing-aware clusters (arm pairing, junction-state search)",
 }
 MASK_SOURCES = ("ground_truth", "predicted")
 
@@ -58,9 +59,59 @@ def arrival(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
     return bool(target_arrival(route_rc, case.true_route_rc, case.target_rc))
 
 
+_TRUTH: dict[str, Any] = {}
+
+
+def case_truth(case: Case, inputs: CaseInputs):
+    """The RouteTruth of a case (cached by case id): a phantom case's vessel chain from its 3D truth, any other
+    case's from its true-route polyline cut into label runs (label map) with the mask's radius."""
+    if case.id not in _TRUTH:
+        if len(_TRUTH) > 64:
+            _TRUTH.clear()
+        from angionav.evaluation.route_metrics import radius_along, truth_from_polyline
+
+        if case.image.startswith("phantom:"):
+            from angionav.data.phantom.generate import generate_phantom
+            from angionav.evaluation.crossing_eval import phantom_truth
+
+            sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
+            _TRUTH[case.id] = phantom_truth(case, sample)
+        else:
+            from angionav.planning.metrics import densify, path_labels
+
+            path = densify(case.true_route_rc, 1.0)
+            labels = path_labels(path, _labels(inputs))
+            mask = inputs.mask if inputs.mask is not None else np.ones(inputs.image.shape, bool)
+            _TRUTH[case.id] = truth_from_polyline(path, labels, radius_along(path, mask), case.target_rc)
+    return _TRUTH[case.id]
+
+
+def _joined(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> np.ndarray:
+    from angionav.evaluation.route_metrics import join_ends
+
+    return route_rc if inputs.mask is None else join_ends(route_rc, case.source_rc, case.target_rc, inputs.mask)
+
+
+def topological(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
+    """Topological path success (``evaluation.route_metrics``), route ends joined through the lumen."""
+    from angionav.evaluation.route_metrics import topological_success
+
+    return bool(topological_success(_joined(case, inputs, route_rc), case_truth(case, inputs)).success)
+
+
+def arrival_two_sided(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
+    """Two-sided arrival (``evaluation.route_metrics``): reaches the target, 90 % precision and 90 % recall."""
+    from angionav.evaluation.route_metrics import two_sided_arrival
+
+    return bool(two_sided_arrival(_joined(case, inputs, route_rc), case_truth(case, inputs))["arrival"])
+
+
 Scorer = Callable[[Case, CaseInputs, np.ndarray], bool]
-SCORERS: dict[str, Scorer] = {"disambiguation": disambiguation, "arrival": arrival}
-"""Table III's counted metrics (definitions in ``planning.metrics``); a route that failed counts False for all."""
+SCORERS: dict[str, Scorer] = {"topological": topological, "arrival_two_sided": arrival_two_sided,
+                              "disambiguation": disambiguation, "arrival": arrival}
+"""Table III's counted metrics: topological path success and two-sided arrival (primary; definitions in
+``evaluation.route_metrics``), the older pixel metrics disambiguation and arrival (secondary, ``planning.metrics``);
+a route that failed counts False for all."""
 
 
 class PlanningRequestError(ValueError):
@@ -99,18 +150,42 @@ def oracle_scores(case: Case, inputs: CaseInputs, graph):
     return label_scores(label_arcade(graph, inputs.label_map, SYNTAX_NAMES, SYNTAX_PARENT))
 
 
-def ceiling_scores(case: Case, inputs: CaseInputs, graph, tol_px: float = 2.0):
-    """Edge scores that know the answer: p_e = exp(-(number of e's pixels farther than ``tol_px`` from the true
-    route)). Planned with ``gat`` (and a tiny length weight) this is the route of least off-route length the
-    graph itself allows: a ceiling for every planner on these graphs, not a method."""
-    from scipy.spatial import cKDTree
-
-    from angionav.planning.metrics import densify
+def ceiling_scores(case: Case, inputs: CaseInputs, graph):
+    """Edge costs that know the answer, uncapped: each edge costs its number of pixels farther than r + 4 px
+    from the true route (``route_metrics.off_route_pixel_costs``; 1e-3 per pixel on it). Planned with ``gat``
+    (length weight 0) this is the route of least off-route length the graph allows: the ceiling of the graph
+    representation, not a method. (p = exp(-off) clipped at 1e-6 capped every edge at 13.8.)"""
+    from angionav.evaluation.route_metrics import off_route_pixel_costs
     from angionav.planning.scores import GraphScores
 
-    tree = cKDTree(densify(case.true_route_rc))
-    off = np.array([float((tree.query(p)[0] > tol_px).sum()) for p in graph.edge_paths])
-    return GraphScores(edge_prob=np.exp(-off - 1e-3))
+    cost = np.array([c.sum() for c in off_route_pixel_costs(graph.edge_paths, _graph_truth(case, inputs, graph))])
+    return GraphScores(edge_prob=np.full(graph.num_edges, 0.5), edge_cost=cost)
+
+
+def random_scores(case: Case, inputs: CaseInputs, graph):
+    """Random edge costs in [0, 1) seeded by the case id: planned with ``gat`` (length weight 0) this is the random
+    skeleton walk sanity row (Dijkstra on random edge weights)."""
+    import hashlib
+
+    from angionav.planning.scores import GraphScores
+
+    rng = np.random.default_rng(int(hashlib.sha1(case.id.encode()).hexdigest()[:8], 16))
+    return GraphScores(edge_prob=np.full(graph.num_edges, 0.5), edge_cost=rng.random(graph.num_edges))
+
+
+def _graph_truth(case: Case, inputs: CaseInputs, graph):
+    """The case's RouteTruth in the graph's pixel grid (the pipeline builds the graph on the image's own grid
+    for ground-truth masks; a segmenter's grid is scaled)."""
+    from angionav.evaluation.route_metrics import RouteTruth, ChainVessel
+
+    truth = case_truth(case, inputs)
+    scale = np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)
+    if np.allclose(scale, 1.0):
+        return truth
+    s = float(scale.mean())
+    chain = [ChainVessel.from_polyline(v.label, v.points_rc * scale, v.radius_px * s,
+                                       None if v.branch_arc is None else v.branch_arc * s) for v in truth.chain]
+    return RouteTruth(chain, truth.target_rc * scale, truth.path_rc * scale, truth.radius_px * s)
 
 
 def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[str, dict]:
@@ -279,8 +354,11 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
                 variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
             if diagnostics and source == "ground_truth":
                 variants.append(Variant("ground-truth labels", gat, True, oracle_scores, options, reasoner))
-                variants.append(Variant("graph ceiling", ["gat"], True, ceiling_scores,
-                                        {"gat": {"length_weight": 0.01}}, reasoner))
+            if diagnostics:  # sanity rows and the graph's ceiling, through the same pipeline and metrics
+                variants.append(Variant("graph ceiling (uncapped)", ["gat"], True, ceiling_scores,
+                                        {"gat": {"length_weight": 0.0}}, reasoner))
+                variants.append(Variant("random skeleton walk", ["gat"], True, random_scores,
+                                        {"gat": {"length_weight": 0.0}}, reasoner))
             for variant in variants:
                 found, cases_rows = run_cases(chosen, variant, segmenter, source, Path(path).parent, arcade_root,
                                               dataset, max_point_distance_px=max_point_distance_px,
@@ -293,11 +371,14 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
 
 
 def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "experiments/results",
-                 metrics: Sequence[str] = ("disambiguation", "arrival")) -> tuple[Path, Path]:
+                 metrics: Sequence[str] = ("topological", "arrival_two_sided", "disambiguation", "arrival")
+                 ) -> tuple[Path, Path]:
     """Table III rows as CSV and LaTeX (the caption names the commit and the runs that produced them)."""
     return write_rate_table(rows, name, out_dir, metrics=metrics,
                             keys=("method", "dataset", "masks", "paper_disambiguation", "paper_arrival"),
                             headers={"method": "Method", "dataset": "Data", "masks": "Masks",
+                                     "topological": "Topological path success (k / n, rate, 95% CI)",
+                                     "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
                                      "disambiguation": "Disambiguation success (k / n, rate, 95% CI)",
                                      "arrival": "Target arrival (k / n, rate, 95% CI)",
                                      "paper_disambiguation": "Paper disamb.", "paper_arrival": "Paper arrival"})

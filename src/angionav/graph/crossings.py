@@ -124,7 +124,8 @@ def crossing_clusters(graph: VesselGraph, max_bridge_px: float = 80.0, straight_
         if len(arms_a) != 2 or len(arms_b) != 2 or set(arms_a) & set(arms_b):
             continue
         arm_width = float(np.max(diam[arms_a + arms_b])) if diam is not None else 0.0
-        if diam is not None and lengths[e] > band_min_length * arm_width and diam[e] < band_width_ratio * arm_width:
+        arm_width_px = arm_width / float(np.mean(graph.spacing))  # diameters are in graph units (mm or px)
+        if diam is not None and lengths[e] > band_min_length * arm_width_px and diam[e] < band_width_ratio * arm_width:
             continue  # a long bridge no wider than its arms: a vessel between two bifurcations, not a band
         dirs_a, w_a = _arm_geometry(graph, a, arms_a)
         dirs_b, w_b = _arm_geometry(graph, b, arms_b)

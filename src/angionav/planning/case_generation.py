@@ -15,6 +15,7 @@ from collections.abc import Iterable
 
 import numpy as np
 from scipy.ndimage import binary_closing, binary_dilation, distance_transform_edt
+from scipy.spatial import cKDTree
 
 from angionav.planning.cases import Case, CaseInputs
 from angionav.planning.metrics import CaseCrossing, path_labels

@@ -72,7 +72,7 @@ def _edge_costs(graph: VesselGraph, scores: GraphScores | None, planner: str, cu
     p = np.clip(np.asarray(scores.edge_prob, dtype=np.float64), _EPS, 1 - _EPS)
     if len(p) != graph.num_edges:
         raise ValueError(f"scores cover {len(p)} edges but the graph has {graph.num_edges}")
-    cost = -np.log(p)
+    cost = -np.log(p) if scores.edge_cost is None else np.asarray(scores.edge_cost, dtype=np.float64)
     if curvature_weight:
         cost = cost + curvature_weight * graph.edge_features["turning_angle"]
     if diameter_weight:

@@ -17,12 +17,16 @@ class GraphScores:
             edge_b through junction group ``group``; stored for both orders (a, b) and (b, a).
         node_type_prob: (N, C) class probabilities per node, or None.
         crossing_class: column of ``node_type_prob`` that means "apparent crossing".
+        edge_cost: optional (E,) uncapped cost per edge (>= 0) that the ``gat`` planner uses instead of
+            -log p_ij, whose p is clipped at 1e-6 (at most 13.8 per edge): the ceilings and the random walk of
+            Table III, whose costs must grow with an edge's wrong length without a cap.
     """
 
     edge_prob: np.ndarray
     transition_prob: dict[tuple[int, int, int], float] = field(default_factory=dict)
     node_type_prob: np.ndarray | None = None
     crossing_class: int = 2
+    edge_cost: np.ndarray | None = None
 
     def crossing_probability(self, nodes: list[int]) -> float | None:
         """Mean probability that the given nodes (one junction group) are an apparent crossing."""
