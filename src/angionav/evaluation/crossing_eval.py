@@ -219,6 +219,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs=2, type=int, default=None, metavar=("FIRST", "COUNT"),
                         help="instead of --cases: the crossing cases of these phantom seeds (e.g. training seeds "
                              "0.. to choose planner options without touching the held-out ones)")
+    parser.add_argument("--planner-conf", default="conf/planner",
+                        help="folder of <planner>.yaml whose options go to plan_route (as Table III); '' for none")
     parser.add_argument("--planner-options", default="{}",
                         help='JSON: planner -> plan_route keyword arguments, e.g. \'{"crossing_aware": {"turn_weight": 0.1}}\'')
     parser.add_argument("--out", default="experiments/results/table3_topology")
@@ -232,7 +234,12 @@ def main(argv: list[str] | None = None) -> None:
     else:
         cases = read_cases(args.cases)
     cases = cases[: args.max_cases or None]
-    records = evaluate_cases(cases, args.methods, planner_kwargs=json.loads(args.planner_options), progress=True)
+    from angionav.evaluation.table3 import planner_options
+
+    options = planner_options(args.planner_conf or None, PLANNERS)
+    options = {k: {o: v for o, v in opts.items() if o != "smoothing_sigma_px"} for k, opts in options.items()}
+    options.update(json.loads(args.planner_options))
+    records = evaluate_cases(cases, args.methods, planner_kwargs=options, progress=True)
     rows = summarise(records, args.methods)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
