@@ -220,7 +220,8 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
     if masks == "predicted" and segmenter is None:
         raise PlanningRequestError("masks=predicted needs a segmentation run")
     reasoner = variant.reasoner
-    graph_cfg = {**(dict(reasoner.graph_cfg) if reasoner is not None else {}), **dict(graph_cfg or {})}
+    graph_cfg = {**(dict(reasoner.graph_cfg) if reasoner is not None else {}),
+                 **{k: v for k, v in dict(graph_cfg or {}).items() if v is not None}}  # null: the run's value
     pipes = {}
     for planner in variant.planners:
         if planner.startswith("gat") and reasoner is None:

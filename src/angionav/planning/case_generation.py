@@ -18,10 +18,11 @@ from scipy.ndimage import binary_closing, binary_dilation, distance_transform_ed
 from scipy.spatial import cKDTree
 
 from angionav.planning.cases import Case, CaseInputs
+from angionav.data.phantom.config import PHANTOM_SEED_START
 from angionav.planning.metrics import CaseCrossing, path_labels
 from angionav.planning.phantom_truth import mask_digest, phantom_arrays, phantom_label_map  # noqa: F401
 
-TEST_SEED_START = 100000
+TEST_SEED_START = PHANTOM_SEED_START["test"]
 """Phantom seeds >= this are evaluation images; graph training uses seeds below it."""
 CROSSING_TEST_SEED_START = 200000
 """The held-out crossing cases (``experiments/cases/phantom_crossings_test.jsonl``) come from seeds >= this, inside
