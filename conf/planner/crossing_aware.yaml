@@ -5,9 +5,8 @@
 name: crossing_aware
 options:
   snap_tolerance_px: 15.0
-  length_weight: 1.0        # x arc length / image diagonal
-  crossing_penalty: 2.0     # in image diagonals of length
-  cluster_kwargs:
-    straight_deg: 30.0      # largest turn of a through-path
-    band_min_length: 0.7    # bridges longer than this x the widest arm must be wider than it to merge
+  length_weight: 1.0          # x arc length / image diagonal
+  crossing_penalty: 2.0       # in image diagonals of length
+  pairing_straight_deg: 30.0  # largest turn of a through-path
+  band_min_length: 0.7        # bridges longer than this x the widest arm must be wider than it to merge
   smoothing_sigma_px: 2.0

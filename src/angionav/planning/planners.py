@@ -32,6 +32,8 @@ from angionav.planning.search import Step, node_search, transition_search
 from angionav.planning.smoothing import smooth_path
 
 PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "crossing_aware")
+CROSSING_CLUSTERS = {"straight_deg": 30.0, "band_min_length": 0.7}
+"""``crossing_aware``'s cluster settings (chosen on phantom training seeds 0-59, 82 crossing cases)."""
 _EPS = 1e-6
 
 
@@ -168,7 +170,9 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
                length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
                straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
                edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, crossing_penalty: float = 2.0,
-               cluster_kwargs: dict | None = None, turn_weight: float = 0.0) -> PlannedRoute:
+               pairing_straight_deg: float = CROSSING_CLUSTERS["straight_deg"],
+               band_min_length: float = CROSSING_CLUSTERS["band_min_length"],
+               turn_weight: float = 0.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -182,9 +186,10 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
             diameter_prior_weight: ``gat`` priors on theta_ij and |log(d_ij / median d)|. edge_weight: weight
             of -log p_ij in ``gat_transitions``.
         smoothing_sigma_px: Gaussian scale of the smoothing step (px).
-        crossing_penalty, cluster_kwargs, turn_weight: ``crossing_aware``: cost of leaving a crossing by a
-            non-partner arm (in image diagonals of length), keyword arguments of
-            ``graph.crossings.crossing_clusters``, and cost per radian of turn at clusters that are not crossings.
+        crossing_penalty, pairing_straight_deg, band_min_length, turn_weight: ``crossing_aware``: cost of
+            leaving a crossing by a non-partner arm (in image diagonals of length), the largest turn of a
+            through-path and the band length test of ``graph.crossings.crossing_clusters`` (``straight_deg``,
+            ``band_min_length``), and cost per radian of turn at clusters that are not crossings.
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -196,7 +201,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     routing = prepare(graph)
     cc = None
     if planner == "crossing_aware":
-        routing, cc = crossing_routing(graph, **(cluster_kwargs or {}))
+        routing, cc = crossing_routing(graph, straight_deg=pairing_straight_deg, band_min_length=band_min_length)
     src = routing.snap(source_rc, snap_tolerance_px, "source")
     tgt = routing.snap(target_rc, snap_tolerance_px, "target")
     sg = SearchGraph(routing, [src, tgt])
@@ -258,13 +263,14 @@ def plan_with_pixel_costs(graph: VesselGraph, source_rc: tuple[float, float], ta
     true route, a tiny cost on it: the route of least off-route length the graph allows) and the random-walk
     sanity row (a random cost per edge); ``search`` is "node" (states are nodes) or "transition" (states are
     (node, incoming edge), free continuations: a route may pass a junction more than once); ``clusters`` is
-    "graph" (the graph's junction groups) or "crossing" (the crossing-aware clusters of ``crossing_aware``).
+    "graph" (the graph's junction groups) or "crossing" (the crossing-aware clusters of ``crossing_aware``, with
+    its default settings ``CROSSING_CLUSTERS``).
     """
     if len(pixel_cost) != graph.num_edges:
         raise ValueError(f"pixel_cost covers {len(pixel_cost)} edges but the graph has {graph.num_edges}")
     if search not in ("node", "transition"):
         raise ValueError(f"search must be 'node' or 'transition', got '{search}'")
-    routing = prepare(graph) if clusters == "graph" else crossing_routing(graph)[0]
+    routing = prepare(graph) if clusters == "graph" else crossing_routing(graph, **CROSSING_CLUSTERS)[0]
     src = routing.snap(source_rc, snap_tolerance_px, "source")
     tgt = routing.snap(target_rc, snap_tolerance_px, "target")
     sg = SearchGraph(routing, [src, tgt])
