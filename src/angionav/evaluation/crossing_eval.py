@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from angionav.evaluation.route_metrics import (
-    Cluster, RouteTruth, graph_clusters, join_ends, off_route_pixel_costs, random_pixel_costs, score_route, straight_line,
-    truth_from_phantom,
+    Cluster, RouteTruth, graph_clusters, join_ends, off_route_pixel_costs, phantom_truth, random_pixel_costs, score_route,
+    straight_line,
 )
 
 SANITY = ("true_route", "straight_line", "random_walk")
@@ -52,14 +52,6 @@ def cell(k: int, n: int) -> str:
         return "– / 0"
     lo, hi = wilson(k, n)
     return f"{k} / {n} ({100 * k / n:.1f}%) [{100 * lo:.1f}, {100 * hi:.1f}]"
-
-
-def phantom_truth(case, sample) -> RouteTruth:
-    """The RouteTruth of a phantom case: its true route is the sample's route with the case's vessel chain."""
-    for route in sample.routes:
-        if list(route.vessels) == list(case.route_labels):
-            return truth_from_phantom(sample, route)
-    raise ValueError(f"case {case.id}: no true route with vessels {case.route_labels} in {case.image}")
 
 
 def cluster_kinds(graph, sample, tags: list[dict] | None = None) -> dict[int, str]:

@@ -189,6 +189,14 @@ def truth_from_phantom(sample, route) -> RouteTruth:
     return RouteTruth(chain, np.asarray(path[-1], dtype=np.float64), dense, dense_r)
 
 
+def phantom_truth(case, sample) -> RouteTruth:
+    """The RouteTruth of a phantom case: the sample's true route whose vessels are the case's ``route_labels``."""
+    for route in sample.routes:
+        if list(route.vessels) == list(case.route_labels):
+            return truth_from_phantom(sample, route)
+    raise ValueError(f"case {case.id}: no true route with vessels {case.route_labels} in {case.image}")
+
+
 def truth_from_polyline(path_rc: np.ndarray, labels: np.ndarray, radius_px: np.ndarray,
                         target_rc=None) -> RouteTruth:
     """RouteTruth from a true-route polyline alone (ARCADE, user cases): the chain is the polyline cut into runs
@@ -514,7 +522,8 @@ def score_route(route_rc: np.ndarray | None, truth: RouteTruth, clusters: list[C
 
 
 __all__ = [
-    "ChainVessel", "RouteTruth", "TopologyResult", "Cluster", "truth_from_phantom", "truth_from_polyline",
+    "ChainVessel", "RouteTruth", "TopologyResult", "Cluster", "truth_from_phantom", "phantom_truth",
+    "truth_from_polyline",
     "radius_along", "topological_success", "two_sided_arrival", "coverage_both_ways", "graph_clusters",
     "junction_transitions", "configuration_accuracy", "straight_line", "score_route", "densify", "arc_length",
     "resample", "off_route_pixel_costs", "random_pixel_costs", "join_ends",

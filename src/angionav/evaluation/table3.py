@@ -72,7 +72,7 @@ def case_truth(case: Case, inputs: CaseInputs):
 
         if case.image.startswith("phantom:"):
             from angionav.data.phantom.generate import generate_phantom
-            from angionav.evaluation.crossing_eval import phantom_truth
+            from angionav.evaluation.route_metrics import phantom_truth
 
             sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
             _TRUTH[case.id] = phantom_truth(case, sample)
