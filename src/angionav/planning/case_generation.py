@@ -383,7 +383,8 @@ def main(argv: list[str] | None = None) -> None:
     from angionav.planning.cases import write_cases
 
     parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("source", choices=("phantom", "arcade"))
+    parser.add_argument("source", choices=("phantom", "arcade", "arcade-crossings"),
+                        help="arcade-crossings: count the cases of the case file OUT that pass a SYNTAX polygon crossing")
     parser.add_argument("out")
     parser.add_argument("--min-cases", type=int, default=300, help="phantom: apparent-crossing cases to reach")
     parser.add_argument("--first-seed", type=int, default=TEST_SEED_START)
@@ -392,6 +393,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--genuine-only", action="store_true",
                         help="phantom: only routes that pass a genuine crossing and do not overlap themselves")
     args = parser.parse_args(argv)
+    if args.source == "arcade-crossings":
+        from angionav.planning.cases import read_cases
+
+        print(arcade_crossing_counts(args.arcade_root, read_cases(args.out), args.split))
+        return
     if args.source == "phantom":
         cases = phantom_cases(range(args.first_seed, args.first_seed + 100 * args.min_cases), min_cases=args.min_cases,
                               genuine_only=args.genuine_only)
