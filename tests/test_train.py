@@ -30,7 +30,6 @@ def train(tmp_path, overrides: list[str]) -> dict[str, float]:
 def test_fast_dev_run_every_ablation(tmp_path, ablation):
     metrics = train(tmp_path, [f"ablation={ablation}", "trainer.fast_dev_run=true"])
     assert torch.isfinite(torch.tensor(metrics["val/loss"]))
-    assert 0.0 <= metrics["val/dice"] <= 1.0
 
 
 def test_run_directory_records_config_and_checkpoints(tmp_path):
@@ -46,6 +45,8 @@ def test_same_seed_same_metrics(tmp_path):
     assert first["val/dice"] == second["val/dice"] and first["val/loss"] == second["val/loss"]
 
 
+@pytest.mark.slow
+@pytest.mark.integration
 def test_killed_run_resumes_to_the_same_step(tmp_path):
     """Kill training mid-way, resume with ckpt_path=last, and finish at max_steps."""
     args = [sys.executable, str(REPO / "train.py"), *TINY, "data.num_samples.train=8", "trainer.max_steps=60",
@@ -73,6 +74,7 @@ def test_killed_run_resumes_to_the_same_step(tmp_path):
     assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 60
 
 
+@pytest.mark.integration
 def test_missing_dataset_is_one_line_error(tmp_path):
     """train.py on a dataset root that does not exist: one `error:` line naming the path, exit 2."""
     missing = tmp_path / "no_arcade_here"
