@@ -4,7 +4,8 @@ Graphs: ground-truth masks of phantom evaluation images and, when ``../shared/da
 Queries: the source/target pairs of the case files. For each graph: GAT inference (VesselData + forward,
 once per graph) and every planner's search (``plan_route``, smoothing included), timed with
 ``time.perf_counter`` over ``--repeats`` repeats; the CSV gives medians, 90th percentiles and the ratio to
-Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms).
+Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms) and, for ``crossing_aware``,
+the crossing-aware clusters built once per graph ("crossing_clusters") and their sum with its search.
 
     python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
 """
@@ -52,19 +53,22 @@ def main() -> None:
     parser.add_argument("--graphs", type=int, default=10, help="graphs per dataset")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--reasoning-run", default=None)
+    parser.add_argument("--phantom-cases", default=str(REPO / "experiments" / "cases" / "phantom_test.jsonl"))
+    parser.add_argument("--no-arcade", action="store_true", help="phantom graphs only")
     parser.add_argument("--out", default=str(REPO / "experiments" / "benchmarks" / "planners.csv"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     rsn, weights = reasoner(args.reasoning_run)
-    sources = [("phantom", REPO / "experiments" / "cases" / "phantom_test.jsonl", None)]
+    sources = [("phantom", Path(args.phantom_cases), None)]
     arcade_root = REPO.parent / "shared" / "data" / "arcade"
-    if arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
+    if not args.no_arcade and arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
         sources.append(("arcade", REPO / "experiments" / "cases" / "arcade_val.jsonl", arcade_root))
     rows = []
     for dataset, path, root in sources:
         cases = read_cases(path)
         images = list(dict.fromkeys(c.image for c in cases))[: args.graphs]
-        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search")}
+        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search",
+                                                         "crossing_clusters", "crossing_clusters+search")}
         sizes = []
         for image in images:
             mine = [c for c in cases if c.image == image]
@@ -74,6 +78,10 @@ def main() -> None:
             infer = time_ms(lambda: score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image)), args.repeats)
             times["gat_inference"] += infer
             scores = score_graph(rsn.net, graph, rsn.featurize(graph, inputs.image))
+            from angionav.graph.crossings import crossing_clusters
+
+            clusters = time_ms(lambda: crossing_clusters(graph), args.repeats)
+            times["crossing_clusters"] += clusters
             for case in mine:
                 for planner in PLANNERS:
                     try:
@@ -85,6 +93,8 @@ def main() -> None:
                     times[planner] += t
                     if planner == "gat_transitions":
                         times["gat_inference+search"] += [x + float(np.median(infer)) for x in t]
+                    if planner == "crossing_aware":
+                        times["crossing_clusters+search"] += [x + float(np.median(clusters)) for x in t]
         base = float(np.median(times["dijkstra"]))
         for name, values in times.items():
             if not values:
