@@ -4,8 +4,12 @@
 #   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
 #   python evaluate.py table=table3 table3.reasoning_run=RUN table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
 # Writes <out_dir>/<name or table>.csv and .tex (booktabs).
+defaults:
+  - _self_
+  - closed_loop: default   # table=closed_loop settings (conf/closed_loop/)
+
 runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
-table: table1              # table1 | table2 | sweep | table3
+table: table1              # table1 | table2 | sweep | table3 | closed_loop
 name: null                 # output file stem; null: the table name
 split: val                 # val | test (a datamodule's test may be another split: ARCADE's is val)
 checkpoint: best           # best | last | a path to a .ckpt

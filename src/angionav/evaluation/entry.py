@@ -19,7 +19,7 @@ from angionav.evaluation.tables import git_commit
 log = logging.getLogger(__name__)
 
 SEGMENTATION_TABLES = ("table1", "table2", "sweep")
-TABLES = (*SEGMENTATION_TABLES, "table3")
+TABLES = (*SEGMENTATION_TABLES, "table3", "closed_loop")
 
 
 class EvaluationConfigError(ValueError):
@@ -55,6 +55,10 @@ def run(cfg: DictConfig) -> tuple[Path, Path]:
         raise EvaluationConfigError(f"unknown table '{cfg.table}': choose one of {', '.join(TABLES)}")
     if cfg.table == "table3":
         return _table3(cfg)
+    if cfg.table == "closed_loop":  # the simulated robot following each planner's route (angionav.sim)
+        from angionav.evaluation.closed_loop import evaluate_closed_loop
+
+        return evaluate_closed_loop(cfg)
     if cfg.split not in SPLITS:
         raise EvaluationConfigError(f"unknown split '{cfg.split}': choose one of {', '.join(SPLITS)}")
     rows = evaluate_segmentation(

@@ -1,0 +1,289 @@
+"""The closed-loop benchmark: each planner's route followed by the simulated robot on held-out phantom cases.
+
+``python evaluate.py table=closed_loop [closed_loop.cases=40] [closed_loop.reasoning_run=runs/demo/reasoning]``
+(settings: ``conf/closed_loop/default.yaml``). For every case (a phantom seed from ``CLOSED_LOOP_SEED_START``
+whose chosen true route passes an apparent crossing) and every row, the route comes from
+``angionav.pipeline.Pipeline`` on the angiogram (the phantom's vessel mask given, as in Table III's planning-alone
+rows), then :func:`angionav.sim.loop.run_episode` renders frames, tracks the tip with the learned tracker and
+lets the controller follow the route. Rows: the planners, plus two sanity rows: the true route given to the
+controller (the controller's ceiling) and a controller that never rotates (on the true route: the trivial
+baseline). Every row sees the same cases, wire noise and frame noise.
+
+Columns: success (tip within 2 mm of the target, in the true route's vessels, judged from the 3D truth) with a
+95 % Wilson interval, wrong entries and retractions per case, time to target (simulated s, median over successes),
+tip tracking error (median and p95 px over all frames) and the tracker's miss rate (error > 5 px).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+from scipy.stats import binomtest
+
+from angionav.errors import AngionavError, ConfigError
+from angionav.sim.config import (
+    CLOSED_LOOP_SEED_START, ControllerConfig, RenderConfig, SimConfigError, WireConfig, from_dict,
+)
+
+SANITY_ROWS = ("ground_truth_route", "never_rotate")
+MISS_PX = 5.0
+TARGET_TOLERANCE_PX = 3.0
+
+
+@dataclass
+class ClosedLoopCase:
+    """One case: phantom ``seed``, the true vessel chain to the target, target point (3D and image px)."""
+
+    id: str
+    seed: int
+    chain: list[int]
+    target_index: int
+    target_rc: np.ndarray
+    target_3d: np.ndarray
+    true_route_rc: np.ndarray
+    crossings: int
+
+
+def _route_to(sample, vessel: int, index: int) -> tuple[list[int], np.ndarray]:
+    chain = [vessel]
+    while sample.vessels[chain[0]].parent is not None:
+        chain.insert(0, sample.vessels[chain[0]].parent)
+    parts = []
+    for i, vid in enumerate(chain):
+        v = sample.vessels[vid]
+        end = sample.vessels[chain[i + 1]].branch_index if i + 1 < len(chain) else index
+        parts.append(v.points_rc[(0 if i == 0 else 1): end + 1])
+    return chain, np.concatenate(parts)
+
+
+def case_for_target(sample, target_xy, seed: int, tolerance_px: float = TARGET_TOLERANCE_PX) -> ClosedLoopCase:
+    """The case from the ostium to the centreline point nearest ``target_xy`` ([x, y] px); one-line error if that
+    point is farther than ``tolerance_px`` (the target is off the tree)."""
+    try:
+        x, y = (float(v) for v in target_xy)
+    except (TypeError, ValueError):
+        raise SimConfigError(f"closed_loop.target_xy must be [x, y] in pixels, got {target_xy!r}") from None
+    best = (np.inf, -1, -1)
+    for v in sample.vessels:
+        d = np.linalg.norm(v.points_rc - (y, x), axis=1)
+        k = int(np.argmin(d))
+        if d[k] < best[0]:
+            best = (float(d[k]), v.id, k)
+    dist, vid, k = best
+    if dist > tolerance_px:
+        raise SimConfigError(f"target [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel centreline of phantom "
+                             f"{seed} (limit {tolerance_px:g} px): place it on the tree")
+    chain, path = _route_to(sample, vid, k)
+    v = sample.vessels[vid]
+    return ClosedLoopCase(f"phantom-{seed}-xy{x:g},{y:g}", seed, chain, k, v.points_rc[k].copy(),
+                          v.points_3d[k].copy(), path, 0)
+
+
+def closed_loop_cases(n: int, seed_start: int = CLOSED_LOOP_SEED_START, render: RenderConfig | None = None,
+                      only_crossing: bool = True) -> list[ClosedLoopCase]:
+    """``n`` cases, one per phantom seed from ``seed_start``: its true route passing the most apparent crossings
+    (ties: the first), seeds without a crossing route skipped when ``only_crossing``."""
+    from angionav.data.phantom.generate import generate_phantom
+    from angionav.sim.frames import phantom_config
+
+    cfg = phantom_config(render)
+    cases, seed = [], int(seed_start)
+    while len(cases) < n and seed < seed_start + 50 * max(n, 1):
+        sample = generate_phantom(seed, cfg)
+        routes = sorted(sample.routes, key=lambda r: -len(r.crossings))
+        if routes and (routes[0].crossings or not only_crossing):
+            r = routes[0]
+            v = sample.vessels[r.target]
+            k = len(v.points_rc) - 1
+            cases.append(ClosedLoopCase(f"phantom-{seed}-{r.target}", seed, list(r.vessels), k, v.points_rc[k].copy(),
+                                        v.points_3d[k].copy(), r.path_rc.copy(), len(r.crossings)))
+        seed += 1
+    return cases
+
+
+def true_junctions(sample, case: ClosedLoopCase) -> list[np.ndarray]:
+    """Pixel positions of every bifurcation on the true route (where it turns and where it passes a branch)."""
+    out = []
+    for i, vid in enumerate(case.chain):
+        last = case.target_index if i + 1 == len(case.chain) else sample.vessels[case.chain[i + 1]].branch_index
+        for v in sample.vessels:
+            if v.parent == vid and 0 < v.branch_index <= last:
+                out.append(sample.vessels[vid].points_rc[v.branch_index])
+    return out
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    ci = binomtest(k, n).proportion_ci(method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def _planner_pipelines(planners, reasoning_run, planning_size: int | None, planner_options: Mapping | None):
+    from angionav.pipeline import Pipeline
+
+    reasoner = None
+    if any(str(p).startswith("gat") for p in planners):
+        if not reasoning_run:
+            raise ConfigError("the gat planners need closed_loop.reasoning_run (a trained reasoning run, e.g. "
+                              "runs/demo/reasoning from python -m angionav.demo)")
+        from angionav.checkpoints import Reasoner
+
+        reasoner = Reasoner.from_run(reasoning_run)
+    graph_cfg = reasoner.graph_cfg if reasoner is not None else None
+    return {p: Pipeline(None, graph_cfg, reasoner, planner=str(p), planner_options=dict(planner_options or {}),
+                        input_size=planning_size) for p in planners}
+
+
+def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, only_crossing: bool = True,
+                    planners=("dijkstra", "heuristic", "gat", "gat_transitions"), sanity=SANITY_ROWS,
+                    reasoning_run: str | None = None, planning_size: int | None = 128,
+                    planner_options: Mapping | None = None, tracker: str = "models/tip_tracker",
+                    sim: Mapping | None = None, render: Mapping | None = None, controller: Mapping | None = None,
+                    seed: int = 0, phantom_seed: int | None = None, target_xy=None, render_frames: int = 0,
+                    frames_dir: str = "outputs/closed_loop", gif_every: int = 2, log=print
+                    ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Run every row on every case; returns (rows, per_case). Arguments are ``conf/closed_loop/default.yaml``'s."""
+    from angionav.sim.controller import Controller
+    from angionav.sim.frames import FrameRenderer, phantom_config, phantom_roadmap, save_gif, save_png_sequence
+    from angionav.sim.loop import run_episode
+    from angionav.sim.tracker import TipTracker, TruthTracker
+    from angionav.sim.wire import Guidewire, SimTree
+
+    wire_cfg = from_dict(WireConfig, sim, "sim")
+    render_cfg = from_dict(RenderConfig, render, "render")
+    ctrl_cfg = from_dict(ControllerConfig, controller, "controller")
+    unknown = [s for s in sanity if s not in SANITY_ROWS]
+    if unknown:
+        raise SimConfigError(f"unknown sanity rows {unknown}: choose from {', '.join(SANITY_ROWS)}")
+    from angionav.planning import PLANNERS
+
+    bad = [p for p in planners if p not in PLANNERS]
+    if bad:
+        raise SimConfigError(f"unknown planners {bad}: choose from {', '.join(PLANNERS)}")
+    if int(cases) < 1 and phantom_seed is None:
+        raise SimConfigError(f"closed_loop.cases must be >= 1, got {cases}")
+    if (phantom_seed is None) != (target_xy is None):
+        raise SimConfigError("give closed_loop.phantom_seed and closed_loop.target_xy together (one case)")
+    if phantom_seed is not None:
+        from angionav.data.phantom.generate import generate_phantom
+
+        chosen = [case_for_target(generate_phantom(int(phantom_seed), phantom_config(render_cfg)), target_xy,
+                                  int(phantom_seed))]
+    else:
+        chosen = closed_loop_cases(int(cases), int(seed_start), render_cfg, bool(only_crossing))
+    pipelines = _planner_pipelines(planners, reasoning_run, planning_size, planner_options)
+    learned = None if tracker == "truth" else TipTracker.load(tracker)
+    rows_order = [*planners, *sanity]
+    per_case: list[dict[str, Any]] = []
+    for n_case, case in enumerate(chosen):
+        roadmap = phantom_roadmap(case.seed, phantom_config(render_cfg))
+        sample = roadmap.sample
+        tree = SimTree.from_sample(sample)
+        src_xy = (float(case.true_route_rc[0][1]), float(case.true_route_rc[0][0]))
+        tgt_xy = (float(case.target_rc[1]), float(case.target_rc[0]))
+        for row in rows_order:
+            record: dict[str, Any] = {"case": case.id, "seed": case.seed, "method": row, "crossings": case.crossings}
+            if row in SANITY_ROWS:
+                route_rc, junction_rcs = case.true_route_rc, true_junctions(sample, case)
+            else:
+                try:
+                    result = pipelines[row].plan(sample.image, src_xy, tgt_xy, mask=sample.mask,
+                                                 spacing=tuple(sample.spacing))
+                except AngionavError as err:
+                    per_case.append({**record, "status": "not_planned", "success": False, "detail": str(err)})
+                    continue
+                route_rc, junction_rcs = result.route_rc, [c.rc for c in result.crossings]
+            ctrl = Controller.create(route_rc, junction_rcs, case.target_rc,
+                                     {**vars(ctrl_cfg), "rotate": ctrl_cfg.rotate and row != "never_rotate"},
+                                     render_cfg.frame_rate_hz, wire_cfg.bend_deg, wire_cfg.initial_rotation_deg,
+                                     start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0])
+            run_seed = int(seed) * 1_000_003 + case.seed
+            wire = Guidewire.create(tree, wire_cfg, seed=run_seed, root=case.chain[0])
+            renderer = FrameRenderer(roadmap, render_cfg, wire_cfg.radius_mm, seed=run_seed)
+            if learned is not None:
+                learned.reset()
+            trk = learned if learned is not None else TruthTracker(wire)
+            keep = n_case < int(render_frames)
+            ep = run_episode(wire, ctrl, renderer, trk, set(case.chain), case.target_3d, render_cfg.frame_rate_hz,
+                             ctrl_cfg.max_time_s, keep_frames=keep)
+            if keep:
+                out = Path(frames_dir) / case.id / row
+                save_png_sequence(ep.frames_kept, out)
+                save_gif(ep.frames_kept, out / "run.gif", render_cfg.frame_rate_hz, every=gif_every)
+            errs = ep.track_errors_px
+            per_case.append({**record, "status": ep.status, "success": ep.success, "tip_error_mm": ep.tip_error_mm,
+                             "time_s": ep.time_s, "frames": ep.frames, "wrong_entries": ep.wrong_entries,
+                             "retractions": ep.retractions, "track_median_px": float(np.median(errs)),
+                             "track_p95_px": float(np.percentile(errs, 95)),
+                             "track_miss_rate": float(np.mean(errs > MISS_PX)), "track_errors": errs})
+            log(f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} wrong={ep.wrong_entries} "
+                f"retract={ep.retractions} t={ep.time_s:.1f}s track median {np.median(errs):.2f}px")
+    rows = [summarise(row, [r for r in per_case if r["method"] == row]) for row in rows_order]
+    for r in per_case:
+        r.pop("track_errors", None)
+    return rows, per_case
+
+
+def summarise(method: str, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """One table row from the per-case records of one method."""
+    n = len(records)
+    k = sum(bool(r["success"]) for r in records)
+    lo, hi = wilson(k, n) if n else (float("nan"), float("nan"))
+    ran = [r for r in records if r["status"] != "not_planned"]
+    errs = np.concatenate([r["track_errors"] for r in ran]) if ran else np.zeros(0)
+    times = [r["time_s"] for r in ran if r["success"]]
+    mean = lambda key: float(np.mean([r[key] for r in ran])) if ran else float("nan")  # noqa: E731
+    return {
+        "method": method, "cases": n, "successes": k, "success_rate": k / n if n else float("nan"),
+        "success_lo": lo, "success_hi": hi, "not_planned": n - len(ran),
+        "wrong_entries_per_case": mean("wrong_entries"), "retractions_per_case": mean("retractions"),
+        "time_to_target_s": float(np.median(times)) if times else float("nan"),
+        "track_median_px": float(np.median(errs)) if len(errs) else float("nan"),
+        "track_p95_px": float(np.percentile(errs, 95)) if len(errs) else float("nan"),
+        "track_miss_rate": float(np.mean(errs > MISS_PX)) if len(errs) else float("nan"),
+        "frames": int(len(errs)),
+    }
+
+
+HEADERS = {"method": "Route", "success": "Success (2 mm, 3D truth) [95% CI]", "wrong": "Wrong entries / case",
+           "retractions": "Retractions / case", "time": "Time to target (s)", "tracking": "Tip error median / p95 (px)",
+           "miss": "Tracker miss rate"}
+
+
+def write_closed_loop_table(rows, per_case, name: str = "closed_loop", out_dir: str | Path = "experiments/results",
+                            extra: Mapping[str, Any] | None = None) -> tuple[Path, Path]:
+    """``<name>.csv`` (every field), ``<name>.tex`` (formatted) and ``<name>_cases.csv`` via the table writer."""
+    import pandas as pd
+
+    from angionav.evaluation.tables import write_table
+
+    rows = [{**r, **dict(extra or {})} for r in rows]
+    fmt = {
+        "success": lambda r: (f"{r['successes']} / {r['cases']} ({100 * r['success_rate']:.1f}%) "
+                              f"[{100 * r['success_lo']:.1f}, {100 * r['success_hi']:.1f}]"),
+        "wrong": lambda r: f"{r['wrong_entries_per_case']:.2f}",
+        "retractions": lambda r: f"{r['retractions_per_case']:.2f}",
+        "time": lambda r: "–" if np.isnan(r["time_to_target_s"]) else f"{r['time_to_target_s']:.1f}",
+        "tracking": lambda r: f"{r['track_median_px']:.2f} / {r['track_p95_px']:.2f}",
+        "miss": lambda r: f"{100 * r['track_miss_rate']:.1f}%",
+    }
+    caption = ("Closed loop on held-out phantom cases with apparent crossings: success, wrong entries, retractions, "
+               "median simulated time of the successes and the learned tracker's error; 95% Wilson intervals.")
+    paths = write_table(rows, name, out_dir, columns=list(HEADERS), headers=HEADERS, caption=caption, formatters=fmt)
+    pd.DataFrame(per_case).to_csv(Path(out_dir) / f"{name}_cases.csv", index=False)
+    return paths
+
+
+def evaluate_closed_loop(cfg) -> tuple[Path, Path]:
+    """``evaluate.py table=closed_loop``: run :func:`run_closed_loop` with ``cfg.closed_loop`` and write the table."""
+    from omegaconf import OmegaConf
+
+    from angionav.evaluation.tables import git_commit
+    import angionav
+
+    opts = OmegaConf.to_container(cfg.closed_loop, resolve=True)
+    rows, per_case = run_closed_loop(**opts)
+    extra = {"commit": git_commit(Path(angionav.__file__).resolve().parent), "tracker": str(opts.get("tracker")),
+             "reasoning_run": str(opts.get("reasoning_run"))}
+    return write_closed_loop_table(rows, per_case, cfg.get("name") or "closed_loop", cfg.out_dir, extra)
