@@ -7,7 +7,9 @@ whose chosen true route passes an apparent crossing) and every row, the route co
 rows), then :func:`angionav.sim.loop.run_episode` renders frames, tracks the tip with the learned tracker and
 lets the controller follow the route. Rows: the planners, plus two sanity rows: the true route given to the
 controller (the controller's ceiling) and a controller that never rotates (on the true route: the trivial
-baseline). Every row sees the same cases, wire noise and frame noise.
+baseline). Every row sees the same cases, wire noise and frame noise, so a row whose route (and junctions) is
+identical to an earlier row's on a case reuses that run (``same_run_as`` in the per-case CSV): the loop is
+deterministic, the result would be the same.
 
 Columns: success (tip within 2 mm of the target, in the true route's vessels, judged from the 3D truth) with a
 95 % Wilson interval, wrong entries and retractions per case, time to target (simulated s, median over successes),
@@ -182,6 +184,7 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
         tree = SimTree.from_sample(sample)
         src_xy = (float(case.true_route_rc[0][1]), float(case.true_route_rc[0][0]))
         tgt_xy = (float(case.target_rc[1]), float(case.target_rc[0]))
+        done: list[tuple[np.ndarray, list, bool, dict]] = []  # same route, same seeds: the same run
         for row in rows_order:
             record: dict[str, Any] = {"case": case.id, "seed": case.seed, "method": row, "crossings": case.crossings}
             if row in SANITY_ROWS:
@@ -194,8 +197,16 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
                     per_case.append({**record, "status": "not_planned", "success": False, "detail": str(err)})
                     continue
                 route_rc, junction_rcs = result.route_rc, [c.rc for c in result.crossings]
-            ctrl = Controller.create(route_rc, junction_rcs, case.target_rc,
-                                     {**vars(ctrl_cfg), "rotate": ctrl_cfg.rotate and row != "never_rotate"},
+            rotate = ctrl_cfg.rotate and row != "never_rotate"
+            junction_rcs = [np.asarray(j, dtype=np.float64) for j in junction_rcs]
+            same = [d for d in done if d[2] == rotate and d[0].shape == np.shape(route_rc)
+                    and np.array_equal(d[0], route_rc) and len(d[1]) == len(junction_rcs)
+                    and all(np.array_equal(a, b) for a, b in zip(d[1], junction_rcs))]
+            if same:
+                per_case.append({**same[0][3], **record, "same_run_as": same[0][3]["method"]})
+                log(f"{case.id} {row:>18}: same route as {same[0][3]['method']}")
+                continue
+            ctrl = Controller.create(route_rc, junction_rcs, case.target_rc, {**vars(ctrl_cfg), "rotate": rotate},
                                      render_cfg.frame_rate_hz, wire_cfg.bend_deg, wire_cfg.initial_rotation_deg,
                                      start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0])
             run_seed = int(seed) * 1_000_003 + case.seed
@@ -212,11 +223,13 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
                 save_png_sequence(ep.frames_kept, out)
                 save_gif(ep.frames_kept, out / "run.gif", render_cfg.frame_rate_hz, every=gif_every)
             errs = ep.track_errors_px
-            per_case.append({**record, "status": ep.status, "success": ep.success, "tip_error_mm": ep.tip_error_mm,
+            entry = {**record, "status": ep.status, "success": ep.success, "tip_error_mm": ep.tip_error_mm,
                              "time_s": ep.time_s, "frames": ep.frames, "wrong_entries": ep.wrong_entries,
                              "retractions": ep.retractions, "track_median_px": float(np.median(errs)),
                              "track_p95_px": float(np.percentile(errs, 95)),
-                             "track_miss_rate": float(np.mean(errs > MISS_PX)), "track_errors": errs})
+                             "track_miss_rate": float(np.mean(errs > MISS_PX)), "track_errors": errs}
+            per_case.append(entry)
+            done.append((np.array(route_rc, dtype=np.float64, copy=True), junction_rcs, rotate, entry))
             log(f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} wrong={ep.wrong_entries} "
                 f"retract={ep.retractions} t={ep.time_s:.1f}s track median {np.median(errs):.2f}px")
     rows = [summarise(row, [r for r in per_case if r["method"] == row]) for row in rows_order]
