@@ -179,7 +179,7 @@ def save_gif(frames: list[np.ndarray], path: str | Path, frame_rate_hz: float, e
         im = Image.fromarray(f if f.dtype == np.uint8 else to_uint8(f))
         if size is not None and im.size[0] != size:
             im = im.resize((size, size), Image.BILINEAR)
-        images.append(im.convert("P", palette=Image.ADAPTIVE, colors=64) if im.mode == "RGB" else im)
+        images.append(im.convert("P", palette=Image.ADAPTIVE, colors=255) if im.mode == "RGB" else im)
     duration = int(round(1000.0 * max(1, every) / frame_rate_hz))
     images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=True)
     return path
