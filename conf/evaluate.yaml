@@ -7,10 +7,11 @@
 defaults:
   - paths: default         # data roots (conf/paths/)
   - graph: inherit         # graph options over each reasoning run's own (null: the run's value)
+  - closed_loop: default   # table=closed_loop settings (conf/closed_loop/)
   - _self_
 
 runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
-table: table1              # table1 | table2 | sweep | table3
+table: table1              # table1 | table2 | sweep | table3 | closed_loop
 name: null                 # output file stem; null: the table name
 split: val                 # val | test (a datamodule's test may be another split: ARCADE's is val)
 checkpoint: best           # best | last | a path to a .ckpt
