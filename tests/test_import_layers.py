@@ -19,7 +19,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("angionav.graph", "angionav.segmentation"),
     ("angionav.planning", "angionav.reasoning"),
     ("angionav.pipeline", "angionav.settings"),
-    ("angionav.evaluation",),
+    ("angionav.evaluation", "angionav.sim"),
     ("angionav.train",),
     ("angionav.demo", "angionav.cli"),
 ]

@@ -21,7 +21,8 @@ import torch
 import torch.nn.functional as F
 import yaml
 
-from angionav.errors import CheckpointError
+from angionav.errors import RunError
+from angionav.runs import check_finite, load_weights_file
 from angionav.segmentation.unet import UNet
 from angionav.sim.wire import Guidewire, SimTree
 
@@ -93,15 +94,16 @@ class TipTracker:
         folder = Path(folder)
         weights, cfg_path = folder / "model.pt", folder / "config.yaml"
         if not weights.is_file() or not cfg_path.is_file():
-            raise CheckpointError(f"tip tracker {folder} needs model.pt and config.yaml "
+            raise RunError(f"tip tracker {folder} needs model.pt and config.yaml "
                                   "(train one: python -m angionav.sim.train_tracker)")
         cfg = yaml.safe_load(cfg_path.read_text()) or {}
         net = build_net(**cfg.get("model", {}))
+        state = load_weights_file(weights)  # weights_only=True; a crafted or damaged file is one line
+        check_finite(state, weights)
         try:
-            state = torch.load(weights, map_location="cpu", weights_only=True)
             net.load_state_dict({k: v.float() for k, v in state.items()})
-        except Exception as exc:  # noqa: BLE001 (a damaged file raises many types)
-            raise CheckpointError(f"tip tracker {weights} is corrupt or does not fit its config ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 (a state dict of another shape raises many types)
+            raise RunError(f"tip tracker {weights} is corrupt or does not fit its config ({exc})") from None
         track = cfg.get("tracking", {})
         return cls(net, track.get("roi_px", 64) if roi_px is None else roi_px,
                    track.get("min_confidence", 0.2) if min_confidence is None else min_confidence, cfg)
