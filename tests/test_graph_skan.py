@@ -21,17 +21,27 @@ ARCADE = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "arcad
 L_MIN = 10.0
 
 
-def arcade_masks(count: int) -> list[tuple[str, np.ndarray]]:
-    """four phantom masks (256 px, crossings and bifurcations), plus ``count`` ARCADE val masks if present."""
+def phantom_masks() -> list[tuple[str, np.ndarray]]:
+    """Four phantom masks (256 px, crossings and bifurcations): the check needs no data set."""
     from angionav.data.phantom import generate_phantom
 
-    phantoms = [(f"phantom:{seed}", generate_phantom(seed, {"size": 256}).mask) for seed in range(4)]
+    return [(f"phantom:{seed}", generate_phantom(seed, {"size": 256}).mask) for seed in range(4)]
+
+
+def arcade_masks(count: int = 8) -> list[tuple[str, np.ndarray]]:
+    """The first ``count`` ARCADE val masks (skips when the data set is absent)."""
     if not (ARCADE / "syntax" / "val").is_dir():
-        return phantoms
+        pytest.skip("ARCADE is absent (../shared/data/arcade); the phantom cases still run")
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
 
     names = sorted(list_arcade_names(ARCADE, "val"), key=lambda s: (len(s), s))[:count]
-    return phantoms + [(n, load_arcade_sample(ARCADE, "val", n).mask) for n in names]
+    return [(n, load_arcade_sample(ARCADE, "val", n).mask) for n in names]
+
+
+MASKS = [
+    pytest.param(phantom_masks, id="phantom"),
+    pytest.param(arcade_masks, id="arcade", marks=[pytest.mark.slow, pytest.mark.real_data]),
+]
 
 
 def skan_graph(skel: np.ndarray) -> dict:
@@ -53,8 +63,9 @@ def skan_graph(skel: np.ndarray) -> dict:
     }
 
 
-def test_unpruned_graph_matches_skan_exactly() -> None:
-    for name, mask in arcade_masks(8):
+@pytest.mark.parametrize("masks", MASKS)
+def test_unpruned_graph_matches_skan_exactly(masks) -> None:
+    for name, mask in masks():
         g = build_vessel_graph(mask, min_spur_length=0)
         ref = skan_graph(skeleton_of(close_mask(mask, 1)))
         assert np.array_equal(g.skeleton, skeleton_of(close_mask(mask, 1))), name
@@ -68,8 +79,9 @@ def test_unpruned_graph_matches_skan_exactly() -> None:
                                        np.sort(ref["df"]["branch_distance"].to_numpy()), atol=1e-9)
 
 
-def test_pruned_graph_differs_from_skan_only_by_the_spurs() -> None:
-    for name, mask in arcade_masks(8):
+@pytest.mark.parametrize("masks", MASKS)
+def test_pruned_graph_differs_from_skan_only_by_the_spurs(masks) -> None:
+    for name, mask in masks():
         ref = skan_graph(skeleton_of(close_mask(mask, 1)))
         df, blob = ref["df"], ref["blob"]
         spur = (df["branch_type"] == 1) & (df["branch_distance"] < L_MIN)
