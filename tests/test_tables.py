@@ -92,6 +92,7 @@ def test_latex_escape():
     assert latex_escape("scarunet-no_simam") == r"scarunet-no\_simam"
     assert latex_escape("95% & #1") == r"95\% \& \#1"
     assert latex_escape("93.1 ± 0.4") == r"93.1 $\pm$ 0.4"
+    assert latex_escape("a<b {x}^2 – c") == r"a\textless{}b \{x\}\textasciicircum 2 -- c"
 
 
 def test_describe_constants_keeps_only_shared_fields():

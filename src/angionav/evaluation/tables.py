@@ -2,15 +2,17 @@
 
 The CSV keeps raw numbers (fractions in [0, 1], FPS, pixel distances) for later analysis; the LaTeX
 shows formatted text (percentages, ``mean ± std``) as a ``tabular`` inside a ``table`` float, ready
-to ``\\input`` into a paper that loads ``booktabs``.
+to ``\\input`` into a paper that loads ``booktabs``. The LaTeX is rendered by pandas' ``Styler.to_latex``
+(``hrules=True`` for booktabs rules) with its LaTeX escaping (``Styler.format(escape="latex")``).
 """
 from __future__ import annotations
 
 import math
 import re
 from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -18,11 +20,8 @@ import pandas as pd
 from angionav.runs import git_commit  # noqa: F401  (provenance; re-exported for the table writers)
 
 Row = Mapping[str, Any]
-_LATEX_SPECIALS = {
-    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
-    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
-    "±": r"$\pm$", "×": r"$\times$", "–": "--", "<": r"\textless{}", ">": r"\textgreater{}",
-}
+_UNICODE_LATEX = {"±": r"$\pm$", "×": r"$\times$", "–": "--", "<": r"\textless{}", ">": r"\textgreater{}"}
+"""What pandas' LaTeX escaping leaves alone but an OT1-encoded paper would mis-set, applied after it."""
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -102,9 +101,19 @@ def format_mean_std(mean: float, std: float | None = None, scale: float = 1.0, d
     return text
 
 
+def _unicode_to_latex(text: str) -> str:
+    """``±`` and ``×`` in math mode, ``–`` as ``--``, ``<`` / ``>`` as text symbols (on escaped text)."""
+    return "".join(_UNICODE_LATEX.get(ch, ch) for ch in str(text))
+
+
 def latex_escape(text: str) -> str:
-    """Escape LaTeX's special characters (and render ± and × in math mode)."""
-    return "".join(_LATEX_SPECIALS.get(ch, ch) for ch in str(text))
+    """Escape LaTeX's special characters as ``Styler.format(escape="latex")`` does (and render ± and × in
+    math mode); for the captions, which the Styler passes through unescaped."""
+    text = " ".join(str(text).splitlines())
+    one_cell = (pd.DataFrame([[text]], dtype=object).style.hide(axis="index").hide(axis="columns")
+                .format(escape="latex", formatter=_unicode_to_latex).to_latex())
+    # three lines: \begin{tabular}{l}, the cell followed by " \\", \end{tabular}
+    return one_cell.splitlines()[1].removesuffix(r" \\")
 
 
 def describe_constants(rows: Sequence[Row], keys: Mapping[str, str]) -> str:
@@ -150,25 +159,23 @@ def _default_format(value: Any) -> str:
 def to_latex(rows: Sequence[Row], columns: Sequence[str], headers: Mapping[str, str] | None = None,
              caption: str | None = None, label: str | None = None,
              formatters: Mapping[str, Callable[[Row], str]] | None = None) -> str:
-    """A booktabs ``tabular`` (first column left, others centred) in a ``table`` float.
+    """A booktabs ``tabular`` (first column left, others centred) in a ``table`` float, by ``Styler.to_latex``.
 
     ``formatters[column](row)`` gives a cell's plain text (it may combine fields, e.g. mean and std);
-    other cells use ``str`` (floats: 3 decimals). Every header and cell is escaped.
+    other cells use ``str`` (floats: 3 decimals). Every header, cell and the caption is escaped.
     """
     headers, formatters = dict(headers or {}), dict(formatters or {})
-    spec = "l" + "c" * (len(columns) - 1)
-    lines = [r"\begin{table}[!htbp]", r"\centering"]
-    if caption:
-        lines.append(rf"\caption{{{latex_escape(caption)}}}")
-    if label:
-        lines.append(rf"\label{{{label}}}")
-    lines += [rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
-              " & ".join(latex_escape(headers.get(c, c)) for c in columns) + r" \\", r"\midrule"]
-    for row in rows:
-        cells = [formatters[c](row) if c in formatters else _default_format(row.get(c, "")) for c in columns]
-        lines.append(" & ".join(latex_escape(cell) for cell in cells) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}", r"\end{table}", ""]
-    return "\n".join(lines)
+    labels = [str(headers.get(c, c)) for c in columns]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"two columns share a header: {labels}")
+    cells = [[formatters[c](row) if c in formatters else _default_format(row.get(c, "")) for c in columns]
+             for row in rows]
+    styler = (pd.DataFrame(cells, columns=labels, dtype=object).style.hide(axis="index")
+              .format(escape="latex", formatter=_unicode_to_latex)
+              .format_index(escape="latex", formatter=_unicode_to_latex, axis=1))
+    return styler.to_latex(
+        column_format="l" + "c" * (len(columns) - 1), hrules=True, environment="table", position="!htbp",
+        position_float="centering", caption=latex_escape(caption) if caption else None, label=label)
 
 
 def write_table(rows: Sequence[Row], name: str, out_dir: str | Path = "experiments/results",
