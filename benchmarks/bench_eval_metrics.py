@@ -15,11 +15,11 @@ import csv
 import os
 import platform
 import statistics
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import interleaved
 from scipy import ndimage
 
 from angionav.data.phantom import PhantomConfig, generate_phantom
@@ -55,10 +55,9 @@ def main() -> None:
         for fn in METRICS.values():  # warm-up: lazy imports (MONAI) and first-call caches
             fn(*pairs[0])
         for pred, gt in pairs:
-            for name, fn in METRICS.items():
-                start = time.perf_counter()
-                fn(pred, gt)
-                times[name].append(1000.0 * (time.perf_counter() - start))
+            wall, _ = interleaved({name: lambda fn=fn: fn(pred, gt) for name, fn in METRICS.items()}, rounds=1)
+            for name, (seconds,) in wall.items():
+                times[name].append(1000.0 * seconds)
         for name, values in times.items():
             rows.append({"metric": name, "size": size, "images": len(values), "ms_median": statistics.median(values),
                          "ms_max": max(values)})

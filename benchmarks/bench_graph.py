@@ -19,12 +19,12 @@ from __future__ import annotations
 import argparse
 import csv
 import os
-import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import timed as _timed
 
 from angionav.graph import build_vessel_graph
 from angionav.graph.skeleton import close_mask, skeleton_of
@@ -52,9 +52,8 @@ def masks(n_arcade: int, n_phantom: int) -> list[tuple[str, np.ndarray, np.ndarr
 
 
 def timed(fn, *args) -> float:
-    t = time.perf_counter()
-    fn(*args)
-    return (time.perf_counter() - t) * 1e3
+    """Wall milliseconds of one call (the shared helper in _timing.py)."""
+    return _timed(fn, *args).wall_ms
 
 
 def skimage_skeleton(mask: np.ndarray) -> np.ndarray:

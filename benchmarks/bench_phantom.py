@@ -18,12 +18,12 @@ import csv
 import os
 import platform
 import statistics
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import torch
+from _timing import timed
 
 from angionav.data.phantom import PhantomConfig, generate_phantom
 from angionav.data.phantom.anatomy import sample_heart
@@ -36,27 +36,32 @@ OUT = Path(__file__).resolve().parents[1] / "experiments" / "benchmarks" / "phan
 
 def _stages(seed: int, cfg: PhantomConfig, times: dict[str, list[float]]) -> None:
     """Run the generator's stages one by one (same calls as generate_phantom) and time each."""
-    t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
-    tree = choose_tree(rng, cfg)
-    heart = sample_heart(rng)
-    carm = sample_carm(rng, tree, cfg)
-    vessels = build_vessels(heart, tree, rng, cfg, carm)
-    t1 = time.perf_counter()
-    footprints = [tube_footprint(v.points_rc, v.radius_px, (cfg.size, cfg.size)) for v in vessels]
-    t2 = time.perf_counter()
-    crossings = find_crossings(vessels, footprints)
-    bifurcations(vessels)
-    true_routes(vessels, crossings)
-    t3 = time.perf_counter()
-    p = cfg.image_params()
-    outline = np.array([[0.3, 0.3], [0.3, 0.7], [0.7, 0.5]]) * cfg.size
-    image = background(rng, cfg.size, p["background_texture"], outline)
-    finish_image(rng, image, p["blur_sigma_px"], cfg.vignetting, p["noise_poisson"], p["noise_gaussian"], 6)
-    t4 = time.perf_counter()
-    for name, dt in (("stage_tree_and_projection", t1 - t0), ("stage_tube_footprints", t2 - t1),
-                     ("stage_crossings_routes", t3 - t2), ("stage_background_and_noise", t4 - t3)):
-        times.setdefault(name, []).append(dt * 1e3)
+
+    def tree_and_projection():
+        tree = choose_tree(rng, cfg)
+        heart = sample_heart(rng)
+        return build_vessels(heart, tree, rng, cfg, sample_carm(rng, tree, cfg))
+
+    def crossings_routes():
+        crossings = find_crossings(vessels, footprints)
+        bifurcations(vessels)
+        true_routes(vessels, crossings)
+
+    def background_and_noise():
+        p = cfg.image_params()
+        outline = np.array([[0.3, 0.3], [0.3, 0.7], [0.7, 0.5]]) * cfg.size
+        image = background(rng, cfg.size, p["background_texture"], outline)
+        finish_image(rng, image, p["blur_sigma_px"], cfg.vignetting, p["noise_poisson"], p["noise_gaussian"], 6)
+
+    stage = timed(tree_and_projection)
+    vessels = stage.result
+    times.setdefault("stage_tree_and_projection", []).append(stage.wall_ms)
+    stage = timed(lambda: [tube_footprint(v.points_rc, v.radius_px, (cfg.size, cfg.size)) for v in vessels])
+    footprints = stage.result
+    times.setdefault("stage_tube_footprints", []).append(stage.wall_ms)
+    times.setdefault("stage_crossings_routes", []).append(timed(crossings_routes).wall_ms)
+    times.setdefault("stage_background_and_noise", []).append(timed(background_and_noise).wall_ms)
 
 
 def main() -> None:
@@ -74,10 +79,10 @@ def main() -> None:
     crossings = []
     for seed in range(1, args.repeats + 1):
         for name, cfg in (("generate_512", cfg512), ("generate_256", cfg256)):
-            t, c = time.perf_counter(), time.process_time()
-            sample = generate_phantom(seed, cfg)
-            times.setdefault(name, []).append((time.perf_counter() - t) * 1e3)
-            cpu.setdefault(name, []).append((time.process_time() - c) * 1e3)
+            run = timed(generate_phantom, seed, cfg)
+            sample = run.result
+            times.setdefault(name, []).append(run.wall_ms)
+            cpu.setdefault(name, []).append(run.cpu_ms)
             if name == "generate_512":
                 crossings.append(len(sample.crossings))
         _stages(seed, cfg512, times)

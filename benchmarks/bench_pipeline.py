@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 import torch
+from _timing import timed
 
 os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 OUT = Path(__file__).resolve().parents[1] / "experiments" / "benchmarks"
@@ -45,7 +46,7 @@ class PeakRSS:
             self.peak = max(self.peak, self.proc.memory_info().rss)
             time.sleep(self.every_s)
 
-    def __enter__(self) -> "PeakRSS":
+    def __enter__(self) -> PeakRSS:
         self.start = self.peak = self.proc.memory_info().rss
         self._thread = threading.Thread(target=self._poll, daemon=True)
         self._thread.start()
@@ -70,11 +71,11 @@ class _Main(torch.nn.Module):
 
 
 def build_pipeline(args, device: torch.device):
-    from angionav.segmentation.inference import Segmenter
     from angionav.graph.patches import PatchEmbedder
     from angionav.pipeline import Pipeline
     from angionav.reasoning.gat import GATReasoner
     from angionav.reasoning.loading import Reasoner
+    from angionav.segmentation.inference import Segmenter
     from angionav.segmentation.scarunet import SCARUNet
 
     if args.segmentation_run:
@@ -107,20 +108,16 @@ def time_pipeline(args, device: torch.device, label: str) -> list[dict]:
             if device.type == "cuda":
                 torch.cuda.synchronize()
                 torch.cuda.reset_peak_memory_stats()
+            sync = torch.cuda.synchronize if device.type == "cuda" else None
             with PeakRSS() as mem:
-                start = time.perf_counter()
                 if args.segmentation_run:
-                    result = pipe.plan(inputs.image, src, tgt, spacing=inputs.spacing)
+                    run = timed(pipe.plan, inputs.image, src, tgt, spacing=inputs.spacing, sync=sync)
+                    result, whole = run.result, run.wall_s
                     seg_s = result.timings["segmentation"]
-                else:
-                    segmenter.predict_mask(inputs.image)
-                    if device.type == "cuda":
-                        torch.cuda.synchronize()
-                    seg_s = time.perf_counter() - start
-                    result = pipe.plan(inputs.image, src, tgt, mask=inputs.mask, spacing=inputs.spacing)
-                if device.type == "cuda":
-                    torch.cuda.synchronize()
-                whole = time.perf_counter() - start
+                else:  # segmentation timed on its own, then planning on the ground-truth mask
+                    seg = timed(segmenter.predict_mask, inputs.image, sync=sync)
+                    run = timed(pipe.plan, inputs.image, src, tgt, mask=inputs.mask, spacing=inputs.spacing, sync=sync)
+                    result, seg_s, whole = run.result, seg.wall_s, seg.wall_s + run.wall_s
             if r == 0:
                 continue
             runs.append({**result.timings, "segmentation": seg_s, "total": whole})
@@ -195,8 +192,8 @@ def write_csv(rows: list[dict], path: Path) -> None:
 
 
 def main() -> None:
-    from angionav.segmentation.inference import resolve_device
     from angionav.evaluation.speed import device_name
+    from angionav.segmentation.inference import resolve_device
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=256)

@@ -3,7 +3,7 @@
 Graphs: ground-truth masks of phantom evaluation images and, when ``../shared/data`` is present, ARCADE val.
 Queries: the source/target pairs of the case files. For each graph: GAT inference (VesselData + forward,
 once per graph) and every planner's search (``plan_route``, smoothing included), timed with
-``time.perf_counter`` over ``--repeats`` repeats; the CSV gives medians, 90th percentiles and the ratio to
+the shared helper (``_timing.py``, wall clock) over ``--repeats`` repeats; the CSV gives medians, 90th percentiles and the ratio to
 Dijkstra, plus "GAT inference + search" (the paper's real-time budget: aim < 5 ms).
 
     python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
@@ -14,11 +14,11 @@ import argparse
 import csv
 import os
 import platform
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import timed
 
 from angionav.graph import build_vessel_graph
 from angionav.planning import PLANNERS, PlanningError, plan_route, score_graph
@@ -39,12 +39,8 @@ def reasoner(run: str | None):
 
 
 def time_ms(fn, repeats: int) -> list[float]:
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(1000 * (time.perf_counter() - t0))
-    return out
+    """Wall milliseconds of ``repeats`` calls of ``fn()``."""
+    return [timed(fn).wall_ms for _ in range(repeats)]
 
 
 def main() -> None:

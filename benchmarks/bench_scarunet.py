@@ -22,10 +22,10 @@ import csv
 import os
 import platform
 import statistics
-import time
 from pathlib import Path
 
 import torch
+from _timing import interleaved
 from torch.utils.flop_counter import FlopCounterMode
 
 from angionav.segmentation.scarunet import SCARUNet
@@ -53,19 +53,14 @@ def build_models(base_width: int, depth: int, ablations: bool) -> dict[str, torc
 
 def time_models(models: dict[str, torch.nn.Module], x: torch.Tensor, rounds: int) -> tuple[dict, dict, dict]:
     """Wall and process-CPU seconds per forward for each model and round (interleaved), and FLOPs per forward."""
-    flops, times, cpu_times = {}, {name: [] for name in models}, {name: [] for name in models}
+    flops = {}
     with torch.inference_mode():
         for name, model in models.items():
             with FlopCounterMode(display=False) as counter:
                 model(x)  # warm-up
             flops[name] = counter.get_total_flops()
-        names = list(models)
-        for r in range(rounds):
-            for name in names if r % 2 == 0 else names[::-1]:
-                start, cpu_start = time.perf_counter(), time.process_time()
-                models[name](x)
-                times[name].append(time.perf_counter() - start)
-                cpu_times[name].append(time.process_time() - cpu_start)
+        times, cpu_times = interleaved({name: lambda m=m: m(x) for name, m in models.items()}, rounds,
+                                       alternate=True)
     return times, cpu_times, flops
 
 
