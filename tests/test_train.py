@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 import torch
@@ -45,35 +44,6 @@ def test_same_seed_same_metrics(tmp_path):
     assert first["val/dice"] == second["val/dice"] and first["val/loss"] == second["val/loss"]
 
 
-@pytest.mark.slow
-@pytest.mark.integration
-def test_killed_run_resumes_to_the_same_step(tmp_path):
-    """Kill training mid-way, resume with ckpt_path=last, and finish at max_steps."""
-    args = [sys.executable, str(REPO / "train.py"), *TINY, "data.num_samples.train=8", "trainer.max_steps=60",
-            "trainer.max_epochs=-1", "checkpoint_every_n_steps=5", "trainer.check_val_every_n_epoch=5",
-            f"hydra.run.dir={tmp_path}"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    last = tmp_path / "checkpoints" / "last.ckpt"
-    proc = subprocess.Popen(args, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    step_at_kill = 0
-    while time.time() < deadline and proc.poll() is None:
-        if last.exists():
-            try:
-                step_at_kill = torch.load(last, map_location="cpu", weights_only=False)["global_step"]
-            except Exception:  # being written
-                step_at_kill = 0
-            if step_at_kill >= 10:
-                proc.send_signal(signal.SIGKILL)
-                break
-        time.sleep(0.05)
-    proc.wait()
-    assert 10 <= step_at_kill < 60, "the run should have been killed mid-way"
-    done = subprocess.run([*args, "ckpt_path=last"], cwd=REPO, env=env, capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr[-2000:]
-    assert torch.load(last, map_location="cpu", weights_only=False)["global_step"] == 60
-
-
 @pytest.mark.integration
 def test_missing_dataset_is_one_line_error(tmp_path):
     """train.py on a dataset root that does not exist: one `error:` line naming the path, exit 2."""
@@ -87,44 +57,82 @@ def test_missing_dataset_is_one_line_error(tmp_path):
     assert len(errors) == 1 and str(missing) in errors[0]
 
 
-def _final_val_loss(run_dir) -> float:
+def _final(run_dir) -> tuple[dict[str, float], dict[str, torch.Tensor], int]:
+    """A finished run's saved metrics, last.ckpt's weights and its global step."""
     from omegaconf import OmegaConf
 
-    return float(OmegaConf.load(run_dir / "done.yaml").metrics["val/loss"])
+    ckpt = torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    return dict(OmegaConf.load(run_dir / "done.yaml").metrics), ckpt["state_dict"], ckpt["global_step"]
 
 
-@pytest.mark.slow  # three tiny training processes
+@pytest.mark.slow  # four tiny training processes
+@pytest.mark.integration
 def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
-    """SIGKILL after an epoch-end checkpoint, resume with ckpt_path=last: the same final val/loss as a run that was
-    never interrupted (the checkpoint carries torch, numpy, Python and albumentations random states)."""
-    common = [sys.executable, str(REPO / "train.py"), *TINY, "data.num_samples.train=8", "trainer.max_steps=24",
-              "trainer.max_epochs=-1", "checkpoint_every_n_steps=4", "trainer.check_val_every_n_epoch=2"]
+    """SIGKILL mid-epoch, resume with ckpt_path=last, SIGKILL again after an epoch-end checkpoint, resume to the
+    end: the same val metrics and weights as a run never interrupted. The checkpoints carry the torch, numpy,
+    Python and albumentations random states and the training loader's place in its epoch."""
+    # 8 images, batches of 2: 4 steps an epoch; last.ckpt every 3 steps; validation after epochs 2, 4, 6
+    overrides = [*TINY, "data.num_samples.train=8", "trainer.max_steps=24", "trainer.max_epochs=-1",
+                 "checkpoint_every_n_steps=3", "trainer.check_val_every_n_epoch=2"]
+    train_py, killer = str(REPO / "train.py"), str(REPO / "tests" / "train_killed_at_step.py")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    whole = tmp_path / "whole"
-    done = subprocess.run([*common, f"hydra.run.dir={whole}"], cwd=REPO, env=env, capture_output=True, text=True)
+
+    def train_cmd(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True,
+                              timeout=900)
+
+    whole, killed = tmp_path / "whole", tmp_path / "killed"
+    done = train_cmd(train_py, *overrides, f"hydra.run.dir={whole}")
     assert done.returncode == 0, done.stderr[-2000:]
-    killed = tmp_path / "killed"
     last = killed / "checkpoints" / "last.ckpt"
-    proc = subprocess.Popen([*common, f"hydra.run.dir={killed}"], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline, step_at_kill = time.time() + 300, 0
-    while time.time() < deadline and proc.poll() is None:
-        if last.exists():
-            try:
-                step_at_kill = torch.load(last, map_location="cpu", weights_only=True)["global_step"]
-            except Exception:  # being written
-                step_at_kill = 0
-            if step_at_kill >= 8:
-                proc.send_signal(signal.SIGKILL)
-                break
-        time.sleep(0.05)
-    proc.wait()
-    assert not (killed / "done.yaml").exists(), "the run should have been killed mid-way"
-    resumed = subprocess.run([*common, f"hydra.run.dir={killed}", "ckpt_path=last"], cwd=REPO, env=env,
-                             capture_output=True, text=True)
+    # killed after step 10: last.ckpt is step 9, one batch into the third epoch
+    dead = train_cmd(killer, "10", *overrides, f"hydra.run.dir={killed}")
+    assert dead.returncode == -signal.SIGKILL, dead.stderr[-2000:]
+    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 9
+    # resumed, killed after step 13: last.ckpt is step 12, the end of the third epoch
+    dead = train_cmd(killer, "13", *overrides, f"hydra.run.dir={killed}", "ckpt_path=last")
+    assert dead.returncode == -signal.SIGKILL, dead.stderr[-2000:]
+    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 12
+    assert not (killed / "done.yaml").exists()
+    resumed = train_cmd(train_py, *overrides, f"hydra.run.dir={killed}", "ckpt_path=last")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 24
-    assert _final_val_loss(killed) == pytest.approx(_final_val_loss(whole), abs=1e-6)
+    assert "not resumable" not in resumed.stderr  # Lightning's warning for a plain DataLoader resumed mid-epoch
+
+    (m_whole, w_whole, step_whole), (m_killed, w_killed, step_killed) = _final(whole), _final(killed)
+    assert step_whole == step_killed == 24
+    for key in ("val/loss", "val/dice"):
+        assert m_killed[key] == pytest.approx(m_whole[key], abs=1e-6), key
+    assert w_whole.keys() == w_killed.keys()
+    for name, value in w_whole.items():
+        torch.testing.assert_close(w_killed[name], value, atol=1e-6, rtol=0, msg=name)
+
+
+def test_ckpt_path_last_refuses_another_configs_run_naming_the_keys(tmp_path):
+    """An unfinished run of lr=1e-3 is not resumed by a command with lr=3e-3; the error names optimizer.lr."""
+    from angionav.errors import RunError
+
+    train(tmp_path, ["trainer.max_epochs=1", "optimizer.lr=1e-3"])
+    (tmp_path / "done.yaml").unlink()
+    saved = (tmp_path / "config.yaml").read_text()
+    with pytest.raises(RunError, match=r"another config \(differs in optimizer.lr\)"):
+        train(tmp_path, ["trainer.max_epochs=1", "optimizer.lr=3e-3", "ckpt_path=last"])
+    assert (tmp_path / "config.yaml").read_text() == saved  # the other run's config is left as it was
+
+
+@pytest.mark.integration  # one train.py process that stops before building anything
+def test_train_py_refusal_is_one_line_naming_the_keys(tmp_path):
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose("train", overrides=[*TINY, "optimizer.lr=1e-3", f"run_dir={tmp_path}"])
+    OmegaConf.save(cfg, tmp_path / "config.yaml", resolve=True)
+    done = subprocess.run([sys.executable, str(REPO / "train.py"), *TINY, "optimizer.lr=3e-3", "ckpt_path=last",
+                           f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "differs in optimizer.lr)" in errors[0], done.stderr[-2000:]
+    assert not (tmp_path / "checkpoints").exists()
 
 
 def test_a_finished_run_is_skipped_and_another_config_refused(tmp_path):

@@ -62,10 +62,10 @@ class RNGState(L.Callback):
     """Puts every random-number state of a run into its checkpoints and restores it on resume: torch (CPU and
     CUDA), numpy's global state, Python's ``random`` and the albumentations generators of the training transform.
 
-    With them, a run resumed from a checkpoint taken at the end of an epoch draws the same sampler order,
-    augmentations and dropout as the uninterrupted run. (A checkpoint taken mid-epoch resumes with the next
-    epoch's state right, but the rest of the interrupted epoch is drawn anew: Lightning does not fast-forward a
-    plain DataLoader.) Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
+    With them, and the training loader's place in its epoch (``ResumableDataLoader`` in
+    ``angionav.data.datamodule``, which Lightning checkpoints too), a run resumed from any checkpoint, mid-epoch
+    or at an epoch's end, draws the same batches, augmentations and dropout as the uninterrupted run (with
+    ``data.num_workers=0``). Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
     """
 
     def __init__(self) -> None:
@@ -129,6 +129,18 @@ def build_logger(cfg: DictConfig, run_dir: Path):
     return instantiate(cfg.logger, save_dir=str(run_dir))
 
 
+def check_same_config(cfg: DictConfig, run_dir: Path) -> None:
+    """Refuse (one line, naming the differing keys) a folder whose ``config.yaml`` is another config's, unless
+    ``overwrite=true``."""
+    saved = run_dir / "config.yaml"
+    if saved.is_file() and not cfg.get("overwrite"):
+        differ = config_diff(OmegaConf.load(saved), cfg)
+        if differ:
+            shown = ", ".join(differ[:8]) + (f" (+{len(differ) - 8} more)" if len(differ) > 8 else "")
+            raise RunError(f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
+                           "or pass overwrite=true to replace it")
+
+
 def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
     """Check ``run_dir`` against this config before training; returns the checkpoint to resume (or None).
 
@@ -141,13 +153,8 @@ def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
     Raises:
         RunError: one line, naming the folder and what to do.
     """
-    saved, ckpts = run_dir / "config.yaml", run_dir / "checkpoints"
-    if saved.is_file() and not cfg.get("overwrite"):
-        differ = config_diff(OmegaConf.load(saved), cfg)
-        if differ:
-            shown = ", ".join(differ[:8]) + (f" (+{len(differ) - 8} more)" if len(differ) > 8 else "")
-            raise RunError(f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
-                           "or pass overwrite=true to replace it")
+    ckpts = run_dir / "checkpoints"
+    check_same_config(cfg, run_dir)
     if cfg.get("overwrite"):
         for stale in (ckpts, run_dir / "csv"):
             if stale.is_dir():
@@ -180,7 +187,7 @@ def run(cfg: DictConfig) -> dict[str, float]:
     run_dir = run_dir_of(cfg)
     done = run_dir / "done.yaml"
     if done.is_file() and not cfg.get("overwrite"):
-        prepare_run_dir(cfg, run_dir)  # a different config in the folder is still an error
+        check_same_config(cfg, run_dir)  # a different config in the folder is still an error
         log.warning("run %s is already finished (%s): skipped; pass overwrite=true to train it again", run_dir, done)
         return {k: float(v) for k, v in OmegaConf.to_container(OmegaConf.load(done)).get("metrics", {}).items()}
     ckpt_path = prepare_run_dir(cfg, run_dir)

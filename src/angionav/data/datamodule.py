@@ -13,7 +13,7 @@ import cv2
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from torch.utils.data import DataLoader, Dataset, Sampler
 
 from angionav.data.arcade import list_arcade_names, load_arcade_sample
 from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
@@ -95,6 +95,60 @@ def make_dataset(source: str, split: str, image_size: int, transform: Callable |
     raise ValueError(f"unknown data source '{source}': choose phantom, arcade or cimat80")
 
 
+class ResumableRandomSampler(Sampler[int]):
+    """Shuffles ``n`` indices in an order fixed by ``(seed, epoch)`` and resumes mid-epoch from its state.
+
+    Lightning calls ``set_epoch`` before every epoch and saves the train loader's ``state_dict`` (see
+    :class:`ResumableDataLoader`) in each checkpoint; a run resumed from a checkpoint taken after k batches of an
+    epoch yields that epoch's remaining indices, so it sees the batches the uninterrupted run saw.
+    """
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.n, self.seed, self.epoch = n, int(seed), 0
+        self._start = self._yielded = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def order(self) -> list[int]:
+        """This epoch's permutation (a function of seed and epoch only; the global torch RNG is not drawn)."""
+        seed = int(np.random.SeedSequence([self.seed % 2**64, self.epoch]).generate_state(2, np.uint64)[0])
+        return torch.randperm(self.n, generator=torch.Generator().manual_seed(seed)).tolist()
+
+    def __iter__(self):
+        start, self._start = self._start, 0
+        self._yielded = start
+        for index in self.order()[start:]:
+            self._yielded += 1
+            yield index
+
+    def __len__(self) -> int:
+        return self.n
+
+    def state_dict(self) -> dict[str, int]:
+        return {"epoch": self.epoch, "yielded": self._yielded}
+
+    def load_state_dict(self, state: dict[str, int]) -> None:
+        """A finished epoch (all indices yielded) resumes at the start of the next one."""
+        self.epoch = int(state["epoch"])
+        self._start = self._yielded = int(state["yielded"]) if int(state["yielded"]) < self.n else 0
+
+
+class ResumableDataLoader(DataLoader):
+    """A DataLoader that Lightning treats as stateful: its sampler's place in the epoch goes into checkpoints.
+
+    Exact for ``num_workers=0``; with workers the augmentation generators live in the worker processes, which
+    checkpoints do not reach. A sampler without state (e.g. Lightning's distributed wrapper) saves nothing.
+    """
+
+    def state_dict(self) -> dict[str, int]:
+        return self.sampler.state_dict() if hasattr(self.sampler, "state_dict") else {}
+
+    def load_state_dict(self, state: dict[str, int]) -> None:
+        if state and hasattr(self.sampler, "load_state_dict"):
+            self.sampler.load_state_dict(state)
+
+
 class SegmentationDataModule(L.LightningDataModule):
     """Train/val/test loaders for one source. ``augment`` holds the probabilities of ``build_augmentation``;
     ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x)."""
@@ -131,7 +185,13 @@ class SegmentationDataModule(L.LightningDataModule):
             self.dataset(self.test_split)
 
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
-        return DataLoader(dataset, batch_size=self.batch_size, shuffle=shuffle, num_workers=self.num_workers,
+        if shuffle:  # resumable mid-epoch; its own generator, so making iterators leaves the global RNG alone
+            seed = self.seed if self.seed is not None else torch.initial_seed()
+            return ResumableDataLoader(dataset, batch_size=self.batch_size,
+                                       sampler=ResumableRandomSampler(len(dataset), seed),
+                                       generator=torch.Generator().manual_seed(seed % 2**63),
+                                       num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
+        return DataLoader(dataset, batch_size=self.batch_size, shuffle=False, num_workers=self.num_workers,
                           persistent_workers=self.num_workers > 0, drop_last=False)
 
     def train_dataloader(self) -> DataLoader:
