@@ -74,7 +74,7 @@ class RNGState(L.Callback):
     def state_dict(self) -> dict:
         trainer = getattr(self, "_trainer", None)
         version, mt, gauss = random.getstate()[0], random.getstate()[1], random.getstate()[2]
-        np_state = np.random.get_state()
+        np_state = np.random.get_state()  # noqa: NPY002 (the legacy global generator is the state to keep)
         return {
             "torch": torch.get_rng_state(),
             "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
@@ -102,7 +102,7 @@ class RNGState(L.Callback):
         if state["cuda"] and torch.cuda.is_available():
             torch.cuda.set_rng_state_all(state["cuda"])
         n = state["numpy"]
-        np.random.set_state((n["name"], n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"]))
+        np.random.set_state((n["name"], n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"]))  # noqa: NPY002
         p = state["python"]
         random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
         for (gen, py), saved in zip(_albumentations_generators(_compose_of(trainer)), state["albumentations"]):

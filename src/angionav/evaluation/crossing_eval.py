@@ -174,7 +174,7 @@ def summarise(records: list[dict], methods: Sequence[str] | None = None, titles:
             continue
         row: dict = dict(method=(titles or {}).get(m, m), key=m, cases=len(mine))
 
-        def put(name, k, n):
+        def put(name, k, n, row=row):
             lo, hi = wilson(k, n)
             row.update({f"{name}_k": k, f"{name}_n": n, f"{name}_rate": k / n if n else float("nan"),
                         f"{name}_lo": lo, f"{name}_hi": hi, name: cell(k, n)})
