@@ -7,7 +7,7 @@ PIP_TOOLS_VERSION := 7.7.0
 export NO_ALBUMENTATIONS_UPDATE := 1
 export WANDB_MODE ?= offline
 
-.PHONY: setup run test test-slow test-ci lint lock bench
+.PHONY: setup run test test-slow lint lock bench
 
 setup: $(VENV)/.installed
 
@@ -25,16 +25,13 @@ run: setup
 
 # Default tier: everything but the slow / integration tests (under 5 minutes on 2 CPU cores).
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25 --timeout=300
 
 # The slow tier: training subprocesses, notebooks, DDP, Optuna sweeps, the command line.
 test-slow: setup
 	$(PY) -m pytest -q -m "slow or integration" --timeout=1800
 
 # What CI runs: the default tier with timings and a per-test time limit.
-test-ci: setup
-	$(PY) -m pytest -q --durations=25 --timeout=300
-
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
