@@ -5,6 +5,7 @@ _target_: angionav.data.datamodule.SegmentationDataModule
 source: cimat80
 root: ../shared/data/cimat_angios80
 image_size: ${scale.image_size}
+crop_size: ${scale.crop_size}
 batch_size: ${scale.batch_size}
 num_workers: 0
 train_repeats: 1

@@ -1,6 +1,7 @@
 # Paper scale (for a GPU): 512x512, U-Net widths (context tensor of 1024 channels), batch 16
 name: paper
 image_size: 512
+crop_size: null
 batch_size: 16
 unet_width: 64
 deeplab_encoder: resnet34

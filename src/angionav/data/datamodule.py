@@ -2,7 +2,9 @@
 
 Every item is ``{"image": (1, S, S) float32 in [0, 1], "mask": (1, S, S) float32 {0, 1}, "name": str}``
 with S = ``image_size``. Images are resized with area interpolation; masks are area-resized and
-thresholded at 0.5 so thin vessels keep their width in proportion.
+thresholded at 0.5 so thin vessels keep their width in proportion. ``image_size=None`` keeps the images'
+own (native) size: no resizing at all, the mask is the native label raster. ``crop_size`` trains on random
+crops of that size (validation and test always see whole images; the networks are fully convolutional).
 """
 from __future__ import annotations
 
@@ -18,15 +20,15 @@ from torch.utils.data import DataLoader, Dataset
 from angionav.data.arcade import list_arcade_names, load_arcade_sample
 from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
 from angionav.data.errors import DatasetError
-from angionav.data.transforms import build_augmentation
+from angionav.data.transforms import build_train_transform
 
 PHANTOM_SEED_OFFSETS = {"train": 0, "val": 50_000, "test": 100_000}
 """Phantom splits are disjoint seed ranges: split images are never generated twice."""
 
 
-def resize_pair(image: np.ndarray, mask: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """(H, W) float image and bool mask -> (size, size) image and uint8 {0, 1} mask."""
-    if image.shape != (size, size):
+def resize_pair(image: np.ndarray, mask: np.ndarray, size: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) float image and bool mask -> (size, size) image and uint8 {0, 1} mask; None keeps (H, W)."""
+    if size is not None and image.shape != (size, size):
         image = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
         mask = cv2.resize(mask.astype(np.float32), (size, size), interpolation=cv2.INTER_AREA) >= 0.5
     return image.astype(np.float32), mask.astype(np.uint8)
@@ -46,7 +48,7 @@ def to_item(image: np.ndarray, mask: np.ndarray, name: str, transform: Callable 
 class ArcadeSegmentationDataset(Dataset):
     """ARCADE SYNTAX split; the mask is the union of the segment polygons."""
 
-    def __init__(self, root: str | Path, split: str, image_size: int = 512, transform: Callable | None = None,
+    def __init__(self, root: str | Path, split: str, image_size: int | None = 512, transform: Callable | None = None,
                  max_images: int | None = None) -> None:
         self.root, self.split, self.image_size, self.transform = Path(root), split, image_size, transform
         self.names = list_arcade_names(root, split)[: max_images or None]
@@ -63,7 +65,7 @@ class ArcadeSegmentationDataset(Dataset):
 class CimatSegmentationDataset(Dataset):
     """CIMAT 80-angiogram set (see ``angionav.data.cimat`` for the splits)."""
 
-    def __init__(self, root: str | Path, split: str, image_size: int = 320, transform: Callable | None = None,
+    def __init__(self, root: str | Path, split: str, image_size: int | None = 320, transform: Callable | None = None,
                  max_images: int | None = None) -> None:
         self.pairs = list_cimat_pairs(root, split)[: max_images or None]
         self.split, self.image_size, self.transform = split, image_size, transform
@@ -77,10 +79,12 @@ class CimatSegmentationDataset(Dataset):
         return to_item(image, mask, f"cimat_{self.split}_{image_path.stem}", self.transform)
 
 
-def make_dataset(source: str, split: str, image_size: int, transform: Callable | None, root: str | None,
+def make_dataset(source: str, split: str, image_size: int | None, transform: Callable | None, root: str | None,
                  max_images: int | None, phantom: dict | None, num_samples: dict[str, int]) -> Dataset:
     """Dataset of ``source`` ('phantom' | 'arcade' | 'cimat80') for ``split`` ('train' | 'val' | 'test')."""
     if source == "phantom":
+        if image_size is None:
+            raise ValueError("phantom data needs an image_size (the phantom has no native size)")
         from angionav.data.phantom import PhantomSegmentationDataset
 
         config = {**(phantom or {}), "size": image_size}
@@ -97,14 +101,16 @@ def make_dataset(source: str, split: str, image_size: int, transform: Callable |
 
 class SegmentationDataModule(L.LightningDataModule):
     """Train/val/test loaders for one source. ``augment`` holds the probabilities of ``build_augmentation``;
-    ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x)."""
+    ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x).
+    ``image_size=None`` keeps native resolution; ``crop_size`` trains on random crops of that side."""
 
-    def __init__(self, source: str = "phantom", root: str | None = None, image_size: int = 256, batch_size: int = 4,
+    def __init__(self, source: str = "phantom", root: str | None = None, image_size: int | None = 256,
+                 batch_size: int = 4, crop_size: int | None = None,
                  num_workers: int = 0, augment: dict | None = None, train_repeats: int = 1,
                  max_images: dict[str, int | None] | None = None, num_samples: dict[str, int] | None = None,
                  phantom: dict | None = None, test_split: str = "test", seed: int | None = None) -> None:
         super().__init__()
-        self.source, self.root, self.image_size = source, root, image_size
+        self.source, self.root, self.image_size, self.crop_size = source, root, image_size, crop_size
         self.batch_size, self.num_workers, self.train_repeats = batch_size, num_workers, train_repeats
         self.augment = dict(augment or {})
         self.max_images = dict(max_images or {})
@@ -116,8 +122,8 @@ class SegmentationDataModule(L.LightningDataModule):
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
-            transform = (build_augmentation(self.image_size, **self.augment, seed=self.seed)
-                         if split == "train" and self.augment else None)
+            transform = (build_train_transform(self.image_size, self.crop_size, self.augment, seed=self.seed)
+                         if split == "train" else None)
             self.datasets[split] = make_dataset(self.source, split, self.image_size, transform, self.root,
                                                 self.max_images.get(split), self.phantom, self.num_samples)
         return self.datasets[split]

@@ -8,8 +8,27 @@ from __future__ import annotations
 import albumentations as A
 
 
+def random_crop(crop_size: int) -> A.Compose:
+    """A ``crop_size`` square at a random place of the image (zero-padded first when the image is smaller);
+    the training crops of native-resolution runs, which keep the image's own pixel size."""
+    return A.Compose([
+        A.PadIfNeeded(min_height=crop_size, min_width=crop_size, border_mode=0, fill=0, fill_mask=0),
+        A.RandomCrop(height=crop_size, width=crop_size),
+    ])
+
+
+def build_train_transform(image_size: int | None, crop_size: int | None, augment: dict | None,
+                          seed: int | None = None) -> A.Compose | None:
+    """The training transform: a random ``crop_size`` crop (when set), then the paper's augmentation at the
+    crop's size (or ``image_size``). None when there is neither a crop nor any augmentation."""
+    size = crop_size or image_size
+    aug = build_augmentation(size, **(augment or {})) if augment else None
+    steps = ([random_crop(crop_size)] if crop_size else []) + ([aug] if aug is not None else [])
+    return A.Compose(steps, seed=seed) if steps else None
+
+
 def build_augmentation(
-    image_size: int,
+    image_size: int | None,
     hflip: float = 0.5,
     vflip: float = 0.5,
     rotate90: float = 0.5,
@@ -30,7 +49,9 @@ def build_augmentation(
     Returns None when every probability is 0 (no augmentation). albumentations draws from its own generator,
     not numpy's or torch's, so ``seed`` is what makes augmented runs repeatable.
     """
-    size = (image_size, image_size)
+    if image_size is None and crop_resize > 0:
+        raise ValueError("crop_resize augmentation needs a fixed output size: set image_size or crop_size")
+    size = (image_size, image_size) if image_size is not None else None
     steps = [
         (hflip, lambda p: A.HorizontalFlip(p=p)),
         (vflip, lambda p: A.VerticalFlip(p=p)),
