@@ -30,6 +30,15 @@ max_point_distance_px: 15.0 # source/target may lie at most this far from the ve
                             # it replaces planner.options.snap_tolerance_px, which counts model-grid pixels
 uncertain_margin: 0.15      # flag a crossing whose probability is within this of 0.5
 graph: {}                   # build_vessel_graph options over the reasoning run's (closing_radius, min_spur_length, ...)
+tile_size: null             # null: whole-image segmentation; else Gaussian-blended tiles of this side (model grid)
+gaps:                       # routes over a broken mask (angionav.graph.gaps); lengths in image pixels
+  enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
+  extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px
+  max_gap_px: 40.0          # longest off-mask stretch of a gap edge
+  min_gap_prob: 0.1         # least mean vessel probability over a gap edge's off-mask pixels
+  reach_px: 80.0            # farthest a source/target may lie from the mask and still be connected
+  min_point_prob: 0.05      # least mean vessel probability over an extension's off-mask pixels
+  cost_factor: 3.0          # the planners pay this many times the length of a gap edge or extension
 
 hydra:
   run:

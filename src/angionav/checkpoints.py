@@ -43,11 +43,11 @@ def find_run(path: str | Path) -> tuple[Path, Path, DictConfig]:
     p = Path(path)
     if not p.exists():
         raise CheckpointError(f"checkpoint not found: {p} (train one with train.py, or run python -m angionav.demo)")
-    if p.is_dir():
-        run_dir, ckpt = p, next((c for c in (p / "checkpoints" / "best.ckpt", p / "checkpoints" / "last.ckpt")
-                                 if c.is_file()), None)
+    if p.is_dir():  # a run folder, or a shipped model folder (models/<name>/model.pt + config.yaml)
+        run_dir, ckpt = p, next((c for c in (p / "model.pt", p / "checkpoints" / "best.ckpt",
+                                             p / "checkpoints" / "last.ckpt") if c.is_file()), None)
         if ckpt is None:
-            raise CheckpointError(f"run directory {p} has no checkpoints/best.ckpt or checkpoints/last.ckpt")
+            raise CheckpointError(f"run directory {p} has no model.pt, checkpoints/best.ckpt or checkpoints/last.ckpt")
     else:
         ckpt, run_dir = p, p.parent.parent if p.parent.name == "checkpoints" else p.parent
     cfg_file = next((c for c in (run_dir / ".hydra" / "config.yaml", run_dir / "config.yaml") if c.is_file()), None)
@@ -100,6 +100,10 @@ class Segmenter:
         threshold: tau, mask = prob >= tau.
         input_size: square side of its training images (the model grid), or None to keep the image size.
         size_multiple: the network's size divisor (2**depth).
+        tile_size: None: whole-image inference; else overlapping ``tile_size`` tiles blended with a Gaussian
+            weight (``monai.inferers.sliding_window_inference``, mode "gaussian", as nnU-Net), for images
+            larger than the memory allows; a multiple of ``size_multiple``.
+        tile_overlap: fraction of a tile shared with its neighbour.
     """
 
     net: torch.nn.Module
@@ -107,28 +111,63 @@ class Segmenter:
     input_size: int | None = None
     size_multiple: int = 1
     device: torch.device = torch.device("cpu")
+    tile_size: int | None = None
+    tile_overlap: float = 0.25
 
     @classmethod
-    def from_run(cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None) -> Segmenter:
-        """Load from a segmentation run directory or checkpoint; ``threshold`` overrides the run's tau."""
+    def from_run(cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None,
+                 tile_size: int | None = None) -> Segmenter:
+        """Load from a segmentation run directory, its checkpoint or a shipped model folder
+        (``models/<name>``); ``threshold`` overrides the run's tau."""
         dev = resolve_device(device)
         net, cfg, _ = load_network(path, dev)
         tau = threshold if threshold is not None else OmegaConf.select(cfg, "module.threshold", default=0.5)
         size = OmegaConf.select(cfg, "data.image_size", default=None)
         depth = int(getattr(net, "depth", 0) or OmegaConf.select(cfg, "model.depth", default=0) or 0)
-        return cls(net, float(tau), None if size is None else int(size), 2**depth, dev)
+        multiple = 2**depth
+        if tile_size is not None and (int(tile_size) <= 0 or int(tile_size) % multiple):
+            raise ConfigError(f"tile_size={tile_size} must be a positive multiple of {multiple} for this model")
+        return cls(net, float(tau), None if size is None else int(size), multiple, dev,
+                   None if tile_size is None else int(tile_size))
+
+    def _probs(self, x: torch.Tensor) -> torch.Tensor:
+        out = self.net(x)
+        return torch.sigmoid(out["main"] if isinstance(out, dict) else out)
 
     @torch.no_grad()
     def predict_probs(self, image: np.ndarray) -> np.ndarray:
-        """(h, w) float image in [0, 1] -> (h, w) float32 vessel probabilities."""
+        """(h, w) float image in [0, 1] -> (h, w) float32 vessel probabilities (whole image, or Gaussian-blended
+        tiles when ``tile_size`` is set and the image is larger than one tile)."""
+        if self.tile_size is not None and max(image.shape) > self.tile_size:
+            return self.predict_tiled(image, self.tile_size)
         x = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(self.device)
-        out = self.net(x)
-        logits = out["main"] if isinstance(out, dict) else out
-        return torch.sigmoid(logits)[0, 0].float().cpu().numpy()
+        return self._probs(x)[0, 0].float().cpu().numpy()
+
+    @torch.no_grad()
+    def predict_tiled(self, image: np.ndarray, tile_size: int, overlap: float | None = None) -> np.ndarray:
+        """(h, w) image -> probabilities from Gaussian-blended ``tile_size`` tiles, whatever the image size."""
+        from monai.inferers import sliding_window_inference
+
+        x = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(self.device)
+        probs = sliding_window_inference(x, (tile_size, tile_size), sw_batch_size=4, predictor=self._probs,
+                                         overlap=self.tile_overlap if overlap is None else overlap, mode="gaussian",
+                                         padding_mode="constant")
+        return probs[0, 0].float().cpu().numpy()
 
     def predict_mask(self, image: np.ndarray) -> np.ndarray:
         """(h, w) float image -> (h, w) bool mask, prob >= threshold."""
         return self.predict_probs(image) >= self.threshold
+
+    def probs_at_image_size(self, image: np.ndarray, input_size: int | None = None) -> np.ndarray:
+        """(H, W) image at its own size -> (H, W) probabilities at that size: the image is brought to the model
+        grid (``input_size``, else the training size, else its own size rounded to ``size_multiple``) and the
+        probabilities are resized back (as the pipeline does)."""
+        from angionav.data.resize import Resize, plan_resize
+
+        resize = plan_resize(image.shape, input_size if input_size is not None else self.input_size,
+                             self.size_multiple)
+        probs = self.predict_probs(resize.image_to_model(image))
+        return Resize(resize.model_shape, resize.original_shape).image_to_model(probs)
 
 
 @dataclass

@@ -22,6 +22,7 @@ from angionav.data.io import as_loaded, load_mask
 from angionav.data.resize import Resize, plan_resize
 from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
+from angionav.graph.gaps import GapSettings
 from angionav.graph.types import VesselGraph
 from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
@@ -66,7 +67,10 @@ class PipelineResult:
         route_rc: (K, 2) float smoothed route; route_pixels_rc: (K', 2) int skeleton pixels of the route.
         length: route arc length, in ``length_unit`` ("mm" when the spacing is known, else "px").
         crossings: one CrossingDecision per junction group passed.
-        timings: stage -> seconds ("load", "segmentation", "graph", "patches", "gat", "planning", "total").
+        timings: stage -> seconds ("load", "segmentation", "gaps", "graph", "patches", "gat", "planning", "total").
+        off_mask: the route's stretches over gap edges or point extensions (``angionav.graph.gaps``), each
+            {"kind", "mean_prob", "length_px" (image pixels), "rc" ((K, 2) image pixels)}.
+        gap_edges: gap edges added to the graph (used by the route or not).
     """
 
     source: str
@@ -86,6 +90,8 @@ class PipelineResult:
     crossings: list[CrossingDecision]
     frame: int = 0
     timings: dict[str, float] = field(default_factory=dict)
+    off_mask: list[dict] = field(default_factory=list)
+    gap_edges: int = 0
 
     def to_json(self) -> dict:
         """The JSON record: points as [x, y] image pixels, lengths in ``length_unit``."""
@@ -106,6 +112,10 @@ class PipelineResult:
                            "uncertain": c.uncertain, "unlikely": c.unlikely} for c in self.crossings],
             "uncertain_crossings": sum(c.uncertain for c in self.crossings),
             "unlikely_crossings": sum(c.unlikely for c in self.crossings),
+            "off_mask": [{"kind": p["kind"], "mean_prob": round(p["mean_prob"], 4),
+                          "length_px": round(p["length_px"], 2), "start_xy": xy(p["rc"][0]), "end_xy": xy(p["rc"][-1])}
+                         for p in self.off_mask],
+            "gap_edges_in_graph": self.gap_edges,
             "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
         }
 
@@ -157,12 +167,14 @@ class Pipeline:
         planner_options: extra keyword arguments of ``plan_route`` (``conf/planner/*.yaml`` options);
             ``snap_tolerance_px`` is ignored: ``max_point_distance_px`` sets it, in image pixels.
         input_size: square side of the model grid; None: the segmenter's, else the image's own size.
+        gaps: ``angionav.graph.gaps.GapSettings`` keys (lengths in image pixels): gap edges over breaks of the
+            mask and extensions of points off the mask within ``reach_px``; None: off.
     """
 
     def __init__(self, segmenter: Segmenter | None, graph_cfg: dict | None = None, reasoner: Reasoner | None = None,
                  planner: str = "gat_transitions", max_point_distance_px: float = 15.0,
                  uncertain_margin: float = 0.15, planner_options: dict | None = None,
-                 input_size: int | None = None) -> None:
+                 input_size: int | None = None, gaps: dict | None = None) -> None:
         if planner not in PLANNERS:
             raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
         if planner.startswith("gat") and reasoner is None:
@@ -180,13 +192,17 @@ class Pipeline:
         self.planner_options = dict(planner_options or {})
         self.planner_options.pop("snap_tolerance_px", None)  # set from max_point_distance_px (image pixels)
         self.input_size = input_size if input_size is not None else (segmenter.input_size if segmenter else None)
+        try:
+            self.gaps = GapSettings.from_dict(gaps) if gaps is not None else GapSettings(enabled=False)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"gaps: {exc}") from None
 
     @classmethod
     def from_config(cls, cfg) -> Pipeline:
         """Build from ``conf/plan.yaml``'s keys (segmentation_run, reasoning_run, planner, graph, ...)."""
         device = str(cfg.get("device") or "cpu")
-        seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold")) if cfg.get("segmentation_run") \
-            else None
+        seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size")) \
+            if cfg.get("segmentation_run") else None
         rsn = None
         if cfg.get("reasoning_run") and str(cfg.planner.name).startswith("gat"):
             from angionav.checkpoints import Reasoner
@@ -194,9 +210,10 @@ class Pipeline:
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **dict(cfg.get("graph") or {})}
         return cls(seg, graph_cfg, rsn, str(cfg.planner.name), cfg.max_point_distance_px, cfg.uncertain_margin,
-                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"))
+                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"), cfg.get("gaps"))
 
-    def _check_point(self, name: str, xy, image_shape: tuple[int, int], far: np.ndarray, resize: Resize):
+    def _check_point(self, name: str, xy, image_shape: tuple[int, int], far: np.ndarray, resize: Resize,
+                     limit: float | None = None):
         try:
             x, y = (float(v) for v in xy)
         except (TypeError, ValueError):
@@ -205,22 +222,58 @@ class Pipeline:
         if not (0 <= x <= w - 1 and 0 <= y <= h - 1):
             raise PointError(f"{name} [{x:g}, {y:g}] is outside the {w}x{h} image")
         r, c = np.clip(np.round(resize.rc_to_model((y, x))).astype(int), 0, np.array(far.shape) - 1)
-        if far[r, c] > self.max_point_distance_px:
+        if limit is None and far[r, c] > self.max_point_distance_px:
             raise PointError(f"{name} [{x:g}, {y:g}] is {far[r, c]:.1f} px from the nearest vessel (limit "
                              f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel")
         return (y, x)
 
     def _segment(self, img_model: np.ndarray, mask, shape: tuple[int, int], resize: Resize):
-        """(mask on the image grid, mask on the model grid), from the given mask or from the segmenter."""
+        """(mask on the image grid, mask on the model grid, probabilities on the model grid or None), from the
+        given mask or from the segmenter."""
         if mask is not None:
             mask_image = load_mask(mask, shape)
-            return mask_image, resize.mask_to_model(mask_image)
+            return mask_image, resize.mask_to_model(mask_image), None
         if self.segmenter is None:
             raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
         probs = self.segmenter.predict_probs(img_model)
         # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
         back = Resize(resize.model_shape, resize.original_shape)
-        return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold
+        return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold, probs
+
+    def _repair(self, img_model: np.ndarray, mask_model: np.ndarray, probs: np.ndarray | None, points: list,
+                far: np.ndarray, resize: Resize):
+        """The gap stage (``angionav.graph.gaps``): gap edges over breaks of the mask, then a minimal path for each
+        point farther than ``max_point_distance_px`` from it. Returns (painted mask, painted-kind map, probabilities
+        (model grid), number of gap edges); the mask unchanged when gaps are off."""
+        from dataclasses import replace
+
+        from angionav.graph import gaps as G
+
+        if not self.gaps.enabled:
+            return mask_model, None, probs, 0
+        if probs is None:  # a given mask: the image's vesselness stands in for the model's probabilities
+            probs = G.vesselness_probability(img_model, mask_model)
+        scale = max(resize.factor)
+        settings = replace(self.gaps, max_gap_px=self.gaps.max_gap_px * scale, reach_px=self.gaps.reach_px * scale)
+        closing = int(self.graph_cfg.get("closing_radius", 1))
+        bridges = G.find_gap_bridges(mask_model, probs, settings, closing)
+        painted, kinds = G.paint(mask_model, bridges, settings.paint_radius)
+        extensions = []
+        for (name, xy, rc), kind in zip(points, (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)):
+            r, c = np.clip(np.round(resize.rc_to_model(rc)).astype(int), 0, np.array(far.shape) - 1)
+            if far[r, c] <= self.max_point_distance_px:
+                continue
+            if not self.gaps.extend_points:
+                self._check_point(name, xy, resize.original_shape, far, resize)  # the plain one-line error
+            try:
+                extensions.append(G.extend_point(painted, probs, resize.rc_to_model(rc), kind, settings, closing))
+            except G.NoVesselPath as err:
+                raise PointError(f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
+                                 f"{err.reason} (gaps.reach_px, in image px)") from None
+        if extensions:
+            painted, ext_kinds = G.paint(painted, extensions, settings.paint_radius)
+            kinds = np.where(kinds > 0, kinds, ext_kinds)
+        return painted, kinds, probs, len(bridges)
 
     def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
              spacing: tuple[float, float] | None = None) -> PipelineResult:
@@ -243,19 +296,28 @@ class Pipeline:
         resize = plan_resize(img.shape, self.input_size, multiple)
         img_model = resize.image_to_model(img)
         t["load"] = time.perf_counter()
-        mask_image, mask_model = self._segment(img_model, mask, img.shape, resize)
+        mask_image, mask_model, probs_model = self._segment(img_model, mask, img.shape, resize)
         t["segmentation"] = time.perf_counter()
         if mask_model.sum() < MIN_VESSEL_PIXELS:
             raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
                                  "check that it is an angiogram with contrast-filled vessels")
         f = resize.factor
         far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
-        src_rc = self._check_point("source", source_xy, img.shape, far, resize)
-        tgt_rc = self._check_point("target", target_xy, img.shape, far, resize)
+        limit = np.inf if self.gaps.enabled else None  # the gap stage checks the distance itself
+        src_rc = self._check_point("source", source_xy, img.shape, far, resize, limit)
+        tgt_rc = self._check_point("target", target_xy, img.shape, far, resize, limit)
+        mask_model, kind_map, probs_model, n_gaps = self._repair(
+            img_model, mask_model, probs_model, [("source", source_xy, src_rc), ("target", target_xy, tgt_rc)],
+            far, resize)
+        t["gaps"] = time.perf_counter()
         # Lengths are reported in mm (or image pixels); the graph's own units follow the model's training.
         spacing_model = resize.spacing_to_model(spacing)
         graph_spacing = spacing_model if self.graph_cfg["spacing"] == "sample" else (1.0, 1.0)
         graph = build_vessel_graph(mask_model, graph_spacing, image=img_model, **self._build_kwargs)
+        if kind_map is not None:
+            from angionav.graph.gaps import annotate_edges
+
+            annotate_edges(graph, kind_map, probs_model)
         t["graph"] = time.perf_counter()
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
@@ -266,12 +328,14 @@ class Pipeline:
             scores = self.reasoner.score(graph, data)
         t["gat"] = time.perf_counter()
         radius = float(ndimage.distance_transform_edt(mask_model).max())
+        options = dict(self.planner_options)
+        if self.gaps.enabled:
+            options.setdefault("gap_cost_factor", self.gaps.cost_factor)
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5
         src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
         try:
             route = plan_route(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])),
-                               planner=self.planner, scores=scores, snap_tolerance_px=tolerance,
-                               **self.planner_options)
+                               planner=self.planner, scores=scores, snap_tolerance_px=tolerance, **options)
         except PlanningError as err:
             if resize.is_identity:
                 raise
@@ -282,7 +346,15 @@ class Pipeline:
         steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
         length = float(np.linalg.norm(steps, axis=1).sum())
         crossings = _decisions(route, resize, self.uncertain_margin)
-        keys = ("load", "segmentation", "graph", "patches", "gat", "planning")
+        off_mask = []
+        if kind_map is not None:
+            from angionav.graph.gaps import route_off_mask_parts
+
+            f_len = 1.0 / max(f)
+            for part in route_off_mask_parts(route.pixel_path, kind_map, probs_model):
+                off_mask.append({**part, "length_px": part["length_px"] * f_len,
+                                 "rc": resize.rc_to_original(route.pixel_path[part["start"]:part["end"] + 1])})
+        keys = ("load", "segmentation", "gaps", "graph", "patches", "gat", "planning")
         timings = {k: t[k] - t[prev] for prev, k in zip(("start", *keys), keys)}
         timings["total"] = t["planning"] - t["start"]
         return PipelineResult(source=source, image=img, mask=mask_image, graph=graph, route=route,
@@ -290,7 +362,7 @@ class Pipeline:
                               .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=length,
                               length_unit="mm" if spacing is not None else "px", spacing=spacing,
                               spacing_source=how, resize=resize, crossings=crossings, frame=loaded.frame,
-                              timings=timings)
+                              timings=timings, off_mask=off_mask, gap_edges=n_gaps)
 
 
 def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route",
@@ -308,9 +380,13 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "rout
     n = len(result.crossings)
     title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {n} junction{'' if n == 1 else 's'}"
     flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
+    if result.off_mask:
+        title += f", {len(result.off_mask)} off-mask part{'' if len(result.off_mask) == 1 else 's'}"
     picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
                            rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,
-                           markers, title + (f", {flagged} to check" if flagged else ""), reference_rc=reference_rc)
+                           markers, title + (f", {flagged} to check" if flagged else ""), reference_rc=reference_rc,
+                           off_mask=[(p["rc"], f"{p['kind'].replace('_', ' ')} p={p['mean_prob']:.2f}")
+                                     for p in result.off_mask])
     png = save_png(picture, out / f"{stem}.png")
     js = out / f"{stem}.json"
     js.write_text(json.dumps(result.to_json(), indent=1))

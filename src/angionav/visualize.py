@@ -21,6 +21,7 @@ TARGET = (230, 60, 230)      # target: magenta
 CONFIDENT = (80, 220, 80)    # crossing decided with confidence: green
 UNCERTAIN = (0, 215, 255)    # crossing flagged for an operator: yellow
 REFERENCE = (255, 255, 255)  # a known true route, when there is one: white dots
+OFF_MASK = (255, 255, 0)     # route over a gap edge or a point extension (off the segmented vessel): cyan dashes
 
 
 @dataclass
@@ -69,7 +70,8 @@ def _text(canvas: np.ndarray, text: str, xy: tuple[int, int], colour: tuple[int,
 def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np.ndarray],
                  node_rc: np.ndarray, route_rc: np.ndarray, source_rc: tuple[float, float],
                  target_rc: tuple[float, float], markers: list[DecisionMarker] = (),
-                 title: str = "", min_side: int = 512, reference_rc: np.ndarray | None = None) -> np.ndarray:
+                 title: str = "", min_side: int = 512, reference_rc: np.ndarray | None = None,
+                 off_mask: list[tuple[np.ndarray, str]] = ()) -> np.ndarray:
     """Draw the route picture.
 
     Args:
@@ -83,6 +85,8 @@ def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np
         title: one line written at the top left.
         min_side: the canvas is upscaled so that its short side is at least this many pixels.
         reference_rc: optional (K, 2) true route (e.g. a phantom's), drawn as white dots over the route.
+        off_mask: (path (K, 2) (row, col), label) of each stretch of the route off the segmented vessel (a gap
+            edge or a point extension), drawn as cyan dashes over the route and labelled.
     Returns:
         (H', W', 3) uint8 BGR picture.
     """
@@ -109,6 +113,14 @@ def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np
         for x, y in pts[np.unique(arc // 7, return_index=True)[1]].astype(int):  # a dot every 7 canvas px
             cv2.circle(canvas, (int(x), int(y)), 1 + lw // 2, REFERENCE, -1, cv2.LINE_AA)
     font = 0.45 * max(1.0, canvas.shape[0] / 700)
+    for path, label in off_mask:
+        pts = _pts(path, s)[:, 0]
+        for i in range(0, len(pts) - 1, 2):  # dashes: every other pixel step
+            a, b = pts[i], pts[min(i + 2, len(pts) - 1)]
+            if i % 4 == 0:
+                cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), OFF_MASK, 2 + lw, cv2.LINE_AA)
+        mid = pts[len(pts) // 2]
+        _text(canvas, label, (int(mid[0]) + 8, int(mid[1]) + 14), OFF_MASK, font)
     for rc, colour, name in ((source_rc, SOURCE, "source"), (target_rc, TARGET, "target")):
         x, y = _pts(rc, s)[0, 0]
         cv2.circle(canvas, (int(x), int(y)), 6 + lw, colour, 2, cv2.LINE_AA)

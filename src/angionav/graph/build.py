@@ -91,6 +91,9 @@ def build_vessel_graph(
     geo["is_bridge"] = bridge
     graph.edge_features = {k: geo[k] for k in EDGE_FEATURE_NAMES}
     graph.node_features = _node_features(graph, image)
+    # Every edge is segmented vessel until angionav.graph.gaps.annotate_edges flags gap edges and extensions.
+    graph.edge_attrs = {"gap_kind": np.zeros(graph.num_edges, dtype=np.int64), "gap_length": np.zeros(graph.num_edges),
+                        "gap_prob": np.ones(graph.num_edges)}
     return graph
 
 

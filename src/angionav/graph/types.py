@@ -54,6 +54,9 @@ class VesselGraph:
         skeleton: (H, W) bool pruned skeleton; mask: (H, W) bool closed mask the graph came from.
         pruned: what spur pruning removed, so nothing disappears silently: counts ``spurs`` (endpoint
             branches below L_min), ``pieces`` (isolated paths below L_min), ``pixels`` (isolated pixels).
+        edge_attrs: name -> (E,) per-edge annotations that are not model features: ``gap_kind`` (0 segmented
+            vessel, else ``angionav.graph.gaps`` GAP / SOURCE_EXTENSION / TARGET_EXTENSION), ``gap_length``
+            (length over painted, off-mask pixels, graph units) and ``gap_prob`` (their mean vessel probability).
     """
 
     shape: tuple[int, int]
@@ -68,6 +71,7 @@ class VesselGraph:
     skeleton: np.ndarray | None = None
     mask: np.ndarray | None = None
     pruned: dict[str, int] = field(default_factory=dict)
+    edge_attrs: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def num_nodes(self) -> int:

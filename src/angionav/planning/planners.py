@@ -139,7 +139,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
                planner: str = "dijkstra", scores: GraphScores | None = None, snap_tolerance_px: float = 15.0,
                length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
                straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
-               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0) -> PlannedRoute:
+               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, gap_cost_factor: float = 1.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -153,6 +153,8 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
             diameter_prior_weight: ``gat`` priors on theta_ij and |log(d_ij / median d)|. edge_weight: weight
             of -log p_ij in ``gat_transitions``.
         smoothing_sigma_px: Gaussian scale of the smoothing step (px).
+        gap_cost_factor: an edge's length over gap or extension pixels (``graph.edge_attrs["gap_length"]``,
+            see ``angionav.graph.gaps``) costs this many times a vessel's (1: no extra cost).
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -177,11 +179,14 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     frac = [routing.piece_length(pc) / max(routing.edge_length[pc.parent], _EPS) for pc in sg.pieces]
     if routing.edge_length.max(initial=0.0) <= 0:
         frac = [1.0] * len(sg.pieces)
-    norm_len = [routing.piece_length(pc) / routing.diag for pc in sg.pieces]
+    gap_len = graph.edge_attrs.get("gap_length") if graph.edge_attrs else None
+    extra = [0.0] * len(sg.pieces) if gap_len is None or gap_cost_factor == 1.0 else \
+        [(gap_cost_factor - 1.0) * frac[i] * float(gap_len[pc.parent]) for i, pc in enumerate(sg.pieces)]
+    norm_len = [(routing.piece_length(pc) + extra[i]) / routing.diag for i, pc in enumerate(sg.pieces)]
     if s == t:
         found = ([], 0.0)
     elif planner == "dijkstra":
-        found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]))
+        found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]) + extra[p])
     elif planner == "heuristic":
         found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
     elif planner == "gat":

@@ -1,0 +1,122 @@
+"""Routes over a broken mask (angionav.graph.gaps): gap edges and point extensions on minimal paths."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from angionav.checkpoints import Segmenter
+from angionav.errors import PointError
+from angionav.graph import gaps as G
+from angionav.pipeline import Pipeline, write_outputs
+from angionav.planning import PlanningError
+
+
+class FixedProbs(nn.Module):
+    """A 'network' that returns the logits of a fixed probability map, whatever the image."""
+
+    def __init__(self, probs: np.ndarray) -> None:
+        super().__init__()
+        p = np.clip(probs, 1e-4, 1 - 1e-4)
+        self.register_buffer("logits", torch.from_numpy(np.log(p / (1 - p))).float()[None, None])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.logits.expand(len(x), -1, -1, -1)
+
+
+def broken_vessel(shape=(64, 128), gap=(50, 62), faint=0.4, tail_to=None):
+    """A horizontal vessel (rows 30..33) with a gap of columns ``gap`` where the probability is only ``faint``
+    (below the 0.5 threshold, so the mask breaks), optionally a faint tail (p 0.3) from column 100 on."""
+    probs = np.full(shape, 0.01)
+    probs[30:34, 5:shape[1] - 5] = 0.95
+    probs[30:34, gap[0]:gap[1]] = faint
+    if tail_to is not None:
+        probs[30:34, 100:] = 0.01
+        probs[30:34, 100:tail_to] = 0.3
+    image = np.where(probs > 0.2, 0.3, 0.8).astype(np.float32)
+    return image, probs
+
+
+def pipeline(probs, **gaps) -> Pipeline:
+    seg = Segmenter(FixedProbs(probs), threshold=0.5)
+    return Pipeline(seg, planner="dijkstra", gaps=gaps if gaps else {}, graph_cfg={"min_spur_length": 3})
+
+
+def test_gap_bridged_by_minimal_path_on_a_broken_vessel():
+    _, probs = broken_vessel()
+    mask = probs >= 0.5
+    bridges = G.find_gap_bridges(mask, probs, G.GapSettings())
+    assert len(bridges) == 1
+    b = bridges[0]
+    off = b.path_rc[b.off_mask]
+    # the minimal path stays in the faint vessel (rows 30..33) across the gap's 12 columns
+    assert off[:, 0].min() >= 30 and off[:, 0].max() <= 33
+    assert set(range(50, 62)) <= set(off[:, 1].tolist())
+    assert b.mean_prob == pytest.approx(0.4, abs=1e-6)
+    assert 11 <= b.length_px <= 15
+
+
+def test_no_gap_edge_where_the_image_shows_no_vessel():
+    _, probs = broken_vessel(faint=0.01)
+    assert G.find_gap_bridges(probs >= 0.5, probs, G.GapSettings()) == []
+
+
+def test_pipeline_routes_over_the_gap_and_flags_it(tmp_path):
+    image, probs = broken_vessel()
+    with pytest.raises(PlanningError, match="different vessel components"):
+        Pipeline(Segmenter(FixedProbs(probs)), planner="dijkstra").plan(image, [10, 31], [115, 31])
+    result = pipeline(probs).plan(image, [10, 31], [115, 31])
+    assert result.gap_edges == 1
+    assert [p["kind"] for p in result.off_mask] == ["gap"]
+    part = result.off_mask[0]
+    assert part["mean_prob"] == pytest.approx(0.4, abs=1e-6)
+    assert 50 <= part["rc"][:, 1].min() and part["rc"][:, 1].max() <= 62
+    assert result.graph.edge_attrs["gap_kind"].max() == G.GAP
+    png, js = write_outputs(result, tmp_path, "r")
+    record = json.loads(js.read_text())
+    assert record["off_mask"][0]["kind"] == "gap" and record["off_mask"][0]["mean_prob"] == pytest.approx(0.4)
+
+
+def test_off_mask_target_within_reach_is_connected_and_flagged():
+    image, probs = broken_vessel(gap=(0, 0), tail_to=123)
+    target = [120, 31]  # 21 px beyond the mask's end at column 99, on the faint tail
+    with pytest.raises(PointError, match="from the nearest vessel"):
+        Pipeline(Segmenter(FixedProbs(probs)), planner="dijkstra").plan(image, [10, 31], target)
+    result = pipeline(probs).plan(image, [10, 31], target)
+    kinds = [p["kind"] for p in result.off_mask]
+    assert kinds == ["target_extension"]
+    assert result.off_mask[0]["mean_prob"] == pytest.approx(0.3, abs=0.02)
+    assert result.route_pixels_rc[-1][1] >= 118
+    assert result.to_json()["off_mask"][0]["kind"] == "target_extension"
+
+
+def test_target_beyond_reach_is_a_one_line_error():
+    image, probs = broken_vessel(shape=(64, 260), gap=(0, 0))
+    probs[:, 120:] = 0.01
+    with pytest.raises(PointError) as err:
+        pipeline(probs, reach_px=80.0).plan(image, [10, 31], [240, 31])
+    message = str(err.value)
+    assert "\n" not in message and "target [240, 31] is 121.0 px from the nearest vessel" in message
+    assert "reach of 80 px" in message
+
+
+def test_gap_cost_factor_prefers_the_vessel_over_a_gap_shortcut():
+    from angionav.graph.build import build_vessel_graph
+    from angionav.planning import plan_route
+
+    # a U-shaped vessel whose two arms are also joined by a painted gap: with a high gap cost the route follows
+    # the vessel around, with cost factor 1 it takes the shorter gap.
+    mask = np.zeros((60, 60), bool)
+    mask[10:13, 4:50] = mask[40:43, 4:50] = mask[10:43, 47:50] = True
+    kind = np.zeros(mask.shape, np.uint8)
+    kind[13:40, 20:21] = G.GAP
+    painted = mask | (kind > 0)
+    graph = build_vessel_graph(painted, min_spur_length=2)
+    G.annotate_edges(graph, kind, np.where(painted, 0.9, 0.01))
+    assert graph.edge_attrs["gap_kind"].max() == G.GAP
+    short = plan_route(graph, (11, 6), (41, 6), gap_cost_factor=1.0)
+    around = plan_route(graph, (11, 6), (41, 6), gap_cost_factor=5.0)
+    assert around.pixel_path[:, 1].max() >= 47 > short.pixel_path[:, 1].max()
