@@ -71,7 +71,7 @@ def run(cfg: DictConfig) -> int:
     """Segment every input of ``cfg``; returns the exit status (0, or 2 when an image failed)."""
     from tqdm import tqdm
 
-    from angionav.checkpoints import Segmenter
+    from angionav.segmentation.inference import Segmenter
     from angionav.data.io import load_image
     from angionav.errors import AngionavError, ConfigError
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 from torch import nn
 
-from angionav.checkpoints import Segmenter
+from angionav.segmentation.inference import Segmenter
 from angionav.errors import PointError
 from angionav.graph import gaps as G
 from angionav.pipeline import Pipeline, write_outputs

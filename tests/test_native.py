@@ -10,7 +10,7 @@ import torch
 from omegaconf import OmegaConf
 from torch import nn
 
-from angionav.checkpoints import Segmenter
+from angionav.segmentation.inference import Segmenter
 from angionav.data.datamodule import SegmentationDataModule
 
 ARCADE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "arcade"
