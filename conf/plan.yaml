@@ -20,7 +20,9 @@ use_case_masks: false       # batch: plan on the cases' own masks instead of seg
 arcade_root: null           # where "arcade:" cases are read from (e.g. the ARCADE folder of the shared data)
 out_dir: outputs/plan       # overlay PNGs and JSON records go here
 
-segmentation_run: runs/demo/segmentation   # run directory (or its .ckpt); null: every case brings a mask
+segmentation_run: models/arcade_scarunet   # shipped model folder, run directory or .ckpt: the ARCADE SCAR-UNet
+                            # (native 512 px) for real angiograms; models/phantom_scarunet for phantom images;
+                            # null: every case brings a mask
 reasoning_run: runs/demo/reasoning         # GAT run directory (or .ckpt); needed by the gat planners
 patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
 device: cpu                 # cpu | cuda | auto
@@ -34,6 +36,7 @@ tile_size: null             # null: whole-image segmentation; else Gaussian-blen
 gaps:                       # routes over a broken mask (angionav.graph.gaps); lengths in image pixels
   enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
   extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px
+  given_masks: false        # also repair a given mask= (Sato vesselness stands in for the model's probabilities)
   max_gap_px: 40.0          # longest off-mask stretch of a gap edge
   min_gap_prob: 0.1         # least mean vessel probability over a gap edge's off-mask pixels
   reach_px: 80.0            # farthest a source/target may lie from the mask and still be connected

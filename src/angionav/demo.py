@@ -2,9 +2,11 @@
 
 ``python -m angionav.demo`` (run from the repository root, where ``conf/`` is):
 
-1. prepares two small models under ``runs/demo/`` with ``angionav.train.run`` and compact configs: a SCAR-UNet
-   segmenter trained on phantom images and a GAT trained on phantom vessel graphs. A model whose run
-   directory holds a checkpoint made from the same settings is reused, so later runs start at step 2;
+1. takes the shipped phantom segmenter ``models/phantom_scarunet`` (a SCAR-UNet trained on phantom images with
+   the settings below, no training needed) and a GAT trained on phantom vessel graphs: the shipped one when
+   ``models/phantom_gat`` exists, else trained under ``runs/demo/`` with ``angionav.train.run`` on first use.
+   ``--train`` trains both demo models instead (into ``runs/demo/``); a model whose run directory holds a
+   checkpoint made from the same settings is reused, so later runs start at step 2;
 2. plans routes for a few held-out phantom cases (test seeds, never trained on) from the images alone:
    segmentation -> vessel graph -> GAT scores -> ``gat_transitions`` planner, and the ``dijkstra``
    shortest path beside it for comparison;
@@ -48,6 +50,8 @@ REASONING = ["task=graph", f"++data.phantom.size={SIZE}", "++data.phantom.diffic
 without local ResNet-18 weights the patch encoder would be random (see graph.patches)."""
 TEST_SEED = 100_000
 """Demo cases come from the phantom's test seed range (training uses 0.., validation 50000..)."""
+SHIPPED = {"segmentation": Path("models/phantom_scarunet"), "reasoning": Path("models/phantom_gat")}
+"""Shipped demo models (relative to the repository root); used unless ``--train`` is given."""
 
 
 class GeneratedOncePhantomDataset(PhantomSegmentationDataset):
@@ -148,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--root", default="runs/demo", help="cache folder for the models and the pictures")
     parser.add_argument("--cases", type=int, default=4, help="number of phantom cases to plan")
     parser.add_argument("--retrain", action="store_true", help="train the models again even if cached")
+    parser.add_argument("--train", action="store_true",
+                        help="train the demo models into --root instead of using the shipped ones under models/")
     args = parser.parse_args(argv)
     torch.set_num_threads(min(2, torch.get_num_threads()))
     root = Path(args.root)
@@ -157,8 +163,11 @@ def main(argv: list[str] | None = None) -> int:
         from angionav.pipeline import Pipeline, write_outputs
         from angionav.planning.case_generation import phantom_cases, phantom_inputs
 
-        seg_run = ensure_run(root / "segmentation", SEGMENTATION, args.retrain)
-        gat_run = ensure_run(root / "reasoning", REASONING, args.retrain)
+        use_shipped = not (args.train or args.retrain)
+        seg_run = SHIPPED["segmentation"] if use_shipped and SHIPPED["segmentation"].is_dir() \
+            else ensure_run(root / "segmentation", SEGMENTATION, args.retrain)
+        gat_run = SHIPPED["reasoning"] if use_shipped and SHIPPED["reasoning"].is_dir() \
+            else ensure_run(root / "reasoning", REASONING, args.retrain)
         segmenter, reasoner = Segmenter.from_run(seg_run), Reasoner.from_run(gat_run)
         pipelines = {name: Pipeline(segmenter, reasoner.graph_cfg, reasoner, planner=name)
                      for name in ("gat_transitions", "dijkstra")}

@@ -243,13 +243,13 @@ class Pipeline:
     def _repair(self, img_model: np.ndarray, mask_model: np.ndarray, probs: np.ndarray | None, points: list,
                 far: np.ndarray, resize: Resize):
         """The gap stage (``angionav.graph.gaps``): gap edges over breaks of the mask, then a minimal path for each
-        point farther than ``max_point_distance_px`` from it. Returns (painted mask, painted-kind map, probabilities
+        point farther than ``max_point_distance_px`` from it (on a given mask only with ``gaps.given_masks``). Returns (painted mask, painted-kind map, probabilities
         (model grid), number of gap edges); the mask unchanged when gaps are off."""
         from dataclasses import replace
 
         from angionav.graph import gaps as G
 
-        if not self.gaps.enabled:
+        if not self.gaps.enabled or (probs is None and not self.gaps.given_masks):
             return mask_model, None, probs, 0
         if probs is None:  # a given mask: the image's vesselness stands in for the model's probabilities
             probs = G.vesselness_probability(img_model, mask_model)
@@ -304,7 +304,8 @@ class Pipeline:
                                  "check that it is an angiogram with contrast-filled vessels")
         f = resize.factor
         far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
-        limit = np.inf if self.gaps.enabled else None  # the gap stage checks the distance itself
+        repair = self.gaps.enabled and (probs_model is not None or self.gaps.given_masks)
+        limit = np.inf if repair else None  # the gap stage checks the distance itself
         src_rc = self._check_point("source", source_xy, img.shape, far, resize, limit)
         tgt_rc = self._check_point("target", target_xy, img.shape, far, resize, limit)
         mask_model, kind_map, probs_model, n_gaps = self._repair(

@@ -39,6 +39,8 @@ class GapSettings:
     Attributes:
         enabled: False: no gap edges (points off the mask still get the pipeline's plain tolerance check).
         extend_points: connect a source/target off the mask within ``reach_px`` (needs ``enabled``).
+        given_masks: also repair a mask the user gave (no model probabilities: Sato vesselness of the image
+            stands in); False plans on a given mask as it is.
         max_gap_px: longest off-mask stretch of a gap edge.
         min_gap_prob: least mean vessel probability over a gap edge's off-mask pixels.
         reach_px: farthest a source/target may lie from the mask and still be connected.
@@ -51,6 +53,7 @@ class GapSettings:
 
     enabled: bool = True
     extend_points: bool = True
+    given_masks: bool = False
     max_gap_px: float = 40.0
     min_gap_prob: float = 0.1
     reach_px: float = 80.0
