@@ -35,6 +35,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
   graph: {}                # graph settings over the reasoning run's (as plan.py's graph.*)
+  gaps: null               # null: off; else as plan.py's gaps, e.g. 'table3.gaps={enabled: true}'
 
 hydra:
   run:

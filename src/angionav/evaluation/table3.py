@@ -128,13 +128,14 @@ def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[
 def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: str = "ground_truth",
               base_dir: str | Path = ".", arcade_root: str | Path | None = None, dataset: str | None = None,
               keep_paths: bool = False, scorers: Mapping[str, Scorer] | None = None,
-              max_point_distance_px: float = 15.0, graph_cfg: Mapping[str, Any] | None = None
-              ) -> tuple[list[dict], list[dict]]:
+              max_point_distance_px: float = 15.0, graph_cfg: Mapping[str, Any] | None = None,
+              gaps: Mapping[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
     """(rows, per_case) of one variant: every case with every planner through ``Pipeline``.
 
     ``masks="ground_truth"`` gives the case's mask to a pipeline without a segmenter (planning alone, on the
     image's own grid); ``"predicted"`` lets ``segmenter`` segment the image, on its grid (the whole pipeline).
-    ``graph_cfg`` overrides the reasoning run's graph settings (as plan.py's ``graph``).
+    ``graph_cfg`` overrides the reasoning run's graph settings (as plan.py's ``graph``); ``gaps``: the pipeline's
+    gap edges and point extensions (``angionav.graph.gaps.GapSettings`` keys, as plan.py's ``gaps``), None: off.
     """
     scorers = dict(SCORERS if scorers is None else scorers)
     unknown = [p for p in variant.planners if p not in PLANNERS]
@@ -153,7 +154,8 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
         pipes[planner] = Pipeline(segmenter if masks == "predicted" else None, graph_cfg,
                                   reasoner if planner.startswith("gat") else None, planner=planner,
                                   max_point_distance_px=max_point_distance_px,
-                                  planner_options=(variant.planner_options or {}).get(planner))
+                                  planner_options=(variant.planner_options or {}).get(planner),
+                                  gaps=None if gaps is None else dict(gaps))
     chosen = [c for c in cases if c.is_crossing_case or not variant.only_crossing]
     per_case: list[dict] = []
     inputs_key, inputs = None, None
@@ -232,12 +234,14 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
                     arcade_root: str | Path | None = None, max_cases: int | None = None,
                     all_routes: bool = False, diagnostics: bool = False,
                     compare: Mapping[str, str] | None = None, planner_conf: str | None = "conf/planner",
-                    max_point_distance_px: float = 15.0, graph: Mapping[str, Any] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+                    max_point_distance_px: float = 15.0, graph: Mapping[str, Any] | None = None,
+                    gaps: Mapping[str, Any] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
     Row kinds: the planners on apparent-crossing cases; ``all_routes``: on every case; ``compare``
     (``{label: reasoning run}``): the gat planners with other reasoners; ``diagnostics`` (ground-truth masks):
     the gat planners on ground-truth labels and the graph's ceiling.
+    ``gaps``: gap edges and point extensions for every pipeline (as plan.py's ``gaps``), None: off.
     Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run`` and their config hashes.
     """
     from angionav.planning.cases import read_cases
@@ -284,7 +288,7 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
             for variant in variants:
                 found, cases_rows = run_cases(chosen, variant, segmenter, source, Path(path).parent, arcade_root,
                                               dataset, max_point_distance_px=max_point_distance_px,
-                                              graph_cfg=graph)
+                                              graph_cfg=graph, gaps=gaps)
                 prov = {**_provenance(segmenter, "segmentation"), **_provenance(
                     variant.reasoner if any(p.startswith("gat") for p in variant.planners) else None, "reasoning")}
                 rows += [{**r, **prov} for r in found]
