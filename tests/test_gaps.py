@@ -120,3 +120,12 @@ def test_gap_cost_factor_prefers_the_vessel_over_a_gap_shortcut():
     short = plan_route(graph, (11, 6), (41, 6), gap_cost_factor=1.0)
     around = plan_route(graph, (11, 6), (41, 6), gap_cost_factor=5.0)
     assert around.pixel_path[:, 1].max() >= 47 > short.pixel_path[:, 1].max()
+
+
+def test_gap_eval_failure_kinds():
+    from angionav.evaluation.gap_eval import failure_kind
+
+    assert failure_kind("source [1, 2] is 30.0 px from the nearest vessel: beyond the reach of 80 px") == "source_far"
+    assert failure_kind("target [1, 2] is 30.0 px from the nearest vessel (limit 15 px") == "target_far"
+    assert failure_kind("source and target lie on different vessel components: ...") == "components"
+    assert failure_kind("planner 'dijkstra' found no route") == "other"
