@@ -2,9 +2,13 @@
 #   python segment.py input=<image file or folder> output=<folder> [save_prob=true]
 # A folder is read non-recursively (PNG, JPEG, TIFF, DICOM); a file that cannot be read prints a one-line
 # error and the batch goes on; the exit status is 2 when any file failed.
+defaults:
+  - override hydra/job_logging: disabled   # no segment.log among the masks
+  - _self_
+
 input: null
 output: outputs/segment
-model: models/arcade_scarunet   # shipped model folder, run directory or .ckpt
+segmentation_run: models/arcade_scarunet   # shipped model folder, run directory or .ckpt (as plan.py)
 device: cpu                 # cpu | cuda | auto
 threshold: null             # mask = prob >= threshold; null: the model's own
 input_size: null            # model grid side; null: the model's training size (native models: the image's own)

@@ -108,7 +108,7 @@ def test_segment_writes_masks_at_the_image_size_and_reports_bad_files(tmp_path, 
     cv2.imwrite(str(inputs / "a.png"), (rng.random((70, 90)) * 255).astype(np.uint8))
     (inputs / "broken.png").write_bytes(b"not a png")
     cfg = OmegaConf.load(Path(segment.__file__).parent / "conf" / "segment.yaml")
-    cfg.input, cfg.output, cfg.model, cfg.save_prob = str(inputs), str(tmp_path / "out"), str(folder), True
+    cfg.input, cfg.output, cfg.segmentation_run, cfg.save_prob = str(inputs), str(tmp_path / "out"), str(folder), True
     status = segment.run(cfg)
     err = capsys.readouterr().err
     assert status == 2

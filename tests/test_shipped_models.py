@@ -21,7 +21,7 @@ def _check(name: str, needs_arcade: bool) -> None:
     assert (folder / "model.pt").stat().st_size < 20 * 2**20
     card = json.loads((folder / "metrics.json").read_text())["val_check"]
     assert card["names"][0] in (folder / "README.md").read_text()
-    got = val_check(folder, card["n_images"])
+    got = val_check(folder, card["n_images"], data_root=ARCADE if needs_arcade else None)
     assert got["names"] == card["names"]
     assert got["dice_img"] == pytest.approx(card["dice_img"], abs=2e-3)
 
