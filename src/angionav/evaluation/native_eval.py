@@ -43,7 +43,7 @@ def evaluate_native(model, root: str | Path, split: str = "val", max_images: int
         per["cldice"].append(M.cl_dice(pred, sample.mask))
         per["betti0"].append(M.betti0_error(pred, sample.mask))
         per["hd95"].append(M.hd95(pred, sample.mask))
-    out = {"model": str(model), "split": split, "n_images": len(names), "threshold": seg.threshold,
+    out = {"model": str(getattr(model, "run_id", "") or model), "split": split, "n_images": len(names), "threshold": seg.threshold,
            "model_grid": "native" if seg.input_size is None else seg.input_size,
            "dice": M.dice_from_counts(tp, fp, fn), "precision": M.precision_from_counts(tp, fp, fn),
            "recall": M.recall_from_counts(tp, fp, fn)}
