@@ -23,6 +23,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from angionav.data.io import DEFAULT_MAX_PIXELS as DEFAULT_MAX_IMAGE_PIXELS
 from angionav.errors import ConfigError, PointError, one_line
+from angionav.graph.gaps import GapSettings
 
 
 @dataclass
@@ -91,6 +92,8 @@ class PlanSchema:
     max_point_distance_px: float = 15.0
     uncertain_margin: float = 0.15
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
+    tile_size: Optional[int] = None
+    gaps: GapSettings = field(default_factory=GapSettings)
     planner: PlannerSchema = field(default_factory=PlannerSchema)
     graph: PlanGraphSchema = field(default_factory=PlanGraphSchema)
     paths: PathsSchema = field(default_factory=PathsSchema)

@@ -172,7 +172,7 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
                edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, crossing_penalty: float = 2.0,
                pairing_straight_deg: float = CROSSING_CLUSTERS["straight_deg"],
                band_min_length: float = CROSSING_CLUSTERS["band_min_length"],
-               turn_weight: float = 0.0) -> PlannedRoute:
+               turn_weight: float = 0.0, gap_cost_factor: float = 1.0) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -190,6 +190,8 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
             leaving a crossing by a non-partner arm (in image diagonals of length), the largest turn of a
             through-path and the band length test of ``graph.crossings.crossing_clusters`` (``straight_deg``,
             ``band_min_length``), and cost per radian of turn at clusters that are not crossings.
+        gap_cost_factor: an edge's length over gap or extension pixels (``graph.edge_attrs["gap_length"]``,
+            see ``angionav.graph.gaps``) costs this many times a vessel's (1: no extra cost).
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -217,11 +219,16 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     frac = [routing.piece_length(pc) / max(routing.edge_length[pc.parent], _EPS) for pc in sg.pieces]
     if routing.edge_length.max(initial=0.0) <= 0:
         frac = [1.0] * len(sg.pieces)
-    norm_len = [routing.piece_length(pc) / routing.diag for pc in sg.pieces]
+    gap_len = graph.edge_attrs.get("gap_length") if graph.edge_attrs else None
+    if gap_len is not None and len(gap_len) != len(routing.edge_length):
+        gap_len = None  # a rewired routing graph (crossing_aware) has its own edges: no gap surcharge there yet
+    extra = [0.0] * len(sg.pieces) if gap_len is None or gap_cost_factor == 1.0 else \
+        [(gap_cost_factor - 1.0) * frac[i] * float(gap_len[pc.parent]) for i, pc in enumerate(sg.pieces)]
+    norm_len = [(routing.piece_length(pc) + extra[i]) / routing.diag for i, pc in enumerate(sg.pieces)]
     if s == t:
         found = ([], 0.0)
     elif planner == "dijkstra":
-        found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]))
+        found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]) + extra[p])
     elif planner == "heuristic":
         found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
     elif planner == "gat":
