@@ -5,6 +5,7 @@ prints ``error: ...`` naming it and the batch goes on; a summary line ends it, a
 case failed. A user error prints ``error: <one line>`` on stderr and exits with status 2; so does a config key
 that does not exist (with or without ``+``) or a value of the wrong type or range (``angionav.settings``).
 """
+
 from __future__ import annotations
 
 import sys
@@ -84,8 +85,17 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
             raise ConfigError("give image=<file> source=[x,y] target=[x,y], or cases=<file.jsonl>")
         p = Path(str(cfg.image))
         stem = f"{p.stem}_{p.suffix.lstrip('.')}" if p.suffix else p.name
-        return [dict(name=names(f"{stem}_{planner}"), label=p.name, image=str(cfg.image), mask=cfg.mask,
-                     source=cfg.source, target=cfg.target, spacing=cfg.spacing)], []
+        return [
+            dict(
+                name=names(f"{stem}_{planner}"),
+                label=p.name,
+                image=str(cfg.image),
+                mask=cfg.mask,
+                source=cfg.source,
+                target=cfg.target,
+                spacing=cfg.spacing,
+            )
+        ], []
     from angionav.planning.cases import parse_case_lines
 
     path = Path(str(cfg.cases))
@@ -102,10 +112,18 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
         if isinstance(c, str):
             errors.append(c)
             continue
-        cases.append(dict(name=names(f"{c.id}_{planner}"), label=f"{c.id} (line {n})", image=c.image,
-                          mask=c.mask if cfg.use_case_masks else None, case=c,
-                          source=[c.source_rc[1], c.source_rc[0]], target=[c.target_rc[1], c.target_rc[0]],
-                          spacing=cfg.spacing or c.spacing))
+        cases.append(
+            dict(
+                name=names(f"{c.id}_{planner}"),
+                label=f"{c.id} (line {n})",
+                image=c.image,
+                mask=c.mask if cfg.use_case_masks else None,
+                case=c,
+                source=[c.source_rc[1], c.source_rc[0]],
+                target=[c.target_rc[1], c.target_rc[0]],
+                spacing=cfg.spacing or c.spacing,
+            )
+        )
     return cases, errors
 
 
@@ -132,8 +150,14 @@ def _inputs(case: dict, cfg: DictConfig) -> dict:
         base = Path(str(cfg.cases)).parent
         image = str(base / image)
         mask = None if mask is None else str(base / mask)
-    return dict(image=image, source_xy=case["source"], target_xy=case["target"], mask=mask, frame=cfg.frame,
-                spacing=case["spacing"])
+    return dict(
+        image=image,
+        source_xy=case["source"],
+        target_xy=case["target"],
+        mask=mask,
+        frame=cfg.frame,
+        spacing=case["spacing"],
+    )
 
 
 def run(cfg: DictConfig) -> int:
@@ -185,10 +209,15 @@ def run(cfg: DictConfig) -> int:
             failed += 1
             continue
         flagged = [c for c in result.crossings if c.uncertain or c.unlikely]
-        note = "".join(f"; {'uncertain' if c.uncertain else 'unlikely'} {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] "
-                       f"p={c.probability:.2f}" for c in flagged)
-        print(f"{case['label']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
-              f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}")
+        note = "".join(
+            f"; {'uncertain' if c.uncertain else 'unlikely'} {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] "
+            f"p={c.probability:.2f}"
+            for c in flagged
+        )
+        print(
+            f"{case['label']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
+            f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}"
+        )
     if batch:
         total = len(cases) + len(bad_lines)
         print(f"planned {total - failed} of {total} cases; {failed} failed; outputs in {cfg.out_dir}")

@@ -4,6 +4,7 @@ Writes ``<output>/<stem>_mask.png`` (0/255, the image's own size) per image, and
 ``<stem>_prob.png`` (16-bit) or ``<stem>_prob.npy``. A bad file prints ``error: <file>: <one line>`` and the
 batch goes on; the exit status is 2 when any image failed (or for a bad configuration).
 """
+
 from __future__ import annotations
 
 import sys
@@ -71,9 +72,9 @@ def run(cfg: DictConfig) -> int:
     """Segment every input of ``cfg``; returns the exit status (0, or 2 when an image failed)."""
     from tqdm import tqdm
 
-    from angionav.segmentation.inference import Segmenter
     from angionav.data.io import load_image
     from angionav.errors import AngionavError, ConfigError
+    from angionav.segmentation.inference import Segmenter
 
     try:
         if cfg.input is None:

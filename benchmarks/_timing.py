@@ -5,6 +5,7 @@ costs one core, whatever the machine's load). ``sync`` (e.g. ``torch.cuda.synchr
 starts and before it stops, so that asynchronous GPU work is counted. Benchmarks import it as
 ``from _timing import ...`` (a script's own folder is first on ``sys.path``).
 """
+
 from __future__ import annotations
 
 import time
@@ -41,8 +42,9 @@ def timed(fn: Callable[..., Any], *args: Any, sync: Callable[[], Any] | None = N
     return Timed(result, time.perf_counter() - wall, time.process_time() - cpu)
 
 
-def interleaved(fns: Mapping[str, Callable[[], Any]], rounds: int, alternate: bool = False,
-                sync: Callable[[], Any] | None = None) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+def interleaved(
+    fns: Mapping[str, Callable[[], Any]], rounds: int, alternate: bool = False, sync: Callable[[], Any] | None = None
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
     """Time every callable once per round, in turn, so that all of them see the same load.
 
     ``alternate`` reverses the order every other round (no callable always runs first). Returns (wall seconds,

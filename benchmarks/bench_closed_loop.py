@@ -11,6 +11,7 @@ the ratios to it: (tracking + control) / frame period below 1 is real time.
 
     python benchmarks/bench_closed_loop.py [--cases 3] [--fps 15] [--out experiments/benchmarks/closed_loop.csv]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -60,8 +61,15 @@ def main() -> None:
         roadmap = phantom_roadmap(case.seed, phantom_config(render))
         tree = SimTree.from_sample(roadmap.sample)
         wire = Guidewire.create(tree, wire_cfg, seed=case.seed, root=case.chain[0])
-        ctrl = Controller.create(case.true_route_rc, true_junctions(roadmap.sample, case), case.target_rc, ctrl_cfg,
-                                 args.fps, wire_cfg.bend_deg, start_rc=wire.tip_rc())
+        ctrl = Controller.create(
+            case.true_route_rc,
+            true_junctions(roadmap.sample, case),
+            case.target_rc,
+            ctrl_cfg,
+            args.fps,
+            wire_cfg.bend_deg,
+            start_rc=wire.tip_rc(),
+        )
         renderer = FrameRenderer(roadmap, render, wire_cfg.radius_mm, seed=case.seed)
         tracker.reset()
         prior = wire.tip_rc()
@@ -81,15 +89,27 @@ def main() -> None:
         ms = {k: 1000.0 * np.asarray(v) for k, v in log.items()}
         ms["tracking_roi+control"] = ms["track_roi"] + ms["control"]
         ms["tracking_full+control"] = ms["track_full"] + ms["control"]
-        rows += [{"stage": k, "clock": clock, "median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95))}
-                 for k, v in ms.items()]
+        rows += [
+            {"stage": k, "clock": clock, "median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95))}
+            for k, v in ms.items()
+        ]
     n_frames = len(times["cpu"]["control"])
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     for r in rows:
-        r.update({"frame_period_ms": period_ms, "ratio_median_to_period": r["median_ms"] / period_ms,
-                  "ratio_p95_to_period": r["p95_ms"] / period_ms, "frames": n_frames, "size_px": args.size,
-                  "fps": args.fps, "threads": 1, "load_avg_1min": round(load, 2), "cpu": platform.processor() or
-                  platform.machine(), "torch": torch.__version__})
+        r.update(
+            {
+                "frame_period_ms": period_ms,
+                "ratio_median_to_period": r["median_ms"] / period_ms,
+                "ratio_p95_to_period": r["p95_ms"] / period_ms,
+                "frames": n_frames,
+                "size_px": args.size,
+                "fps": args.fps,
+                "threads": 1,
+                "load_avg_1min": round(load, 2),
+                "cpu": platform.processor() or platform.machine(),
+                "torch": torch.__version__,
+            }
+        )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:
@@ -97,8 +117,10 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     for r in rows:
-        print(f"{r['stage']:>22} ({r['clock']:>4}): median {r['median_ms']:6.2f} ms, p95 {r['p95_ms']:6.2f} ms, "
-              f"{r['ratio_median_to_period']:.3f} / {r['ratio_p95_to_period']:.3f} of the {period_ms:.1f} ms period")
+        print(
+            f"{r['stage']:>22} ({r['clock']:>4}): median {r['median_ms']:6.2f} ms, p95 {r['p95_ms']:6.2f} ms, "
+            f"{r['ratio_median_to_period']:.3f} / {r['ratio_p95_to_period']:.3f} of the {period_ms:.1f} ms period"
+        )
     print(f"wrote {out} ({n_frames} frames, load average {load:.1f})")
 
 

@@ -14,6 +14,7 @@ all features and groups); ``skan_full_ms`` closing + skimage ``skeletonize`` + s
 skeletonize; ``ratio_graph`` compares what follows the skeleton: (ours_full - ours_skeleton) /
 (skan_full - skimage_skeleton).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -82,8 +83,16 @@ def bench_build(items, repeats: int) -> list[dict]:
             t["skan_full_ms"].append(timed(skan_summary, mask))
         med = {k: round(float(np.median(v)), 2) for k, v in t.items()}
         g = build_vessel_graph(mask)
-        rows.append({"mask": name, "skeleton_px": int(g.skeleton.sum()), "nodes": g.num_nodes,
-                     "edges": g.num_edges, **med, **ratios(med)})
+        rows.append(
+            {
+                "mask": name,
+                "skeleton_px": int(g.skeleton.sum()),
+                "nodes": g.num_nodes,
+                "edges": g.num_edges,
+                **med,
+                **ratios(med),
+            }
+        )
         print(rows[-1])
     return rows
 
@@ -107,8 +116,16 @@ def bench_patches(items, repeats: int) -> list[dict]:
         for label, emb in (("resnet18", resnet), ("scarunet_encoder", seg)):
             emb.embed(image, g.node_rc[:2])  # warm-up
             t = float(np.median([timed(emb.embed, image, g.node_rc) for _ in range(repeats)]))
-            rows.append({"image": name, "encoder": label, "nodes": g.num_nodes, "dim": emb.feature_dim,
-                         "ms_per_image": round(t, 1), "ms_per_node": round(t / max(g.num_nodes, 1), 2)})
+            rows.append(
+                {
+                    "image": name,
+                    "encoder": label,
+                    "nodes": g.num_nodes,
+                    "dim": emb.feature_dim,
+                    "ms_per_image": round(t, 1),
+                    "ms_per_node": round(t / max(g.num_nodes, 1), 2),
+                }
+            )
             print(rows[-1])
     return rows
 

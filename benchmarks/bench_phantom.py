@@ -11,6 +11,7 @@ The machine's load average is recorded at start and end, since other processes m
     python benchmarks/bench_phantom.py               # 20 seeds
     python benchmarks/bench_phantom.py --repeats 100
 """
+
 from __future__ import annotations
 
 import argparse
@@ -91,21 +92,46 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     with args.out.open("w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["case", "size", "repeats", "ms_median", "ms_mean", "ms_max", "cpu_ms_median",
-                         "ratio_to_generate_512",
-                         "mean_crossings", "load_start", "load_end", "cpu"])
+        writer.writerow(
+            [
+                "case",
+                "size",
+                "repeats",
+                "ms_median",
+                "ms_mean",
+                "ms_max",
+                "cpu_ms_median",
+                "ratio_to_generate_512",
+                "mean_crossings",
+                "load_start",
+                "load_end",
+                "cpu",
+            ]
+        )
         for name, values in times.items():
             size = 256 if name.endswith("256") else 512
-            writer.writerow([name, size, len(values), f"{statistics.median(values):.2f}",
-                             f"{statistics.mean(values):.2f}", f"{max(values):.2f}",
-                             f"{statistics.median(cpu[name]):.2f}" if name in cpu else "",
-                             f"{statistics.median(values) / full:.3f}",
-                             f"{np.mean(crossings):.2f}" if name == "generate_512" else "",
-                             f"{load_start:.2f}", f"{load_end:.2f}", platform.processor() or platform.machine()])
+            writer.writerow(
+                [
+                    name,
+                    size,
+                    len(values),
+                    f"{statistics.median(values):.2f}",
+                    f"{statistics.mean(values):.2f}",
+                    f"{max(values):.2f}",
+                    f"{statistics.median(cpu[name]):.2f}" if name in cpu else "",
+                    f"{statistics.median(values) / full:.3f}",
+                    f"{np.mean(crossings):.2f}" if name == "generate_512" else "",
+                    f"{load_start:.2f}",
+                    f"{load_end:.2f}",
+                    platform.processor() or platform.machine(),
+                ]
+            )
     for name, values in times.items():
         cpu_text = f", CPU {statistics.median(cpu[name]):.1f} ms" if name in cpu else ""
-        print(f"{name:28s} median {statistics.median(values):7.2f} ms  ({statistics.median(values) / full:.2f}x)"
-              f"{cpu_text}")
+        print(
+            f"{name:28s} median {statistics.median(values):7.2f} ms  ({statistics.median(values) / full:.2f}x)"
+            f"{cpu_text}"
+        )
     print(f"load average {load_start:.1f} -> {load_end:.1f}; wrote {args.out}")
 
 

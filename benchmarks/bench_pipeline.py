@@ -14,6 +14,7 @@ after the segmentation stage has run on the image (the ``mask_from`` column says
 ``segmentation_export.csv``: the segmentation network eager vs TorchScript (trace) vs ONNX Runtime, timed in
 interleaved rounds by ``angionav.evaluation.speed.compare_fps``, with the largest output difference to eager.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -84,8 +85,13 @@ def build_pipeline(args, device: torch.device):
         net = SCARUNet(base_width=args.base_width, depth=args.depth).to(device).eval()
         segmenter = Segmenter(net, 0.5, args.size, 2**args.depth, device)
     embedder = PatchEmbedder("resnet18", (32, 64, 96), device=str(device))
-    reasoner = Reasoner(GATReasoner().to(device).eval(), use_geometry=True, use_patches=True,
-                        patch_sizes=(32, 64, 96), embedder=embedder)
+    reasoner = Reasoner(
+        GATReasoner().to(device).eval(),
+        use_geometry=True,
+        use_patches=True,
+        patch_sizes=(32, 64, 96),
+        embedder=embedder,
+    )
     return Pipeline(segmenter, {}, reasoner, planner="gat_transitions"), segmenter
 
 
@@ -123,9 +129,15 @@ def time_pipeline(args, device: torch.device, label: str) -> list[dict]:
             runs.append({**result.timings, "segmentation": seg_s, "total": whole})
             peaks.append((mem.peak / 2**20, (mem.peak - mem.start) / 2**20))
             gpu_peaks.append(torch.cuda.max_memory_allocated() / 2**20 if device.type == "cuda" else float("nan"))
-        row = {"device": label, "load_avg_1min": round(os.getloadavg()[0], 2), "image": case.id, "size": args.size, "nodes": result.graph.num_nodes,
-               "edges": result.graph.num_edges,
-               "mask_from": "segmentation" if args.segmentation_run else "true mask (random-weight segmenter)"}
+        row = {
+            "device": label,
+            "load_avg_1min": round(os.getloadavg()[0], 2),
+            "image": case.id,
+            "size": args.size,
+            "nodes": result.graph.num_nodes,
+            "edges": result.graph.num_edges,
+            "mask_from": "segmentation" if args.segmentation_run else "true mask (random-weight segmenter)",
+        }
         for stage in STAGES:
             row[f"{stage}_ms"] = round(1000 * float(np.median([t[stage] for t in runs])), 2)
         row["peak_rss_mb"] = round(max(p[0] for p in peaks), 1)
@@ -152,8 +164,9 @@ def time_export(args, device: torch.device, label: str) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         onnx_path = Path(tmp) / "scarunet.onnx"
-        torch.onnx.export(net, (x,), str(onnx_path), input_names=["image"], output_names=["logits"],
-                          opset_version=17, dynamo=False)
+        torch.onnx.export(
+            net, (x,), str(onnx_path), input_names=["image"], output_names=["logits"], opset_version=17, dynamo=False
+        )
         providers = [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in ort.get_available_providers()]
         for dev in dict.fromkeys([torch.device("cpu"), device]):
             eager = _Main(net.net.to(dev)).eval()
@@ -170,13 +183,29 @@ def time_export(args, device: torch.device, label: str) -> list[dict]:
                 diffs["torchscript"] = float((traced(x.to(dev)).cpu() - ref).abs().max())
             if "onnxruntime" in models:
                 diffs["onnxruntime"] = float(np.abs(models["onnxruntime"](x) - ref.numpy()).max())
-            res = compare_fps(models, (1, 1, args.size, args.size), warmup=2, repeats=args.export_repeats,
-                              rounds=args.rounds, device=dev, reference="eager")
+            res = compare_fps(
+                models,
+                (1, 1, args.size, args.size),
+                warmup=2,
+                repeats=args.export_repeats,
+                rounds=args.rounds,
+                device=dev,
+                reference="eager",
+            )
             for name, r in res.items():
-                rows.append({"device": r["device_name"], "runtime": name, "size": args.size,
-                             "base_width": args.base_width, "depth": args.depth, "ms": round(r["ms"], 2),
-                             "fps": round(r["fps"], 2), "speedup_vs_eager": round(r["ratio"], 3),
-                             "max_abs_diff_vs_eager": f"{diffs[name]:.2e}"})
+                rows.append(
+                    {
+                        "device": r["device_name"],
+                        "runtime": name,
+                        "size": args.size,
+                        "base_width": args.base_width,
+                        "depth": args.depth,
+                        "ms": round(r["ms"], 2),
+                        "fps": round(r["fps"], 2),
+                        "speedup_vs_eager": round(r["ratio"], 3),
+                        "max_abs_diff_vs_eager": f"{diffs[name]:.2e}",
+                    }
+                )
                 print(rows[-1])
     return rows
 

@@ -10,6 +10,7 @@ to the failure and is marked ``planned=False``. Writes ``experiments/benchmarks/
 per case (medians over repeats) and a median row; ``pipeline_over_segmentation`` is the ratio of the whole call
 to segmentation alone, measured in the same run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -70,17 +71,27 @@ def main() -> None:
                 planned, timing = False, {}
             timing["total"] = time.perf_counter() - t0
             stages.append(timing)
-        row = {"image": case.image, "size": "x".join(map(str, image.shape)), "threads": args.threads,
-               "load_avg_1min": round(os.getloadavg()[0], 2), "planned": planned,
-               "segmentation_alone_ms": round(1000 * float(np.median(alone)), 1)}
+        row = {
+            "image": case.image,
+            "size": "x".join(map(str, image.shape)),
+            "threads": args.threads,
+            "load_avg_1min": round(os.getloadavg()[0], 2),
+            "planned": planned,
+            "segmentation_alone_ms": round(1000 * float(np.median(alone)), 1),
+        }
         for s in STAGES:
             vals = [t[s] for t in stages if s in t]
             row[f"{s}_ms"] = round(1000 * float(np.median(vals)), 1) if vals else float("nan")
         row["pipeline_over_segmentation"] = round(row["total_ms"] / row["segmentation_alone_ms"], 3)
         rows.append(row)
         print(row)
-    med = {"image": "median", "size": rows[0]["size"], "threads": args.threads,
-           "load_avg_1min": round(os.getloadavg()[0], 2), "planned": sum(r["planned"] for r in rows)}
+    med = {
+        "image": "median",
+        "size": rows[0]["size"],
+        "threads": args.threads,
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+        "planned": sum(r["planned"] for r in rows),
+    }
     for key in rows[0]:
         if key.endswith("_ms") or key == "pipeline_over_segmentation":
             med[key] = round(float(np.nanmedian([r[key] for r in rows])), 3)

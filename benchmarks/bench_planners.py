@@ -10,6 +10,7 @@ search.
 
     python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -64,8 +65,16 @@ def main() -> None:
     for dataset, path, root in sources:
         cases = read_cases(path)
         images = list(dict.fromkeys(c.image for c in cases))[: args.graphs]
-        times: dict[str, list[float]] = {k: [] for k in (*PLANNERS, "gat_inference", "gat_inference+search",
-                                                         "crossing_clusters", "crossing_clusters+search")}
+        times: dict[str, list[float]] = {
+            k: []
+            for k in (
+                *PLANNERS,
+                "gat_inference",
+                "gat_inference+search",
+                "crossing_clusters",
+                "crossing_clusters+search",
+            )
+        }
         sizes = []
         for image in images:
             mine = [c for c in cases if c.image == image]
@@ -85,8 +94,10 @@ def main() -> None:
                         plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores)
                     except PlanningError:
                         continue
-                    t = time_ms(lambda: plan_route(graph, case.source_rc, case.target_rc, planner=planner,
-                                                   scores=scores), args.repeats)
+                    t = time_ms(
+                        lambda: plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores),
+                        args.repeats,
+                    )
                     times[planner] += t
                     if planner == "gat_transitions":
                         times["gat_inference+search"] += [x + float(np.median(infer)) for x in t]
@@ -97,13 +108,23 @@ def main() -> None:
             if not values:
                 continue
             med = float(np.median(values))
-            rows.append(dict(dataset=dataset, what=name, samples=len(values), graphs=len(images),
-                             mean_nodes=float(np.mean([s[0] for s in sizes])),
-                             mean_edges=float(np.mean([s[1] for s in sizes])),
-                             median_ms=round(med, 3), p90_ms=round(float(np.percentile(values, 90)), 3),
-                             ratio_to_dijkstra=round(med / base, 2), gat_weights=weights,
-                             cpu=platform.processor() or platform.machine(), torch_threads=torch.get_num_threads(),
-                             omp_threads=os.environ.get("OMP_NUM_THREADS", "")))
+            rows.append(
+                dict(
+                    dataset=dataset,
+                    what=name,
+                    samples=len(values),
+                    graphs=len(images),
+                    mean_nodes=float(np.mean([s[0] for s in sizes])),
+                    mean_edges=float(np.mean([s[1] for s in sizes])),
+                    median_ms=round(med, 3),
+                    p90_ms=round(float(np.percentile(values, 90)), 3),
+                    ratio_to_dijkstra=round(med / base, 2),
+                    gat_weights=weights,
+                    cpu=platform.processor() or platform.machine(),
+                    torch_threads=torch.get_num_threads(),
+                    omp_threads=os.environ.get("OMP_NUM_THREADS", ""),
+                )
+            )
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(out, "w", newline="") as fh:
@@ -111,8 +132,10 @@ def main() -> None:
         writer.writeheader()
         writer.writerows(rows)
     for r in rows:
-        print(f"{r['dataset']:8s} {r['what']:22s} median {r['median_ms']:7.2f} ms  p90 {r['p90_ms']:7.2f} ms  "
-              f"x{r['ratio_to_dijkstra']:.2f} of dijkstra  (n={r['samples']})")
+        print(
+            f"{r['dataset']:8s} {r['what']:22s} median {r['median_ms']:7.2f} ms  p90 {r['p90_ms']:7.2f} ms  "
+            f"x{r['ratio_to_dijkstra']:.2f} of dijkstra  (n={r['samples']})"
+        )
     print(f"-> {out}")
 
 

@@ -59,8 +59,7 @@ def time_models(models: dict[str, torch.nn.Module], x: torch.Tensor, rounds: int
             with FlopCounterMode(display=False) as counter:
                 model(x)  # warm-up
             flops[name] = counter.get_total_flops()
-        times, cpu_times = interleaved({name: lambda m=m: m(x) for name, m in models.items()}, rounds,
-                                       alternate=True)
+        times, cpu_times = interleaved({name: lambda m=m: m(x) for name, m in models.items()}, rounds, alternate=True)
     return times, cpu_times, flops
 
 

@@ -1,4 +1,5 @@
 """Shared test fixtures: repository paths, the optional real data, and quiet, offline defaults."""
+
 from __future__ import annotations
 
 import os
@@ -51,5 +52,7 @@ _SUBPROCESS_FIXTURES = {"sweep", "rows", "runs", "bundles"}
 def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if _SUBPROCESS_FIXTURES & set(getattr(item, "fixturenames", ())) and item.path.name in (
-                "test_evaluate.py", "test_figures.py"):
+            "test_evaluate.py",
+            "test_figures.py",
+        ):
             item.add_marker(pytest.mark.integration)

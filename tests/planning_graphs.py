@@ -1,4 +1,5 @@
 """Hand-built vessel graphs with known answers, shared by the planner, case and metric tests."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,9 +18,14 @@ def polyline(points: list[tuple[int, int]]) -> np.ndarray:
     return np.concatenate(out).astype(np.int64)
 
 
-def make_graph(node_rc: list[tuple[int, int]], edges: list[tuple[int, int, list[tuple[int, int]]]],
-               shape=(64, 64), groups: list[JunctionGroup] | None = None, diameters=None,
-               mask_radius: int = 2) -> VesselGraph:
+def make_graph(
+    node_rc: list[tuple[int, int]],
+    edges: list[tuple[int, int, list[tuple[int, int]]]],
+    shape=(64, 64),
+    groups: list[JunctionGroup] | None = None,
+    diameters=None,
+    mask_radius: int = 2,
+) -> VesselGraph:
     """A VesselGraph from nodes and edges given as (u, v, interior waypoints); mask = dilated skeleton."""
     paths = [polyline([node_rc[u], *via, node_rc[v]]) for u, v, via in edges]
     skel = np.zeros(shape, dtype=bool)
@@ -33,11 +39,19 @@ def make_graph(node_rc: list[tuple[int, int]], edges: list[tuple[int, int, list[
     kind = np.where(deg >= 3, JUNCTION, ENDPOINT)
     lengths = np.array([np.linalg.norm(np.diff(p, axis=0), axis=1).sum() for p in paths])
     diam = np.full(len(edges), 2.0 * mask_radius + 1) if diameters is None else np.asarray(diameters, float)
-    return VesselGraph(shape=shape, spacing=(1.0, 1.0), node_rc=np.array(node_rc, dtype=np.int64),
-                       node_kind=kind, edges=np.array([(u, v) for u, v, _ in edges], dtype=np.int64),
-                       edge_paths=paths,
-                       edge_features=dict(length=lengths, diameter=diam, turning_angle=np.zeros(len(edges))),
-                       node_features={}, groups=groups or [], skeleton=skel, mask=mask)
+    return VesselGraph(
+        shape=shape,
+        spacing=(1.0, 1.0),
+        node_rc=np.array(node_rc, dtype=np.int64),
+        node_kind=kind,
+        edges=np.array([(u, v) for u, v, _ in edges], dtype=np.int64),
+        edge_paths=paths,
+        edge_features=dict(length=lengths, diameter=diam, turning_angle=np.zeros(len(edges))),
+        node_features={},
+        groups=groups or [],
+        skeleton=skel,
+        mask=mask,
+    )
 
 
 # Nodes of the crossing graph: ostium, bifurcation B, crossing X, LAD end, LCX end.
@@ -54,6 +68,11 @@ def crossing_graph() -> VesselGraph:
     instead takes the LCX and switches vessel at X.
     """
     nodes = [(2, 32), (10, 32), (50, 32), (58, 42), (60, 28)]
-    edges = [(OSTIUM, BIF, []), (BIF, CROSS, [(30, 8)]), (BIF, CROSS, [(30, 40)]),
-             (CROSS, LAD_END, []), (CROSS, LCX_END, [])]
+    edges = [
+        (OSTIUM, BIF, []),
+        (BIF, CROSS, [(30, 8)]),
+        (BIF, CROSS, [(30, 40)]),
+        (CROSS, LAD_END, []),
+        (CROSS, LCX_END, []),
+    ]
     return make_graph(nodes, edges)

@@ -3,6 +3,7 @@
 Most cases call ``plan.run`` (what ``plan.py``'s Hydra main calls) in-process; the config-key case and a
 missing file also run ``plan.py`` as a subprocess, exactly as a user would.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -17,10 +18,10 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from PIL import Image
+from test_pipeline import cross_image, darkness_run, write_run
 
 from angionav.errors import InputImageError
 from angionav.pipeline import Pipeline
-from test_pipeline import cross_image, darkness_run, write_run
 
 REPO = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("plan_entry", REPO / "plan.py")
@@ -58,8 +59,13 @@ def cross_files(tmp_path: Path) -> tuple[Path, Path]:
 
 
 def base(image: Path, mask: Path | None = None, source=(6, 32), target=(49, 6)) -> list[str]:
-    out = [f"image={image}", f"source=[{source[0]},{source[1]}]", f"target=[{target[0]},{target[1]}]",
-           "planner=dijkstra", f"out_dir={image.parent / 'out'}"]
+    out = [
+        f"image={image}",
+        f"source=[{source[0]},{source[1]}]",
+        f"target=[{target[0]},{target[1]}]",
+        "planner=dijkstra",
+        f"out_dir={image.parent / 'out'}",
+    ]
     return out + ([f"mask={mask}", "segmentation_run=null"] if mask else [])
 
 
@@ -83,15 +89,18 @@ def _write_bad_image(tmp_path: Path, kind: str) -> Path:
     return path
 
 
-@pytest.mark.parametrize("kind, needle", [
-    ("missing", "image file not found"),
-    ("empty", "image file is empty"),
-    ("text", "not a supported image (PNG, JPEG, TIFF or DICOM)"),
-    ("truncated", "truncated or corrupt"),
-    ("two_channels", "has 2 channels"),
-    ("colour", "is a colour image"),
-    ("too_small", "image is 64x8 pixels"),
-])
+@pytest.mark.parametrize(
+    "kind, needle",
+    [
+        ("missing", "image file not found"),
+        ("empty", "image file is empty"),
+        ("text", "not a supported image (PNG, JPEG, TIFF or DICOM)"),
+        ("truncated", "truncated or corrupt"),
+        ("two_channels", "has 2 channels"),
+        ("colour", "is a colour image"),
+        ("too_small", "image is 64x8 pixels"),
+    ],
+)
 def test_bad_image_files(tmp_path: Path, capsys, kind: str, needle: str) -> None:
     path = tmp_path / "nope.png" if kind == "missing" else _write_bad_image(tmp_path, kind)
     _, mask = cross_image(64)
@@ -111,18 +120,27 @@ def test_no_vessels_in_mask_or_from_the_model(tmp_path: Path, cross_files, capsy
     bright = tmp_path / "bright.png"
     cv2.imwrite(str(bright), np.full((64, 64), 230, np.uint8))
     run = darkness_run(tmp_path / "seg")
-    assert_one_line_error(*run_plan(base(bright) + [f"segmentation_run={run}"], capsys),
-                          "no vessels found", "bright.png")
+    assert_one_line_error(
+        *run_plan(base(bright) + [f"segmentation_run={run}"], capsys), "no vessels found", "bright.png"
+    )
 
 
 def test_points_far_from_vessels_or_outside(cross_files, capsys) -> None:
     image, mask = cross_files
-    assert_one_line_error(*run_plan(base(image, mask, source=(60, 60)), capsys),
-                          "source [60, 60] is", "px from the nearest vessel (limit 15 px")
+    assert_one_line_error(
+        *run_plan(base(image, mask, source=(60, 60)), capsys),
+        "source [60, 60] is",
+        "px from the nearest vessel (limit 15 px",
+    )
     assert_one_line_error(*run_plan(base(image, mask, target=(80, 6)), capsys), "target [80, 6] is outside the 64x64")
-    assert_one_line_error(*run_plan(base(image, mask)[:1] + ["source=[6]", "target=[49,6]", "planner=dijkstra",
-                                                            f"mask={mask}", "segmentation_run=null"], capsys),
-                          "source must be [x, y]")
+    assert_one_line_error(
+        *run_plan(
+            base(image, mask)[:1]
+            + ["source=[6]", "target=[49,6]", "planner=dijkstra", f"mask={mask}", "segmentation_run=null"],
+            capsys,
+        ),
+        "source must be [x, y]",
+    )
 
 
 def test_points_on_different_components(tmp_path: Path, capsys) -> None:
@@ -134,37 +152,50 @@ def test_points_on_different_components(tmp_path: Path, capsys) -> None:
     cv2.imwrite(str(tmp_path / "two.png"), 255 - m // 2)
     cv2.imwrite(str(tmp_path / "two_mask.png"), m)
     code, err = run_plan(base(tmp_path / "two.png", tmp_path / "two_mask.png", (10, 15), (50, 48)), capsys)
-    assert_one_line_error(code, err, "different vessel components", "source on (", "y 15..30", "target on (", "y 48..59")
+    assert_one_line_error(
+        code, err, "different vessel components", "source on (", "y 15..30", "target on (", "y 48..59"
+    )
 
 
 def test_checkpoint_missing_corrupt_or_mismatched(tmp_path: Path, cross_files, capsys) -> None:
     image, _ = cross_files
-    assert_one_line_error(*run_plan(base(image) + [f"segmentation_run={tmp_path / 'no_run'}"], capsys),
-                          "checkpoint not found", "no_run")
+    assert_one_line_error(
+        *run_plan(base(image) + [f"segmentation_run={tmp_path / 'no_run'}"], capsys), "checkpoint not found", "no_run"
+    )
     run = darkness_run(tmp_path / "seg")
     (run / "checkpoints" / "best.ckpt").write_bytes(b"\x00garbage" * 10)
-    assert_one_line_error(*run_plan(base(image) + [f"segmentation_run={run}"], capsys),
-                          "is corrupt or not a PyTorch checkpoint", "best.ckpt")
+    assert_one_line_error(
+        *run_plan(base(image) + [f"segmentation_run={run}"], capsys),
+        "is corrupt or not a PyTorch checkpoint",
+        "best.ckpt",
+    )
     model = {"_target_": "torch.nn.Conv2d", "in_channels": 1, "out_channels": 1, "kernel_size": 3}
     wrong = write_run(tmp_path / "wrong", model, {"weight": torch.zeros(1, 1, 1, 1), "bias": torch.zeros(1)})
-    assert_one_line_error(*run_plan(base(image) + [f"segmentation_run={wrong}"], capsys),
-                          "does not fit the model in its config")
-    assert_one_line_error(*run_plan(base(image, image)[:-2] + ["planner=gat", "segmentation_run=null",
-                                                              "reasoning_run=null", f"mask={image}"], capsys),
-                          "planner 'gat' needs a reasoning model")
+    assert_one_line_error(
+        *run_plan(base(image) + [f"segmentation_run={wrong}"], capsys), "does not fit the model in its config"
+    )
+    assert_one_line_error(
+        *run_plan(
+            base(image, image)[:-2] + ["planner=gat", "segmentation_run=null", "reasoning_run=null", f"mask={image}"],
+            capsys,
+        ),
+        "planner 'gat' needs a reasoning model",
+    )
 
 
 def test_mask_of_another_size(tmp_path: Path, cross_files, capsys) -> None:
     image, _ = cross_files
     cv2.imwrite(str(tmp_path / "big_mask.png"), np.zeros((80, 80), np.uint8))
-    assert_one_line_error(*run_plan(base(image, tmp_path / "big_mask.png"), capsys),
-                          "mask is 80x80 pixels but the image is 64x64")
+    assert_one_line_error(
+        *run_plan(base(image, tmp_path / "big_mask.png"), capsys), "mask is 80x80 pixels but the image is 64x64"
+    )
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
-    return subprocess.run([sys.executable, "plan.py", *args], cwd=REPO, capture_output=True, text=True,
-                          timeout=120, env=env)
+    return subprocess.run(
+        [sys.executable, "plan.py", *args], cwd=REPO, capture_output=True, text=True, timeout=120, env=env
+    )
 
 
 @pytest.mark.integration
@@ -187,14 +218,22 @@ def test_batch_mode_plans_cases_and_reports_failures(tmp_path: Path, cross_files
     import json
 
     image, mask = cross_files
-    lines = [{"id": "good", "image": image.name, "mask": mask.name, "source": [6, 32], "target": [49, 6]},
-             {"id": "far", "image": image.name, "mask": mask.name, "source": [60, 60], "target": [49, 6]},
-             {"id": "ph", "image": "phantom:3", "source": [0, 0], "target": [1, 1],
-              "meta": {"phantom_config": {"size": 64}}}]
+    lines = [
+        {"id": "good", "image": image.name, "mask": mask.name, "source": [6, 32], "target": [49, 6]},
+        {"id": "far", "image": image.name, "mask": mask.name, "source": [60, 60], "target": [49, 6]},
+        {
+            "id": "ph",
+            "image": "phantom:3",
+            "source": [0, 0],
+            "target": [1, 1],
+            "meta": {"phantom_config": {"size": 64}},
+        },
+    ]
     cases = tmp_path / "cases.jsonl"
     cases.write_text("\n".join(json.dumps(x) for x in lines) + "\n")
-    code, err = run_plan([f"cases={cases}", "segmentation_run=null", "planner=dijkstra",
-                          f"out_dir={tmp_path / 'batch'}"], capsys)
+    code, err = run_plan(
+        [f"cases={cases}", "segmentation_run=null", "planner=dijkstra", f"out_dir={tmp_path / 'batch'}"], capsys
+    )
     assert code == 2 and "Traceback" not in err
     errors = err.strip().splitlines()
     assert len(errors) == 2 and errors[0].startswith("error: case far (line 2): source [60, 60]")

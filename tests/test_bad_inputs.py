@@ -5,6 +5,7 @@ For every bad input: exit status 2, exactly one ``error:`` line, no traceback, n
 DICOM): the same route as the plain PNG. Runs in-process through plan.py's own functions (``check_overrides``,
 then ``run``), with a 1x1-conv "darkness" segmenter (vessel iff intensity < 0.5) or a given mask.
 """
+
 from __future__ import annotations
 
 import json
@@ -32,13 +33,24 @@ def world(tmp_path: Path) -> dict:
     img8 = np.round(image * 255).astype(np.uint8)
     cv2.imwrite(str(tmp_path / "img.png"), img8)
     cv2.imwrite(str(tmp_path / "mask.png"), mask.astype(np.uint8) * 255)
-    return {"dir": tmp_path, "img8": img8, "image": tmp_path / "img.png", "mask": tmp_path / "mask.png",
-            "seg": darkness_run(tmp_path / "seg"), "out": tmp_path / "out"}
+    return {
+        "dir": tmp_path,
+        "img8": img8,
+        "image": tmp_path / "img.png",
+        "mask": tmp_path / "mask.png",
+        "seg": darkness_run(tmp_path / "seg"),
+        "out": tmp_path / "out",
+    }
 
 
 def args(w: dict, image=None, mask=True, source=SRC, target=TGT, seg=False) -> list[str]:
-    out = [f"image={image or w['image']}", f"source=[{source[0]},{source[1]}]",
-           f"target=[{target[0]},{target[1]}]", "planner=dijkstra", f"out_dir={w['out']}"]
+    out = [
+        f"image={image or w['image']}",
+        f"source=[{source[0]},{source[1]}]",
+        f"target=[{target[0]},{target[1]}]",
+        "planner=dijkstra",
+        f"out_dir={w['out']}",
+    ]
     if seg:
         return out + [f"segmentation_run={w['seg']}"]
     return out + ([f"mask={w['mask']}", "segmentation_run=null"] if mask else [])
@@ -65,12 +77,14 @@ def assert_refused(w: dict, overrides: list[str], capsys, *needles: str) -> str:
 
 def _png_header_only(path: Path, width: int, height: int) -> Path:
     """A PNG whose header claims width x height (8-bit grey) and whose data is a few bytes: a decompression bomb."""
+
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
     ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\x00" * 64))
-                     + chunk(b"IEND", b""))
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\x00" * 64)) + chunk(b"IEND", b"")
+    )
     return path
 
 
@@ -82,8 +96,10 @@ BAD_FILES = {
     "bomb_14000": (lambda d: _png_header_only(d / "bomb.png", 14000, 14000), "14000x14000 pixels"),
     "bomb_8000": (lambda d: _png_header_only(d / "big.png", 8000, 8000), "more than the limit of 50 MP"),
     "dicom_no_pixels": (lambda d: _dicom_without_pixels(d / "nopix.dcm"), "has no pixel data"),
-    "tiff_corrupt": (lambda d: (d / "bad.tif").write_bytes(b"II*\x00" + b"\x07" * 60) and d / "bad.tif",
-                     "could not decode TIFF"),
+    "tiff_corrupt": (
+        lambda d: (d / "bad.tif").write_bytes(b"II*\x00" + b"\x07" * 60) and d / "bad.tif",
+        "could not decode TIFF",
+    ),
     "nan_float_tiff": (lambda d: _nan_tiff(d / "nan.tif"), "NaN or infinite"),
 }
 
@@ -119,7 +135,10 @@ def test_bad_mask_file(world, capsys, kind: str) -> None:
         cv2.imwrite(str(d / "m80.png"), np.zeros((80, 80), np.uint8))
         path, needle = d / "m80.png", "mask is 80x80 pixels"
     else:
-        path, needle = BAD_FILES[kind][0](d), "mask: " + {"bomb_14000": "image is 14000x14000"}.get(kind, BAD_FILES[kind][1])
+        path, needle = (
+            BAD_FILES[kind][0](d),
+            "mask: " + {"bomb_14000": "image is 14000x14000"}.get(kind, BAD_FILES[kind][1]),
+        )
     over = [o if not o.startswith("mask=") else f"mask={path}" for o in args(world)]
     assert_refused(world, over, capsys, needle)
 
@@ -174,8 +193,9 @@ def test_no_such_key_without_plus_and_the_distance_in_image_pixels(world, capsys
     assert_refused(world, args(world) + ["foo=1"], capsys, "config:", "foo")
     # The mask's nearest pixel to [6, 45] is [6, 34]: 11 image pixels, also when the model grid is coarser or finer.
     for size in ("null", "32", "128"):
-        line = assert_refused(world, args(world, source=(6, 45)) + ["max_point_distance_px=10",
-                                                                     f"input_size={size}"], capsys)
+        line = assert_refused(
+            world, args(world, source=(6, 45)) + ["max_point_distance_px=10", f"input_size={size}"], capsys
+        )
         rr, cc = np.nonzero(cv2.imread(str(world["mask"]), cv2.IMREAD_GRAYSCALE))
         expected = np.sqrt((rr - 45.0) ** 2 + (cc - 6.0) ** 2).min()
         assert expected == 11.0 and "is 11.0 px from the nearest vessel (limit 10 px" in line, line
@@ -186,12 +206,15 @@ def test_unwritable_out_dir(world, capsys) -> None:
     blocker.write_text("x")
     over = [o for o in args(world) if not o.startswith("out_dir=")]
     code, err = run_plan(over + [f"out_dir={blocker / 'sub'}"], capsys)
-    assert code == 2 and err.startswith("error: out_dir") and "not a writable folder" in err and len(err.splitlines()) == 1
+    assert (
+        code == 2 and err.startswith("error: out_dir") and "not a writable folder" in err and len(err.splitlines()) == 1
+    )
 
 
 def test_runs_missing_or_corrupt(world, capsys) -> None:
-    assert_refused(world, args(world, mask=False) + [f"segmentation_run={world['dir'] / 'none'}"], capsys,
-                   "checkpoint not found")
+    assert_refused(
+        world, args(world, mask=False) + [f"segmentation_run={world['dir'] / 'none'}"], capsys, "checkpoint not found"
+    )
     bad = darkness_run(world["dir"] / "bad")
     (bad / "checkpoints" / "best.ckpt").write_bytes(b"junk" * 8)
     assert_refused(world, args(world, mask=False) + [f"segmentation_run={bad}"], capsys, "corrupt")
@@ -199,13 +222,24 @@ def test_runs_missing_or_corrupt(world, capsys) -> None:
     cfg = OmegaConf.load(graph_run / "config.yaml")
     cfg.task = "graph"
     OmegaConf.save(cfg, graph_run / "config.yaml")
-    assert_refused(world, args(world, mask=False) + [f"segmentation_run={graph_run}"], capsys,
-                   "is a reasoning run", "not a segmentation run")
-    assert_refused(world, [o for o in args(world) if o != "planner=dijkstra"]
-                   + ["planner=gat", f"reasoning_run={world['seg']}"], capsys, "is a segmentation run")
-    nan = write_run(world["dir"] / "nan", {"_target_": "torch.nn.Conv2d", "in_channels": 1, "out_channels": 1,
-                                           "kernel_size": 1},
-                    {"weight": torch.full((1, 1, 1, 1), float("nan")), "bias": torch.zeros(1)})
+    assert_refused(
+        world,
+        args(world, mask=False) + [f"segmentation_run={graph_run}"],
+        capsys,
+        "is a reasoning run",
+        "not a segmentation run",
+    )
+    assert_refused(
+        world,
+        [o for o in args(world) if o != "planner=dijkstra"] + ["planner=gat", f"reasoning_run={world['seg']}"],
+        capsys,
+        "is a segmentation run",
+    )
+    nan = write_run(
+        world["dir"] / "nan",
+        {"_target_": "torch.nn.Conv2d", "in_channels": 1, "out_channels": 1, "kernel_size": 1},
+        {"weight": torch.full((1, 1, 1, 1), float("nan")), "bias": torch.zeros(1)},
+    )
     assert_refused(world, args(world, mask=False) + [f"segmentation_run={nan}"], capsys, "has NaN or Inf weights")
 
 
@@ -213,8 +247,7 @@ def test_pure_noise_is_no_route(world, capsys) -> None:
     """Noise through the segmenter marks about half the image (a flood); as a mask, speckle: both refused."""
     rng = np.random.default_rng(0)
     cv2.imwrite(str(world["dir"] / "noise.png"), rng.integers(0, 256, (64, 64), dtype=np.uint8))
-    assert_refused(world, args(world, image=world["dir"] / "noise.png", seg=True), capsys,
-                   "as vessel", "pure noise")
+    assert_refused(world, args(world, image=world["dir"] / "noise.png", seg=True), capsys, "as vessel", "pure noise")
     speckle = (rng.random((64, 64)) < 0.08).astype(np.uint8) * 255
     speckle[30:34, 4:9] = 255  # a blob under the source so that the point check is not what refuses it
     cv2.imwrite(str(world["dir"] / "speckle.png"), speckle)
@@ -228,8 +261,9 @@ def test_pure_noise_is_no_route(world, capsys) -> None:
 def _batch(w: dict, lines: list, capsys, *extra: str) -> tuple[int, str, str]:
     path = w["dir"] / "cases.jsonl"
     path.write_text("".join((x if isinstance(x, str) else json.dumps(x)) + "\n" for x in lines))
-    code, err = run_plan([f"cases={path}", "segmentation_run=null", "planner=dijkstra", f"out_dir={w['out']}",
-                          *extra], capsys)
+    code, err = run_plan(
+        [f"cases={path}", "segmentation_run=null", "planner=dijkstra", f"out_dir={w['out']}", *extra], capsys
+    )
     return code, err, ""
 
 
@@ -239,15 +273,23 @@ def good(id_=None, **kw) -> dict:
 
 
 def test_batch_bad_lines_name_their_line_and_the_batch_goes_on(world, capsys) -> None:
-    lines = [good("a"), "{not json", {"id": "nokey", "image": "img.png", "source": [6, 32]},
-             good("str", source="45"), good("nan", source=[6, "x"]), "[1, 2]", good("b")]
+    lines = [
+        good("a"),
+        "{not json",
+        {"id": "nokey", "image": "img.png", "source": [6, 32]},
+        good("str", source="45"),
+        good("nan", source=[6, "x"]),
+        "[1, 2]",
+        good("b"),
+    ]
     path = world["dir"] / "cases.jsonl"
     path.write_text("\n".join(x if isinstance(x, str) else json.dumps(x) for x in lines) + "\n")
     before = _files(world["dir"])
     try:
         plan_entry.check_overrides([f"cases={path}"])
-        code = plan_entry.run(plan_entry_cfg([f"cases={path}", "segmentation_run=null", "planner=dijkstra",
-                                              f"out_dir={world['out']}"]))
+        code = plan_entry.run(
+            plan_entry_cfg([f"cases={path}", "segmentation_run=null", "planner=dijkstra", f"out_dir={world['out']}"])
+        )
     except SystemExit as stop:
         code = stop.code
     out = capsys.readouterr()
@@ -257,8 +299,12 @@ def test_batch_bad_lines_name_their_line_and_the_batch_goes_on(world, capsys) ->
     assert "not valid JSON" in errors[0] and "missing required key 'target'" in errors[1]
     assert "source must be [x, y] with two finite numbers" in errors[2] and "must be a JSON object" in errors[4]
     assert "planned 2 of 7 cases; 5 failed" in out.out
-    assert {p.name for p in _files(world["dir"]) - before} == {"a_dijkstra.png", "a_dijkstra.json",
-                                                                 "b_dijkstra.png", "b_dijkstra.json"}
+    assert {p.name for p in _files(world["dir"]) - before} == {
+        "a_dijkstra.png",
+        "a_dijkstra.json",
+        "b_dijkstra.png",
+        "b_dijkstra.json",
+    }
 
 
 def plan_entry_cfg(overrides: list[str]):
@@ -271,8 +317,15 @@ def plan_entry_cfg(overrides: list[str]):
 def test_batch_ids_never_leave_out_dir_nor_overwrite(world, capsys, tmp_path: Path) -> None:
     outside = tmp_path / "victim_dijkstra.json"
     outside.write_text("keep")
-    lines = [good("../victim"), good(str(tmp_path / "victim")), good("../../etc/x"), good("dup"), good("dup"),
-             good("DUP"), good()]
+    lines = [
+        good("../victim"),
+        good(str(tmp_path / "victim")),
+        good("../../etc/x"),
+        good("dup"),
+        good("dup"),
+        good("DUP"),
+        good(),
+    ]
     before = _files(world["dir"])
     code, err, _ = _batch(world, lines, capsys)
     assert code == 0, err
@@ -294,8 +347,17 @@ def test_batch_failures_summary_and_empty_files(world, capsys) -> None:
     assert code == 2 and err.strip().startswith("error: case far (line 1): source [60, 60]") and not out.err
     for content in ("", "\n  \n"):
         (world["dir"] / "empty.jsonl").write_text(content)
-        assert_refused(world, [f"cases={world['dir'] / 'empty.jsonl'}", "segmentation_run=null", "planner=dijkstra",
-                               f"out_dir={world['out']}"], capsys, "has no cases")
+        assert_refused(
+            world,
+            [
+                f"cases={world['dir'] / 'empty.jsonl'}",
+                "segmentation_run=null",
+                "planner=dijkstra",
+                f"out_dir={world['out']}",
+            ],
+            capsys,
+            "has no cases",
+        )
 
 
 def test_batch_case_mask_is_used_unless_use_case_masks_false(world, capsys) -> None:
@@ -341,8 +403,7 @@ def _odd_file(w: dict, kind: str) -> Path:
         import tifffile
 
         path = d / "two.tif"
-        tifffile.imwrite(path, np.stack([img8 / 255.0] * 3, axis=-1).astype(np.float32)[..., :3],
-                         photometric="rgb")
+        tifffile.imwrite(path, np.stack([img8 / 255.0] * 3, axis=-1).astype(np.float32)[..., :3], photometric="rgb")
     elif kind == "dicom":
         path = _write_dicom(d / "img.dcm", img8.astype(np.uint16) * 16)
     else:  # a cine run whose darkest frame is the image

@@ -114,8 +114,12 @@ def test_transunet_loads_local_timm_hybrid_weights(tmp_path: Path) -> None:
     torch.save(vit.state_dict(), path)
     model = TransUNet(img_size=128, weights_path=str(path), **TINY_TRANSUNET)
     src = vit.state_dict()
-    torch.testing.assert_close(model.backbone.stem.conv.weight, src["patch_embed.backbone.stem.conv.weight"].sum(1, keepdim=True))
-    torch.testing.assert_close(model.backbone.stages[2].blocks[0].conv2.weight, src["patch_embed.backbone.stages.2.blocks.0.conv2.weight"])
+    torch.testing.assert_close(
+        model.backbone.stem.conv.weight, src["patch_embed.backbone.stem.conv.weight"].sum(1, keepdim=True)
+    )
+    torch.testing.assert_close(
+        model.backbone.stages[2].blocks[0].conv2.weight, src["patch_embed.backbone.stages.2.blocks.0.conv2.weight"]
+    )
     torch.testing.assert_close(model.patch_embed.weight, src["patch_embed.proj.weight"])
     torch.testing.assert_close(model.blocks[0].attn.qkv.weight, src["blocks.0.attn.qkv.weight"])
     assert model.pos_embed.shape == (1, 8 * 8, 32)  # 4x4 grid + class token resampled to 8x8, token dropped
@@ -147,8 +151,16 @@ CPU_SCALE = {
     "attention_unet": lambda: attention_unet(base_width=16, depth=4),
     "deeplabv3plus": lambda: deeplabv3plus(encoder_name="resnet18"),
     "transunet": lambda: TransUNet(
-        img_size=256, resnet_layers=(2, 2, 2), resnet_channels=(128, 256, 512), stem_channels=32,
-        norm_groups=16, vit_depth=4, vit_dim=256, heads=4, head_channels=128, decoder_channels=(128, 64, 32, 16),
+        img_size=256,
+        resnet_layers=(2, 2, 2),
+        resnet_channels=(128, 256, 512),
+        stem_channels=32,
+        norm_groups=16,
+        vit_depth=4,
+        vit_dim=256,
+        heads=4,
+        head_channels=128,
+        decoder_channels=(128, 64, 32, 16),
     ),  # fmt: skip
     "swinunet": lambda: SwinUNet(img_size=256, embed_dim=64, depths=(2, 2, 2, 2), num_heads=(2, 4, 8, 16)),
 }

@@ -1,5 +1,6 @@
 """The benchmarks' one timing helper (benchmarks/_timing.py): call order, results and bookkeeping (no timing
 assertions: the values depend on the machine's load)."""
+
 from __future__ import annotations
 
 import sys
@@ -21,7 +22,7 @@ def test_interleaved_runs_every_callable_once_per_round_alternating_the_order():
     order = []
     fns = {name: (lambda name=name: order.append(name)) for name in "abc"}
     wall, cpu = interleaved(fns, rounds=3, alternate=True)
-    assert order == list("abc" "cba" "abc")
+    assert order == list("abccbaabc")
     assert {k: len(v) for k, v in wall.items()} == {"a": 3, "b": 3, "c": 3} == {k: len(v) for k, v in cpu.items()}
     order.clear()
     interleaved(fns, rounds=2)

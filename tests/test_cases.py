@@ -1,4 +1,5 @@
 """Case files (JSON Lines) and case generation from the phantom and ARCADE."""
+
 from __future__ import annotations
 
 import json
@@ -12,15 +13,24 @@ from angionav.planning.metrics import CaseCrossing
 
 
 def test_jsonl_round_trip_keeps_every_field_and_uses_xy(tmp_path):
-    case = Case(id="c1", image="img.npy", source_rc=(10.0, 3.0), target_rc=(40.5, 60.0), mask="mask.npy",
-                true_route_rc=np.array([[10.0, 3.0], [11.0, 4.0]]),
-                crossings=[CaseCrossing(rc=(20.0, 30.0), radius_px=7.5, vessels=(1, 2), on_route=True)],
-                route_labels=[1, 3], related=[(1, 3)], spacing=(0.3, 0.3), meta={"note": "x"})
+    case = Case(
+        id="c1",
+        image="img.npy",
+        source_rc=(10.0, 3.0),
+        target_rc=(40.5, 60.0),
+        mask="mask.npy",
+        true_route_rc=np.array([[10.0, 3.0], [11.0, 4.0]]),
+        crossings=[CaseCrossing(rc=(20.0, 30.0), radius_px=7.5, vessels=(1, 2), on_route=True)],
+        route_labels=[1, 3],
+        related=[(1, 3)],
+        spacing=(0.3, 0.3),
+        meta={"note": "x"},
+    )
     path = write_cases(tmp_path / "cases.jsonl", [case, case])
     lines = path.read_text().splitlines()
     assert len(lines) == 2
     obj = json.loads(lines[0])
-    assert obj["source"] == [3.0, 10.0] and obj["target"] == [60.0, 40.5]   # [x, y]
+    assert obj["source"] == [3.0, 10.0] and obj["target"] == [60.0, 40.5]  # [x, y]
     assert obj["crossings"][0]["xy"] == [30.0, 20.0]
     back = read_cases(path)[0]
     assert back.source_rc == case.source_rc and back.target_rc == case.target_rc
@@ -33,7 +43,9 @@ def test_minimal_user_case_and_its_files(tmp_path):
     img = np.zeros((16, 16), np.float32)
     np.save(tmp_path / "img.npy", img)
     np.save(tmp_path / "mask.npy", img > -1)
-    (tmp_path / "c.jsonl").write_text('{"image": "img.npy", "mask": "mask.npy", "source": [1, 2], "target": [3, 4]}\n\n')
+    (tmp_path / "c.jsonl").write_text(
+        '{"image": "img.npy", "mask": "mask.npy", "source": [1, 2], "target": [3, 4]}\n\n'
+    )
     case = read_cases(tmp_path / "c.jsonl")[0]
     assert case.source_rc == (2.0, 1.0) and not case.is_crossing_case and case.dataset == "user"
     inputs = load_inputs(case, tmp_path)
@@ -63,8 +75,10 @@ def test_phantom_cases_follow_the_phantom_truth():
         assert [i for i, c in enumerate(case.crossings) if c.on_route] == route.crossings
         np.testing.assert_allclose(case.source_rc, route.path_rc[0])
         # The stored route is a simplified polyline within 0.25 px of the phantom's.
-        from angionav.planning.metrics import densify
         from scipy.spatial import cKDTree
+
+        from angionav.planning.metrics import densify
+
         gap, _ = cKDTree(densify(case.true_route_rc, 0.05)).query(route.path_rc)
         assert gap.max() <= 0.26 and len(case.true_route_rc) < len(route.path_rc)
     inputs = load_inputs(cases[0])
@@ -128,10 +142,12 @@ def test_arcade_polygon_crossings_skip_parent_child_and_siblings(tmp_path):
         pts = [(c0, r0), (c1, r0), (c1, r1), (c0, r1)]
         return f"{cls} " + " ".join(f"{x / 100:.4f} {y / 100:.4f}" for x, y in pts)
 
-    lines = [rect(idx["6"], 40, 0, 50, 60),   # LAD proximal, horizontal
-             rect(idx["7"], 40, 55, 50, 100),  # its child: overlaps 6 where they join
-             rect(idx["13"], 0, 20, 100, 30),  # distal LCX (child of 11) crossing the LAD: unrelated
-             rect(idx["11"], 0, 40, 45, 48)]   # LCX proximal: a sibling of 6 (both leave 5), overlapping it
+    lines = [
+        rect(idx["6"], 40, 0, 50, 60),  # LAD proximal, horizontal
+        rect(idx["7"], 40, 55, 50, 100),  # its child: overlaps 6 where they join
+        rect(idx["13"], 0, 20, 100, 30),  # distal LCX (child of 11) crossing the LAD: unrelated
+        rect(idx["11"], 0, 40, 45, 48),
+    ]  # LCX proximal: a sibling of 6 (both leave 5), overlapping it
     (tmp_path / "a.txt").write_text("\n".join(lines) + "\n")
     found = arcade_polygon_crossings(tmp_path / "a.txt", (100, 100))
     assert [tuple(SYNTAX_NAMES[s] for s in c["segments"]) for c in found] == [("6", "13")]

@@ -1,12 +1,13 @@
 """Config composition: every Table II ablation is a Hydra choice that composes and records itself."""
+
 from __future__ import annotations
 
 import pytest
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import angionav.config  # noqa: F401
-from conftest import REPO
 
 ABLATIONS = {
     "no_coordatt": ("model", "use_coordatt"),
@@ -59,7 +60,7 @@ def test_ablations_compose_as_a_list():
 def test_paper_scale_matches_the_paper():
     cfg = make(["scale=paper"])
     assert cfg.data.image_size == 512 and cfg.data.batch_size == 16
-    assert cfg.model.base_width * 2 ** cfg.model.depth == 1024  # ASPP context tensor channels
+    assert cfg.model.base_width * 2**cfg.model.depth == 1024  # ASPP context tensor channels
 
 
 @pytest.mark.parametrize("data", ["phantom", "arcade", "cimat80"])

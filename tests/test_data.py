@@ -1,4 +1,5 @@
 """Datasets: ARCADE polygons become the union mask, CIMAT splits, resizing, augmentation switches, clear errors."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -59,8 +60,19 @@ def test_resize_keeps_binary_mask():
 
 
 def test_each_augmentation_can_be_switched_off():
-    names = ["hflip", "vflip", "rotate90", "brightness_contrast", "blur", "noise", "gamma", "zoom", "shift",
-             "elastic", "crop_resize"]
+    names = [
+        "hflip",
+        "vflip",
+        "rotate90",
+        "brightness_contrast",
+        "blur",
+        "noise",
+        "gamma",
+        "zoom",
+        "shift",
+        "elastic",
+        "crop_resize",
+    ]
     assert build_augmentation(64, **{n: 0.0 for n in names}) is None
     for name in names:
         only = build_augmentation(64, **{n: (1.0 if n == name else 0.0) for n in names})
@@ -79,8 +91,14 @@ def test_missing_dataset_root_names_the_path(tmp_path):
 
 @pytest.mark.real_data
 def test_arcade_datamodule_batches(arcade_root):
-    dm = SegmentationDataModule(source="arcade", root=str(arcade_root), image_size=128, batch_size=2,
-                                max_images={"train": 4, "val": 2}, augment={"hflip": 0.5})
+    dm = SegmentationDataModule(
+        source="arcade",
+        root=str(arcade_root),
+        image_size=128,
+        batch_size=2,
+        max_images={"train": 4, "val": 2},
+        augment={"hflip": 0.5},
+    )
     dm.setup("fit")
     batch = next(iter(dm.train_dataloader()))
     assert batch["image"].shape == (2, 1, 128, 128) and batch["mask"].dtype == torch.float32

@@ -1,5 +1,6 @@
 """The entry points start from any folder: ``--help`` of the demo and of evaluate.py run in a temporary folder
 outside the repository, where ``conf/`` is not in reach (Hydra finds it through ``angionav.config.conf_dir()``)."""
+
 from __future__ import annotations
 
 import os
@@ -9,8 +10,13 @@ import sys
 import pytest
 from conftest import REPO
 
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled",
-       "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO / "src"), os.environ.get("PYTHONPATH")]))}
+ENV = {
+    **os.environ,
+    "OMP_NUM_THREADS": "1",
+    "NO_ALBUMENTATIONS_UPDATE": "1",
+    "WANDB_MODE": "disabled",
+    "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO / "src"), os.environ.get("PYTHONPATH")])),
+}
 
 
 def _run(args: list[str], cwd) -> subprocess.CompletedProcess:

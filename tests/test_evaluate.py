@@ -1,5 +1,6 @@
 """evaluate.py on real tiny training runs: discovery, reloading, agreement with training's val scores,
 tables I / II / sweep / III, FPS bookkeeping, and the one-line errors a user sees."""
+
 from __future__ import annotations
 
 import os
@@ -12,19 +13,27 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from angionav.evaluation import entry
-from angionav.runs import RunError, find_runs, load_run, logged_metrics, open_run, read_overrides
 from angionav.evaluation.segmentation_eval import evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.speed import compare_fps, device_name, measure_fps
 from angionav.evaluation.tables import rate_cell, tabular_cells
-from conftest import REPO
+from angionav.runs import RunError, find_runs, load_run, logged_metrics, open_run, read_overrides
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
-TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",
-        "data.num_samples.val=2", "trainer.enable_progress_bar=false", "num_threads=1", "trainer.max_epochs=2"]
+TINY = [
+    "scale.image_size=64",
+    "scale.unet_width=4",
+    "scale.batch_size=2",
+    "data.num_samples.train=4",
+    "data.num_samples.val=2",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+    "trainer.max_epochs=2",
+]
 FAST_FPS = ["fps.warmup=1", "fps.repeats=2", "fps.rounds=2", "device=cpu"]
 
 
@@ -32,8 +41,13 @@ FAST_FPS = ["fps.warmup=1", "fps.repeats=2", "fps.rounds=2", "device=cpu"]
 def sweep(tmp_path_factory) -> Path:
     """A Hydra multirun of a tiny U-Net and a tiny SCAR-UNet: <sweep>/<run_name>/seed0/<job number>."""
     sweep_dir = tmp_path_factory.mktemp("runs") / "sweep"
-    done = subprocess.run([sys.executable, str(REPO / "train.py"), "-m", "model=unet,scarunet", *TINY,
-                           f"hydra.sweep.dir={sweep_dir}"], cwd=REPO, env=ENV, capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, str(REPO / "train.py"), "-m", "model=unet,scarunet", *TINY, f"hydra.sweep.dir={sweep_dir}"],
+        cwd=REPO,
+        env=ENV,
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     return sweep_dir
 
@@ -44,8 +58,13 @@ def rows(sweep):
 
 
 def evaluate_cli(cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(REPO / "evaluate.py"), *overrides, f"hydra.run.dir={cwd / 'hydra'}"],
-                          cwd=cwd, env=ENV, capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, str(REPO / "evaluate.py"), *overrides, f"hydra.run.dir={cwd / 'hydra'}"],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+    )
 
 
 def best_logged(run_dir: str | Path, key: str) -> float:
@@ -57,8 +76,9 @@ def best_logged(run_dir: str | Path, key: str) -> float:
 def test_find_runs_in_a_sweep_a_glob_and_a_run(sweep):
     runs = find_runs(sweep)
     # <run_name>-<config hash>/seed0/<job>: the folder names the run's config (docs/design.md)
-    assert [r.relative_to(sweep).parts[0] for r in runs] == [f"{name}-{open_run(r).config_hash}"
-                                                             for name, r in zip(["scarunet", "unet"], runs)]
+    assert [r.relative_to(sweep).parts[0] for r in runs] == [
+        f"{name}-{open_run(r).config_hash}" for name, r in zip(["scarunet", "unet"], runs)
+    ]
     assert find_runs(str(sweep / "*" / "seed0" / "*")) == runs
     assert find_runs([runs[1], runs[0], runs[1]]) == [runs[1], runs[0]]  # as given, duplicates dropped
     assert read_overrides(runs[1])["model"] == "unet"
@@ -140,8 +160,21 @@ def test_evaluate_cli_writes_table1(sweep, tmp_path):
     assert done.returncode == 0, done.stderr[-3000:]
     table = pd.read_csv(tmp_path / "results" / "table1.csv")
     assert table["method"].tolist() == ["U-Net", "SCAR-UNet"]  # Table I's order, not the folders'
-    for column in ("dice", "precision", "recall", "cldice", "betti0", "hd95", "fps", "fps_ratio", "dataset",
-                   "split", "seeds", "commit", "device"):
+    for column in (
+        "dice",
+        "precision",
+        "recall",
+        "cldice",
+        "betti0",
+        "hd95",
+        "fps",
+        "fps_ratio",
+        "dataset",
+        "split",
+        "seeds",
+        "commit",
+        "device",
+    ):
         assert column in table.columns, column
     assert table["seeds"].tolist() == [1, 1] and set(table["split"]) == {"val"}
     assert table["device"][0].startswith("CPU")
@@ -162,12 +195,15 @@ def test_cli_errors_are_one_line(tmp_path):
     assert "Traceback" not in done.stderr + done.stdout
 
 
-@pytest.mark.parametrize("overrides, message", [
-    ([], "no runs given"),
-    (["runs=x", "table=table9"], "unknown table 'table9'"),
-    (["runs=x", "split=train"], "unknown split 'train'"),
-    (["runs=[{tmp}/a*]"], "no path matches the glob"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        ([], "no runs given"),
+        (["runs=x", "table=table9"], "unknown table 'table9'"),
+        (["runs=x", "split=train"], "unknown split 'train'"),
+        (["runs=[{tmp}/a*]"], "no path matches the glob"),
+    ],
+)
 def test_entry_refuses_bad_requests(tmp_path, capsys, overrides, message):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("evaluate", overrides=[o.format(tmp=tmp_path) for o in overrides])
@@ -191,8 +227,10 @@ def test_sweep_columns_are_resolved_settings_tied_weights_included(tmp_path):
     from angionav.evaluation.segmentation_eval import _sweep_params
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        params = [_sweep_params(compose("train", overrides=["experiment=loss_sweep_cpu", f"loss.w2={w}"]))
-                  for w in (0.25, 1.0, 0.5)]
+        params = [
+            _sweep_params(compose("train", overrides=["experiment=loss_sweep_cpu", f"loss.w2={w}"]))
+            for w in (0.25, 1.0, 0.5)
+        ]
     assert [(p["loss.w2"], p["loss.w4"]) for p in params] == [(0.25, 0.25), (1.0, 1.0), (0.5, 0.5)]
     assert {p["scale.image_size"] for p in params} == {128}
     scores = {"dice": 0.7, "precision": 0.7, "recall": 0.7, "cldice": 0.7, "betti0": 1.0, "hd95": 9.0}
@@ -204,17 +242,39 @@ def test_sweep_columns_are_resolved_settings_tied_weights_included(tmp_path):
 
 def test_table2_orders_ablations_labels_them_and_aggregates_seeds(tmp_path):
     def row(ablations: str, seed: int, dice: float) -> dict:
-        return {"run_name": "scarunet" + "".join(f"-no_{a}" for a in filter(None, ablations.split(","))),
-                "model_name": "scarunet", "ablations": ablations, "seed": seed, "dataset": "arcade", "split": "val",
-                "n_images": 200, "dice": dice, "precision": 0.9, "recall": 0.9, "dice_img": dice, "cldice": 0.8,
-                "betti0": 1.0, "hd95": 3.0, "commit": "abc1234"}
+        return {
+            "run_name": "scarunet" + "".join(f"-no_{a}" for a in filter(None, ablations.split(","))),
+            "model_name": "scarunet",
+            "ablations": ablations,
+            "seed": seed,
+            "dataset": "arcade",
+            "split": "val",
+            "n_images": 200,
+            "dice": dice,
+            "precision": 0.9,
+            "recall": 0.9,
+            "dice_img": dice,
+            "cldice": 0.8,
+            "betti0": 1.0,
+            "hd95": 3.0,
+            "commit": "abc1234",
+        }
 
-    rows = [row("", 0, 0.93), row("simam", 0, 0.92), row("", 1, 0.91), row("coordatt", 0, 0.90),
-            row("hybrid_loss", 0, 0.89)]
+    rows = [
+        row("", 0, 0.93),
+        row("simam", 0, 0.92),
+        row("", 1, 0.91),
+        row("coordatt", 0, 0.90),
+        row("hybrid_loss", 0, 0.89),
+    ]
     csv_path, tex_path = write_segmentation_table(rows, "table2", tmp_path)
     table = pd.read_csv(csv_path)
-    assert table["method"].tolist() == ["w/o CoordAttention", "w/o SimAM", "w/o Hybrid Loss (Dice only)",
-                                        "Full SCAR-UNet"]
+    assert table["method"].tolist() == [
+        "w/o CoordAttention",
+        "w/o SimAM",
+        "w/o Hybrid Loss (Dice only)",
+        "Full SCAR-UNet",
+    ]
     full = table.iloc[-1]
     assert full["seeds"] == 2 and full["dice"] == pytest.approx(0.92)
     assert full["dice_std"] == pytest.approx(0.0141421, abs=1e-6)  # sample std of 0.93, 0.91
@@ -235,15 +295,25 @@ def three_cases(tmp_path) -> Path:
 def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path, capsys):
     unet_run = find_runs(sweep)[1]
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={tmp_path / 'results'}",
-                                             f"table3.cases={{phantom: {three_cases}}}",
-                                             "table3.planners=[dijkstra,heuristic]",
-                                             f"table3.segmentation_run={unet_run}"])
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "table=table3",
+                f"out_dir={tmp_path / 'results'}",
+                f"table3.cases={{phantom: {three_cases}}}",
+                "table3.planners=[dijkstra,heuristic]",
+                f"table3.segmentation_run={unet_run}",
+            ],
+        )
     entry.main(cfg)
     table = pd.read_csv(tmp_path / "results" / "table3.csv")
     per_case = pd.read_csv(tmp_path / "results" / "table3_cases.csv")
     assert table[["masks", "planner"]].values.tolist() == [
-        ["ground_truth", "dijkstra"], ["ground_truth", "heuristic"], ["predicted", "dijkstra"], ["predicted", "heuristic"]]
+        ["ground_truth", "dijkstra"],
+        ["ground_truth", "heuristic"],
+        ["predicted", "dijkstra"],
+        ["predicted", "heuristic"],
+    ]
     assert set(table["dataset"]) == {"phantom"} and set(table["cases"]) == {3} and "commit" in table.columns
     for _, row in table.iterrows():  # each row counts its own per-case results
         mine = per_case[(per_case["masks"] == row["masks"]) & (per_case["planner"] == row["planner"])]
@@ -270,48 +340,78 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
 
     monkeypatch.setattr(T, "_load_segmenter", recording)
     cases = {"phantom": three_cases, "other": three_cases, "again": three_cases}
-    rows, _ = T.evaluate_table3(cases, ["dijkstra"], masks=["predicted"],
-                                segmentation_run={"phantom": unet_run, "other": scar_run, "again": unet_run})
+    rows, _ = T.evaluate_table3(
+        cases,
+        ["dijkstra"],
+        masks=["predicted"],
+        segmentation_run={"phantom": unet_run, "other": scar_run, "again": unet_run},
+    )
     assert sorted(map(str, loaded)) == sorted([str(unet_run), str(scar_run)])
     unet, scar = open_run(unet_run), open_run(scar_run)
     assert [(r["dataset"], r["segmentation_run"], r["segmentation_config_hash"]) for r in rows] == [
-        ("phantom", unet.id, unet.config_hash), ("other", scar.id, scar.config_hash),
-        ("again", unet.id, unet.config_hash)]
+        ("phantom", unet.id, unet.config_hash),
+        ("other", scar.id, scar.config_hash),
+        ("again", unet.id, unet.config_hash),
+    ]
     for dataset, run in (("phantom", unet_run), ("other", scar_run)):
         alone, _ = T.evaluate_table3({dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run)
         mine = next(r for r in rows if r["dataset"] == dataset)
-        assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == \
-            (mine["disambiguation_successes"], mine["arrival_successes"])
+        assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == (
+            mine["disambiguation_successes"],
+            mine["arrival_successes"],
+        )
 
 
-@pytest.mark.parametrize("segmentation_run, message", [
-    ("{phantom: RUN, arcade: RUN}", "segmentation_run names datasets without cases: arcade"),
-    ("{other: RUN}", "needs table3.segmentation_run"),
-])
-def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(sweep, three_cases, capsys,
-                                                                         segmentation_run, message):
+@pytest.mark.parametrize(
+    "segmentation_run, message",
+    [
+        ("{phantom: RUN, arcade: RUN}", "segmentation_run names datasets without cases: arcade"),
+        ("{other: RUN}", "needs table3.segmentation_run"),
+    ],
+)
+def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(
+    sweep, three_cases, capsys, segmentation_run, message
+):
     run = find_runs(sweep)[0]
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table3", "table3.planners=[dijkstra]",
-                                             f"table3.cases.phantom={three_cases}", f"+table3.cases.other={three_cases}",
-                                             f"table3.segmentation_run={segmentation_run.replace('RUN', str(run))}"])
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "table=table3",
+                "table3.planners=[dijkstra]",
+                f"table3.cases.phantom={three_cases}",
+                f"+table3.cases.other={three_cases}",
+                f"table3.segmentation_run={segmentation_run.replace('RUN', str(run))}",
+            ],
+        )
     with pytest.raises(SystemExit):
         entry.main(cfg)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["table3.masks=[ground_truth]"], "the gat planners need table3.reasoning_run"),
-    (["table3.planners=[dijkstra]"], "masks=predicted needs table3.segmentation_run"),
-    (["table3.planners=[dijkstra]", "table3.masks=[ground_truth]", "table3.cases={phantom: nowhere.jsonl}"],
-     "case file not found: nowhere.jsonl"),
-    (["table3.planners=[astar]", "table3.masks=[ground_truth]"], "unknown planners ['astar']"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["table3.masks=[ground_truth]"], "the gat planners need table3.reasoning_run"),
+        (["table3.planners=[dijkstra]"], "masks=predicted needs table3.segmentation_run"),
+        (
+            ["table3.planners=[dijkstra]", "table3.masks=[ground_truth]", "table3.cases={phantom: nowhere.jsonl}"],
+            "case file not found: nowhere.jsonl",
+        ),
+        (["table3.planners=[astar]", "table3.masks=[ground_truth]"], "unknown planners ['astar']"),
+    ],
+)
 def test_table3_refuses_incomplete_requests(capsys, overrides, message):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table3", f"table3.cases={{phantom: {REPO}/experiments/cases/"
-                                             "phantom_test.jsonl}", *overrides])
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "table=table3",
+                f"table3.cases={{phantom: {REPO}/experiments/cases/phantom_test.jsonl}}",
+                *overrides,
+            ],
+        )
     with pytest.raises(SystemExit):
         entry.main(cfg)
     err = capsys.readouterr().err.strip().splitlines()
@@ -356,17 +456,30 @@ def test_a_trained_run_with_mixed_predictions_agrees(tmp_path):
     """40 steps: predictions that are neither all vessel nor all background, at best and at last."""
     from angionav.train import run
 
-    overrides = ["model=unet", "scale.image_size=64", "scale.unet_width=8", "model.depth=3", "scale.batch_size=4",
-                 "data.num_samples.train=16", "data.num_samples.val=4", "trainer.max_epochs=10", "optimizer.lr=0.003",
-                 "scheduler=none", "augment@data.augment=none", "trainer.enable_progress_bar=false", "num_threads=1",
-                 f"run_dir={tmp_path}"]
+    overrides = [
+        "model=unet",
+        "scale.image_size=64",
+        "scale.unet_width=8",
+        "model.depth=3",
+        "scale.batch_size=4",
+        "data.num_samples.train=16",
+        "data.num_samples.val=4",
+        "trainer.max_epochs=10",
+        "optimizer.lr=0.003",
+        "scheduler=none",
+        "augment@data.augment=none",
+        "trainer.enable_progress_bar=false",
+        "num_threads=1",
+        f"run_dir={tmp_path}",
+    ]
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         run(compose("train", overrides=overrides))
     val = logged_metrics(tmp_path).dropna(subset=["val/dice"]).reset_index(drop=True)
     (best,) = evaluate_segmentation(tmp_path, fps=False, checkpoint="best")
     (last,) = evaluate_segmentation(tmp_path, fps=False, checkpoint="last")
-    assert any(0.0 < r["precision"] < 1.0 and 0.0 < r["recall"] < 1.0 for r in (best, last)), \
+    assert any(0.0 < r["precision"] < 1.0 and 0.0 < r["recall"] < 1.0 for r in (best, last)), (
         "the tiny run learned nothing non-trivial; give it more steps so that this test means something"
+    )
     for key in ("dice", "precision", "recall"):
         assert best[key] == pytest.approx(best_logged(tmp_path, f"val/{key}"), abs=1e-4), key
         assert last[key] == pytest.approx(float(val[f"val/{key}"].iloc[-1]), abs=1e-4), key

@@ -1,4 +1,5 @@
 """figures.py bundles from tiny real runs, and the figure notebooks executed on them headless (nbclient)."""
+
 from __future__ import annotations
 
 import os
@@ -9,27 +10,47 @@ from pathlib import Path
 import nbformat
 import numpy as np
 import pytest
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 
 from angionav.evaluation import figure_data as F
-from angionav.runs import find_runs
 from angionav.planning.cases import read_cases
-from conftest import REPO
+from angionav.runs import find_runs
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
-TINY_SEG = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",
-            "data.num_samples.val=2", "trainer.enable_progress_bar=false", "num_threads=1", "trainer.max_epochs=1"]
-TINY_GAT = ["task=graph", "data.num_samples.train=2", "data.num_samples.val=1", "data.batch_size=2", "model.hidden=8",
-            "trainer.enable_progress_bar=false", "num_threads=1", "trainer.max_epochs=1", "features=no_patches"]
+TINY_SEG = [
+    "scale.image_size=64",
+    "scale.unet_width=4",
+    "scale.batch_size=2",
+    "data.num_samples.train=4",
+    "data.num_samples.val=2",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+    "trainer.max_epochs=1",
+]
+TINY_GAT = [
+    "task=graph",
+    "data.num_samples.train=2",
+    "data.num_samples.val=1",
+    "data.batch_size=2",
+    "model.hidden=8",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+    "trainer.max_epochs=1",
+    "features=no_patches",
+]
 NOTEBOOKS = sorted((REPO / "notebooks").glob("*.ipynb"))
-FIGURE_NOTEBOOKS = {"segmentation_comparison": ["segmentation_phantom.png", "table1_cpu_dice.png"],
-                    "vessel_graphs": ["graphs_phantom.png", "graph_crossings_phantom.png"],
-                    "planner_comparison": ["planners_phantom.png", "table3_phantom.png"]}
+FIGURE_NOTEBOOKS = {
+    "segmentation_comparison": ["segmentation_phantom.png", "table1_cpu_dice.png"],
+    "vessel_graphs": ["graphs_phantom.png", "graph_crossings_phantom.png"],
+    "planner_comparison": ["planners_phantom.png", "table3_phantom.png"],
+}
 
 
 def train(tmp: Path, *overrides: str) -> None:
-    done = subprocess.run([sys.executable, str(REPO / "train.py"), *overrides], cwd=REPO, env=ENV,
-                          capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *overrides], cwd=REPO, env=ENV, capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr[-3000:]
 
 
@@ -55,13 +76,29 @@ def cases_file(tmp_path_factory) -> Path:
 def bundles(runs, cases_file, tmp_path_factory) -> Path:
     """figures.py with its real config, shrunk: every bundle the notebooks read, in one folder."""
     out = tmp_path_factory.mktemp("figure_data")
-    done = subprocess.run([sys.executable, str(REPO / "figures.py"), f"out_dir={out}",
-                           f"segmentation.runs={runs['seg']}", "segmentation.n_images=2",
-                           "~segmentation.images.arcade", "+segmentation.images.val=split",
-                           "graphs.datasets=[phantom]", "graphs.n_images=2", "graphs.scan_images=3",
-                           "graphs.phantom_size=160", f"routes.cases={{phantom: {cases_file}}}",
-                           f"routes.reasoning_run={runs['gat']}", "routes.n_cases=2",
-                           f"hydra.run.dir={out / 'hydra'}"], cwd=REPO, env=ENV, capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "figures.py"),
+            f"out_dir={out}",
+            f"segmentation.runs={runs['seg']}",
+            "segmentation.n_images=2",
+            "~segmentation.images.arcade",
+            "+segmentation.images.val=split",
+            "graphs.datasets=[phantom]",
+            "graphs.n_images=2",
+            "graphs.scan_images=3",
+            "graphs.phantom_size=160",
+            f"routes.cases={{phantom: {cases_file}}}",
+            f"routes.reasoning_run={runs['gat']}",
+            "routes.n_cases=2",
+            f"hydra.run.dir={out / 'hydra'}",
+        ],
+        cwd=REPO,
+        env=ENV,
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     return out
 
@@ -104,9 +141,14 @@ def test_figure_data_loads_each_checkpoint_once_for_all_image_sources(runs, tmp_
     calls = []
     real = R.load_run
     monkeypatch.setattr(R, "load_run", lambda run, *a, **k: (calls.append(str(run)), real(run, *a, **k))[1])
-    written = F.write_figure_data({"out_dir": tmp_path, "graphs": {"enabled": False}, "routes": {"enabled": False},
-                                   "segmentation": {"runs": str(runs["seg"]), "n_images": 1,
-                                                    "images": {"phantom": "phantom", "val": "split"}}})
+    written = F.write_figure_data(
+        {
+            "out_dir": tmp_path,
+            "graphs": {"enabled": False},
+            "routes": {"enabled": False},
+            "segmentation": {"runs": str(runs["seg"]), "n_images": 1, "images": {"phantom": "phantom", "val": "split"}},
+        }
+    )
     assert sorted(calls) == sorted(map(str, find_runs(runs["seg"])))  # two runs, two image sources: two loads
     assert [p.name for p in written] == ["segmentation_phantom.npz", "segmentation_val.npz"]
     monkeypatch.setattr(R, "load_run", real)
@@ -138,8 +180,9 @@ def test_route_bundle_agrees_with_table3(bundles, cases_file, runs):
     from angionav.evaluation.table3 import Variant, planner_options, run_cases
 
     options = planner_options(str(REPO / "conf" / "planner"), meta["planners"])
-    table_rows, table_cases = run_cases(crossing, Variant("", meta["planners"], True, None, options, rsn),
-                                        base_dir=Path(cases_file).parent)
+    table_rows, table_cases = run_cases(
+        crossing, Variant("", meta["planners"], True, None, options, rsn), base_dir=Path(cases_file).parent
+    )
     for row in table_rows:
         totals = meta["scanned_totals"][row["planner"]]
         assert totals["disambiguation"] == row["disambiguation_successes"]
@@ -168,8 +211,9 @@ def test_figure_notebook_runs_on_the_bundles_and_writes_its_pictures(name, bundl
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     path = REPO / "notebooks" / f"{name}.ipynb"
     nb = nbformat.read(path, as_version=4)
-    nbclient.NotebookClient(nb, timeout=180, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}}).execute()
+    nbclient.NotebookClient(
+        nb, timeout=180, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+    ).execute()
     for png in FIGURE_NOTEBOOKS[name]:
         assert (tmp_path / png).stat().st_size > 1000, png
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
@@ -183,9 +227,16 @@ def test_figure_notebook_runs_on_the_bundles_and_writes_its_pictures(name, bundl
 
 def test_figures_cli_skips_what_is_absent(tmp_path):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("figures", overrides=[f"out_dir={tmp_path}", f"segmentation.runs={tmp_path / 'none*'}",
-                                            "graphs.enabled=false", "~routes.cases.arcade",
-                                            f"routes.cases.phantom={tmp_path / 'x.jsonl'}"])
+        cfg = compose(
+            "figures",
+            overrides=[
+                f"out_dir={tmp_path}",
+                f"segmentation.runs={tmp_path / 'none*'}",
+                "graphs.enabled=false",
+                "~routes.cases.arcade",
+                f"routes.cases.phantom={tmp_path / 'x.jsonl'}",
+            ],
+        )
     from omegaconf import OmegaConf
 
     assert F.write_figure_data(OmegaConf.to_container(cfg, resolve=True)) == []

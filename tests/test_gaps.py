@@ -1,4 +1,5 @@
 """Routes over a broken mask (angionav.graph.gaps): gap edges and point extensions on minimal paths."""
+
 from __future__ import annotations
 
 import json
@@ -8,11 +9,11 @@ import pytest
 import torch
 from torch import nn
 
-from angionav.segmentation.inference import Segmenter
 from angionav.errors import PointError
 from angionav.graph import gaps as G
 from angionav.pipeline import Pipeline, write_outputs
 from angionav.planning import PlanningError
+from angionav.segmentation.inference import Segmenter
 
 
 class FixedProbs(nn.Module):
@@ -31,8 +32,8 @@ def broken_vessel(shape=(64, 128), gap=(50, 62), faint=0.4, tail_to=None):
     """A horizontal vessel (rows 30..33) with a gap of columns ``gap`` where the probability is only ``faint``
     (below the 0.5 threshold, so the mask breaks), optionally a faint tail (p 0.3) from column 100 on."""
     probs = np.full(shape, 0.01)
-    probs[30:34, 5:shape[1] - 5] = 0.95
-    probs[30:34, gap[0]:gap[1]] = faint
+    probs[30:34, 5 : shape[1] - 5] = 0.95
+    probs[30:34, gap[0] : gap[1]] = faint
     if tail_to is not None:
         probs[30:34, 100:] = 0.01
         probs[30:34, 100:tail_to] = 0.3

@@ -1,4 +1,5 @@
 """GAT reasoner: the paper's equations with fixed weights, shapes, symmetry, and the GCN variant."""
+
 from __future__ import annotations
 
 import pytest
@@ -6,7 +7,6 @@ import torch
 from torch_geometric.data import Batch
 
 from angionav.graph.graph_data import VesselData
-
 from angionav.reasoning.gat import BilinearEdgeScorer, GATReasoner, pair_features
 
 
@@ -16,14 +16,22 @@ def tiny_data(seed: int = 0) -> VesselData:
     und = torch.tensor([[0, 1], [0, 2], [0, 3], [0, 4], [4, 5]])
     edge_attr = torch.rand(5, 3, generator=g) + 0.5
     return VesselData(
-        x=torch.randn(6, 7, generator=g), pos=torch.tensor([[10., 10.], [0., 10.], [20., 10.], [10., 0.], [10., 20.],
-                                                          [10., 30.]]),
-        edge_index=torch.cat([und.T, und.flip(1).T], dim=1), edge_attr=torch.cat([edge_attr, edge_attr]),
-        edge_id=torch.arange(5).repeat(2), edge_nodes=und, group_index=torch.tensor([[0], [0]]), num_groups=1,
-        transitions=torch.tensor([[0, a, b] for a in range(4) for b in range(a + 1, 4)]), num_nodes=6,
-        feature_names=[f"f{k}" for k in range(7)], edge_feature_names=["length", "diameter", "turning_angle"],
-        edge_y=torch.tensor([1, 1, 0, 1, -1]), transition_y=torch.tensor([1, 0, 0, 0, 0, 1]),
-        node_y=torch.tensor([2, 0, 0, 0, 3, 0]))
+        x=torch.randn(6, 7, generator=g),
+        pos=torch.tensor([[10.0, 10.0], [0.0, 10.0], [20.0, 10.0], [10.0, 0.0], [10.0, 20.0], [10.0, 30.0]]),
+        edge_index=torch.cat([und.T, und.flip(1).T], dim=1),
+        edge_attr=torch.cat([edge_attr, edge_attr]),
+        edge_id=torch.arange(5).repeat(2),
+        edge_nodes=und,
+        group_index=torch.tensor([[0], [0]]),
+        num_groups=1,
+        transitions=torch.tensor([[0, a, b] for a in range(4) for b in range(a + 1, 4)]),
+        num_nodes=6,
+        feature_names=[f"f{k}" for k in range(7)],
+        edge_feature_names=["length", "diameter", "turning_angle"],
+        edge_y=torch.tensor([1, 1, 0, 1, -1]),
+        transition_y=torch.tensor([1, 0, 0, 0, 0, 1]),
+        node_y=torch.tensor([2, 0, 0, 0, 3, 0]),
+    )
 
 
 def test_bilinear_scorer_is_the_papers_equation_symmetrised():
@@ -68,7 +76,9 @@ def test_edge_score_is_the_bilinear_of_the_two_end_embeddings():
     out = net(data)
     h = out["embedding"]
     for e, (u, v) in enumerate([[0, 1], [0, 2], [0, 3], [0, 4], [4, 5]]):
-        assert out["edge_logit"][e].item() == pytest.approx(net.edge_scorer(h[u:u + 1], h[v:v + 1]).item(), abs=1e-6)
+        assert out["edge_logit"][e].item() == pytest.approx(
+            net.edge_scorer(h[u : u + 1], h[v : v + 1]).item(), abs=1e-6
+        )
 
 
 def test_transition_score_does_not_depend_on_pair_order():
@@ -93,11 +103,14 @@ def test_pair_features_measure_the_turn_and_the_diameter_ratio():
     raw = data.edge_attr[:5]
     centre = data.pos[0:1].repeat(2, 1)
     # Edge 0 goes up to node 1, edge 1 down to node 2 (straight on: cos 1); edge 2 goes left (a right angle).
-    feats = pair_features(data, torch.tensor([1, 1]), torch.tensor([2, 3]), centre, torch.tensor([0, 0]),
-                          torch.tensor([1, 2]), raw)
+    feats = pair_features(
+        data, torch.tensor([1, 1]), torch.tensor([2, 3]), centre, torch.tensor([0, 0]), torch.tensor([1, 2]), raw
+    )
     assert feats[:, 0].tolist() == pytest.approx([1.0, 0.0], abs=1e-6)
     d = raw[:, 1]
-    assert feats[:, 1].tolist() == pytest.approx([abs(float(torch.log(d[0] / d[1]))), abs(float(torch.log(d[0] / d[2])))])
+    assert feats[:, 1].tolist() == pytest.approx(
+        [abs(float(torch.log(d[0] / d[1]))), abs(float(torch.log(d[0] / d[2])))]
+    )
 
 
 def test_unknown_conv_lists_valid_names():

@@ -1,24 +1,33 @@
 """python train.py task=graph: config composition, feature groups, GCN variant, and a fast_dev_run fit."""
+
 from __future__ import annotations
 
 import pytest
 import torch
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 import angionav.config  # noqa: F401
 from angionav.reasoning.datamodule import GraphDataModule
 from angionav.train import run
-from conftest import REPO
 
-TINY = ["data.num_samples.train=2", "data.num_samples.val=1", "data.batch_size=2", "model.hidden=8",
-        "trainer.enable_progress_bar=false", "num_threads=1"]
+TINY = [
+    "data.num_samples.train=2",
+    "data.num_samples.val=1",
+    "data.batch_size=2",
+    "model.hidden=8",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+]
 
 
 def cfg_for(tmp_path, overrides):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return compose("train", overrides=["task=graph", *TINY, f"run_dir={tmp_path}",
-                                           f"data.cache_root={tmp_path / 'cache'}", *overrides])
+        return compose(
+            "train",
+            overrides=["task=graph", *TINY, f"run_dir={tmp_path}", f"data.cache_root={tmp_path / 'cache'}", *overrides],
+        )
 
 
 def test_task_graph_composes_the_gat_on_phantom_graphs(tmp_path):
@@ -50,8 +59,12 @@ def test_gcn_variant_composes_and_runs(tmp_path):
 
 
 def test_phantom_graphs_are_labelled_and_keep_the_chosen_features(tmp_path):
-    dm = GraphDataModule(cache_root=str(tmp_path), num_samples={"train": 1, "val": 1}, seed=7,
-                         features={"use_geometry": True, "use_patches": False})
+    dm = GraphDataModule(
+        cache_root=str(tmp_path),
+        num_samples={"train": 1, "val": 1},
+        seed=7,
+        features={"use_geometry": True, "use_patches": False},
+    )
     assert dm.patch_encoder == "none"
     dm.setup()
     data = dm.datasets["train"][0]
@@ -63,8 +76,9 @@ def test_phantom_graphs_are_labelled_and_keep_the_chosen_features(tmp_path):
 
 
 def test_patch_only_features_without_patches_is_a_clear_error():
-    from angionav.reasoning.data import select_features
     from test_gat import tiny_data
+
+    from angionav.reasoning.data import select_features
 
     with pytest.raises(ValueError, match="none of them patch embeddings"):
         select_features(tiny_data(), use_geometry=False, use_patches=True)
@@ -85,7 +99,7 @@ def test_trained_run_loads_and_scores_a_graph_the_planner_uses(tmp_path):
     assert not rsn.use_patches and rsn.use_geometry
     sample = generate_phantom(100000)
     graph = rsn.build_graph(sample.mask, sample.spacing, sample.image)
-    assert graph.spacing == (1.0, 1.0)          # trained in pixel units, so scored in pixel units
+    assert graph.spacing == (1.0, 1.0)  # trained in pixel units, so scored in pixel units
     scores = score_graph(rsn.net, graph, rsn.featurize(graph, sample.image))
     assert scores.edge_prob.shape == (graph.num_edges,) and ((scores.edge_prob > 0) & (scores.edge_prob < 1)).all()
     assert scores.node_type_prob.shape == (graph.num_nodes, 4)

@@ -1,4 +1,5 @@
 """Graph construction on hand-drawn masks with known answers, and features against the paper's equations."""
+
 from __future__ import annotations
 
 import math
@@ -32,8 +33,13 @@ def oblique_cross(angle_deg: float, size: int = 128, half: int = 55) -> np.ndarr
     """Two 5 px tubes crossing at the centre at ``angle_deg``."""
     t = math.radians(angle_deg / 2)
     dx, dy, c = half * math.cos(t), half * math.sin(t), size // 2
-    return draw(size, [((int(c - dx), int(c - dy)), (int(c + dx), int(c + dy))),
-                       ((int(c - dx), int(c + dy)), (int(c + dx), int(c - dy)))])
+    return draw(
+        size,
+        [
+            ((int(c - dx), int(c - dy)), (int(c + dx), int(c + dy))),
+            ((int(c - dx), int(c + dy)), (int(c + dx), int(c - dy))),
+        ],
+    )
 
 
 def reference_turning_angle(path: np.ndarray) -> float:
@@ -56,7 +62,7 @@ def test_y_shape_has_three_endpoints_one_junction_and_segment_lengths() -> None:
     assert np.abs(g.node_rc[junction] - [48, 48]).max() <= 3
     lengths = sorted(g.edge_features["length"])
     # The skeleton's junction sits ~2 px below the drawn one and the stem reaches ~1 px past its cap.
-    np.testing.assert_allclose(lengths, [28 * 2 ** 0.5, 28 * 2 ** 0.5, 40.0], atol=4.0)
+    np.testing.assert_allclose(lengths, [28 * 2**0.5, 28 * 2**0.5, 40.0], atol=4.0)
     for e, path in enumerate(g.edge_paths):  # paths run from node u to node v
         u, v = g.edges[e]
         assert tuple(path[0]) == tuple(g.node_rc[u]) and tuple(path[-1]) == tuple(g.node_rc[v])
@@ -243,7 +249,6 @@ def test_bad_inputs_say_what_is_wrong() -> None:
 def test_bounding_box_skeleton_equals_full_image_skeleton() -> None:
     from skimage.morphology import skeletonize
 
-
     rng = np.random.default_rng(0)
     for _ in range(10):  # masks touching the image border included
         m = ndi.binary_opening(rng.random((48, 64)) > 0.4)
@@ -263,5 +268,6 @@ def test_pruning_in_place_equals_tracing_the_pruned_skeleton() -> None:
         again = trace_graph(pixel_graph(skel))
         assert sorted(raw.node_kind.tolist()) == sorted(again.node_kind.tolist())
         assert len(raw.edges) == len(again.edges)
-        np.testing.assert_allclose(np.sort(path_lengths_px(raw.edge_paths)),
-                                   np.sort(path_lengths_px(again.edge_paths)), atol=3.0)
+        np.testing.assert_allclose(
+            np.sort(path_lengths_px(raw.edge_paths)), np.sort(path_lengths_px(again.edge_paths)), atol=3.0
+        )

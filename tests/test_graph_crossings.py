@@ -1,4 +1,5 @@
 """Crossing-aware clusters: arm pairing on synthetic crossings at 15-90 degrees and on a side-by-side band."""
+
 import cv2
 import numpy as np
 import pytest
@@ -22,7 +23,9 @@ def _arm_tube(graph, cc, g, edge, polylines):
     far = path[-1] if np.array_equal(path[0], node_rc) else path[0]
     dists = []
     for pts in polylines:
-        dense = np.concatenate([np.linspace(a, b, 200) for a, b in zip(np.asarray(pts[:-1], float), np.asarray(pts[1:], float))])
+        dense = np.concatenate(
+            [np.linspace(a, b, 200) for a, b in zip(np.asarray(pts[:-1], float), np.asarray(pts[1:], float))]
+        )
         dists.append(np.linalg.norm(dense - far, axis=1).min())
     return int(np.argmin(dists))
 

@@ -1,4 +1,5 @@
 """graph_to_data layout and batching; the cached VesselGraphDataset (hash-named folders, corrupt-cache rebuild)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -55,17 +56,19 @@ def test_batched_indices_point_into_the_batch() -> None:
     a, b = graph_to_data(cross_graph()), graph_to_data(build_vessel_graph(np.pad(np.ones((5, 40), bool), 20)))
     batch = next(iter(DataLoader([b, a], batch_size=2)))
     nb, eb, gb = b.num_nodes, b.edge_nodes.shape[0], b.num_groups
-    second = batch.transitions[len(b.transitions):]
+    second = batch.transitions[len(b.transitions) :]
     np.testing.assert_array_equal(second.numpy(), a.transitions.numpy() + [gb, eb, eb])
     np.testing.assert_array_equal(batch.edge_nodes[eb:].numpy(), a.edge_nodes.numpy() + nb)
-    np.testing.assert_array_equal(batch.edge_id[len(b.edge_id):].numpy(), a.edge_id.numpy() + eb)
-    np.testing.assert_array_equal(batch.group_index[:, b.group_index.shape[1]:].numpy(),
-                                  a.group_index.numpy() + [[nb], [gb]])
+    np.testing.assert_array_equal(batch.edge_id[len(b.edge_id) :].numpy(), a.edge_id.numpy() + eb)
+    np.testing.assert_array_equal(
+        batch.group_index[:, b.group_index.shape[1] :].numpy(), a.group_index.numpy() + [[nb], [gb]]
+    )
 
 
 def test_phantom_cache_is_named_by_config_reused_and_split_by_seed(tmp_path: Path, monkeypatch) -> None:
-    ds = VesselGraphDataset(tmp_path, "phantom", "train", num_samples=2, patch_encoder="none",
-                            workers=1, phantom_cfg=TINY)
+    ds = VesselGraphDataset(
+        tmp_path, "phantom", "train", num_samples=2, patch_encoder="none", workers=1, phantom_cfg=TINY
+    )
     assert len(ds) == 2 and ds.cache_dir.parent == tmp_path and ds.cache_dir.name.startswith("phantom_train_")
     first = ds[0]
     assert first.name == "phantom_0" and ds[1].name == "phantom_1"
@@ -73,16 +76,26 @@ def test_phantom_cache_is_named_by_config_reused_and_split_by_seed(tmp_path: Pat
     assert first.transition_y.shape == (first.transitions.shape[0],)
     # The same arguments load the cache without rebuilding.
     monkeypatch.setattr(VesselGraphDataset, "process", lambda self: pytest.fail("cache was rebuilt"))
-    again = VesselGraphDataset(tmp_path, "phantom", "train", num_samples=2, patch_encoder="none",
-                               workers=1, phantom_cfg=TINY)
+    again = VesselGraphDataset(
+        tmp_path, "phantom", "train", num_samples=2, patch_encoder="none", workers=1, phantom_cfg=TINY
+    )
     assert torch.equal(again[0].x, first.x)
     monkeypatch.undo()
     # A changed setting is a different folder.
-    other = VesselGraphDataset(tmp_path, "phantom", "train", num_samples=2, patch_encoder="none", workers=1,
-                               phantom_cfg=TINY, graph_cfg={"min_spur_length": 4.0})
+    other = VesselGraphDataset(
+        tmp_path,
+        "phantom",
+        "train",
+        num_samples=2,
+        patch_encoder="none",
+        workers=1,
+        phantom_cfg=TINY,
+        graph_cfg={"min_spur_length": 4.0},
+    )
     assert other.cache_dir != ds.cache_dir
-    test = VesselGraphDataset(tmp_path, "phantom", "test", num_samples=1, patch_encoder="none",
-                              workers=1, phantom_cfg=TINY)
+    test = VesselGraphDataset(
+        tmp_path, "phantom", "test", num_samples=1, patch_encoder="none", workers=1, phantom_cfg=TINY
+    )
     assert test[0].name == "phantom_100000"
 
 
@@ -123,8 +136,7 @@ def test_bad_arguments_say_what_is_wrong(tmp_path: Path) -> None:
 def test_arcade_dataset_labels_segments(tmp_path: Path) -> None:
     if not (ARCADE / "syntax" / "val").is_dir():
         pytest.skip(f"ARCADE data not found at {ARCADE} (../shared/data/arcade from the repo root)")
-    ds = VesselGraphDataset(tmp_path, "arcade", "val", num_samples=2, patch_encoder="none", workers=1,
-                            data_root=ARCADE)
+    ds = VesselGraphDataset(tmp_path, "arcade", "val", num_samples=2, patch_encoder="none", workers=1, data_root=ARCADE)
     assert len(ds) == 2 and ds[0].name.startswith("arcade_val_")
     d = ds[0]
     assert (d.edge_vessel >= 0).float().mean() > 0.9  # skeleton edges lie inside the segment polygons
@@ -145,8 +157,16 @@ def test_cache_key_follows_the_arcade_root_and_the_bytes_of_patch_weights(tmp_pa
     torch.save({"w": torch.zeros(3)}, weights)
 
     def make(root: Path = tmp_path / "arcade_a", patch_weights: Path = weights) -> VesselGraphDataset:
-        return VesselGraphDataset(tmp_path / "cache", "arcade", "val", num_samples=1, patch_encoder="resnet18",
-                                  data_root=root, workers=1, patch_weights=patch_weights)
+        return VesselGraphDataset(
+            tmp_path / "cache",
+            "arcade",
+            "val",
+            num_samples=1,
+            patch_encoder="resnet18",
+            data_root=root,
+            workers=1,
+            patch_weights=patch_weights,
+        )
 
     first = make()
     assert make().cache_dir == first.cache_dir and len(built) == 1  # same inputs: reused

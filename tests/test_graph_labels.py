@@ -1,4 +1,5 @@
 """Labels from known truth: a hand-made phantom sample (crossing + bifurcation) and a hand-made SYNTAX map."""
+
 from __future__ import annotations
 
 import cv2
@@ -24,9 +25,17 @@ def _vessel(vid: int, parent: int | None, a: tuple[int, int], b: tuple[int, int]
     n = int(np.hypot(b[0] - a[0], b[1] - a[1])) + 1
     rc = np.linspace(a, b, n)
     zeros = np.zeros(n)
-    return Vessel(id=vid, name=f"v{vid}", parent=parent, branch_index=branch_index,
-                  points_3d=np.c_[rc, zeros], radius_mm=zeros + 0.5, points_rc=rc,
-                  radius_px=zeros + 2.5, depth_mm=zeros + 700.0 + 10 * vid)
+    return Vessel(
+        id=vid,
+        name=f"v{vid}",
+        parent=parent,
+        branch_index=branch_index,
+        points_3d=np.c_[rc, zeros],
+        radius_mm=zeros + 0.5,
+        points_rc=rc,
+        radius_px=zeros + 2.5,
+        depth_mm=zeros + 700.0 + 10 * vid,
+    )
 
 
 def _draw(vessels: list[Vessel]) -> tuple[np.ndarray, np.ndarray]:
@@ -49,10 +58,15 @@ def sample() -> PhantomSample:
     v2 = _vessel(2, 0, (48, 65), (88, 90), branch_index=60)
     mask, vid = _draw([v0, v1, v2])
     return PhantomSample(
-        image=np.where(mask, 0.4, 0.9).astype(np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1, v2],
+        image=np.where(mask, 0.4, 0.9).astype(np.float32),
+        mask=mask,
+        vessel_id=vid,
+        vessels=[v0, v1, v2],
         bifurcations=[Bifurcation(rc=v0.points_rc[60], parent=0, child=2)],
         crossings=[Crossing(rc=np.array([48.0, 25.0]), a=0, b=1, depth_separation_mm=10.0)],
-        routes=[], spacing=(1.0, 1.0), geometry={},
+        routes=[],
+        spacing=(1.0, 1.0),
+        geometry={},
     )
 
 
@@ -96,10 +110,17 @@ def _oblique_crossing_sample() -> PhantomSample:
     v0 = _vessel(0, None, (30, 5), (66, 90))
     v1 = _vessel(1, None, (66, 5), (30, 90))
     mask, vid = _draw([v0, v1])
-    return PhantomSample(image=np.ones((SIZE, SIZE), np.float32), mask=mask, vessel_id=vid, vessels=[v0, v1],
-                         bifurcations=[], crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1,
-                                                              depth_separation_mm=5.0)],
-                         routes=[], spacing=(1.0, 1.0), geometry={})
+    return PhantomSample(
+        image=np.ones((SIZE, SIZE), np.float32),
+        mask=mask,
+        vessel_id=vid,
+        vessels=[v0, v1],
+        bifurcations=[],
+        crossings=[Crossing(rc=np.array([48.0, 47.5]), a=0, b=1, depth_separation_mm=5.0)],
+        routes=[],
+        spacing=(1.0, 1.0),
+        geometry={},
+    )
 
 
 def test_oblique_crossing_bridge_belongs_to_both_vessels() -> None:

@@ -1,4 +1,5 @@
 """Node patch crops, normalisation and the two patch encoders (ResNet-18, a segmentation encoder)."""
+
 from __future__ import annotations
 
 import warnings

@@ -4,6 +4,7 @@ Unpruned, our graph and skan's must agree on endpoints, junctions (skan's adjace
 into one blob, as we do), node degrees, edge counts and every branch length. Pruned, the differences must be
 exactly those the spur rule predicts from skan's branch table.
 """
+
 from __future__ import annotations
 
 from collections import Counter
@@ -58,8 +59,12 @@ def skan_graph(skel: np.ndarray) -> dict:
     same_blob = (blob[src] > 0) & (blob[src] == blob[dst])  # skan links adjacent junction pixels
     ends = Counter(blob[src[~same_blob]]) + Counter(blob[dst[~same_blob]])
     return {
-        "df": df[~same_blob], "deg1": int((deg == 1).sum()), "n_blob": n_blob, "blob": blob,
-        "blob_degree": sorted(ends[b] for b in range(1, n_blob + 1)), "any_merged": bool(same_blob.any()),
+        "df": df[~same_blob],
+        "deg1": int((deg == 1).sum()),
+        "n_blob": n_blob,
+        "blob": blob,
+        "blob_degree": sorted(ends[b] for b in range(1, n_blob + 1)),
+        "any_merged": bool(same_blob.any()),
     }
 
 
@@ -75,8 +80,9 @@ def test_unpruned_graph_matches_skan_exactly(masks) -> None:
         junctions = np.flatnonzero(g.node_kind == JUNCTION)
         assert sorted(g.degree()[junctions].tolist()) == ref["blob_degree"], name
         if not ref["any_merged"]:  # without blobs our paths are skan's pixel for pixel
-            np.testing.assert_allclose(np.sort(g.edge_features["length"]),
-                                       np.sort(ref["df"]["branch_distance"].to_numpy()), atol=1e-9)
+            np.testing.assert_allclose(
+                np.sort(g.edge_features["length"]), np.sort(ref["df"]["branch_distance"].to_numpy()), atol=1e-9
+            )
 
 
 @pytest.mark.parametrize("masks", MASKS)

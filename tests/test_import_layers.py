@@ -5,6 +5,7 @@ with ``ast``. Layers, lowest first (docs/design.md): leaves (the package's __ini
 -> data, visualize -> graph, segmentation -> planning, reasoning -> pipeline -> evaluation -> train -> demo. An import may go to its own layer
 or a lower one; modules of one layer never import each other in a loop.
 """
+
 from __future__ import annotations
 
 import ast
@@ -45,7 +46,9 @@ def imports_of(path: Path, known: set[str]) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
-                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                base = ".".join(
+                    package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else [])
+                )
             if not base.startswith("angionav"):
                 continue
             for alias in node.names:
@@ -71,8 +74,12 @@ def graph() -> dict[str, set[str]]:
 
 
 def test_every_arrow_points_down_or_sideways():
-    upward = [f"{a} (layer {layer(a)}) -> {b} (layer {layer(b)})"
-              for a, targets in graph().items() for b in targets if layer(b) > layer(a)]
+    upward = [
+        f"{a} (layer {layer(a)}) -> {b} (layer {layer(b)})"
+        for a, targets in graph().items()
+        for b in targets
+        if layer(b) > layer(a)
+    ]
     assert not upward, "imports that run back up:\n" + "\n".join(sorted(upward))
 
 

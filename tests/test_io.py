@@ -1,4 +1,5 @@
 """Image loading: formats, bit depths, DICOM headers and frames, channel rules, resize maps."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -57,7 +58,7 @@ def test_8bit_is_divided_by_255(tmp_path: Path, suffix: str) -> None:
 
 @pytest.mark.parametrize("suffix", [".png", ".tif"])
 def test_16bit_is_stretched_to_its_range(tmp_path: Path, suffix: str) -> None:
-    raw = (_ramp().astype(np.uint16) * 16 + 100)  # 12-bit data in a 16-bit container
+    raw = _ramp().astype(np.uint16) * 16 + 100  # 12-bit data in a 16-bit container
     Image.fromarray(raw).save(tmp_path / f"a{suffix}")
     out = load_image(tmp_path / f"a{suffix}")
     expected = (raw - raw.min()) / (raw.max() - raw.min())
@@ -104,11 +105,21 @@ def test_dicom_single_frame_spacing_and_monochrome1(tmp_path: Path) -> None:
 
 def test_dicom_imager_spacing_is_scaled_to_isocentre(tmp_path: Path) -> None:
     raw = _ramp().astype(np.uint16)
-    a = load_image(_write_dicom(tmp_path / "a.dcm", raw, ImagerPixelSpacing=[0.4, 0.4],
-                                EstimatedRadiographicMagnificationFactor=1.6))
+    a = load_image(
+        _write_dicom(
+            tmp_path / "a.dcm", raw, ImagerPixelSpacing=[0.4, 0.4], EstimatedRadiographicMagnificationFactor=1.6
+        )
+    )
     assert a.spacing == pytest.approx((0.25, 0.25))
-    b = load_image(_write_dicom(tmp_path / "b.dcm", raw, ImagerPixelSpacing=[0.4, 0.4],
-                                DistanceSourceToDetector=1200, DistanceSourceToPatient=800))
+    b = load_image(
+        _write_dicom(
+            tmp_path / "b.dcm",
+            raw,
+            ImagerPixelSpacing=[0.4, 0.4],
+            DistanceSourceToDetector=1200,
+            DistanceSourceToPatient=800,
+        )
+    )
     assert b.spacing == pytest.approx((0.4 * 800 / 1200, 0.4 * 800 / 1200))
 
 

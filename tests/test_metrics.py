@@ -1,4 +1,5 @@
 """Segmentation metrics against hand-made masks whose answers are worked out in the comments."""
+
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
 """Native-resolution segmentation: random training crops, whole-image validation, tiled inference, segment.py."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,8 +11,8 @@ import torch
 from omegaconf import OmegaConf
 from torch import nn
 
-from angionav.segmentation.inference import Segmenter
 from angionav.data.datamodule import SegmentationDataModule
+from angionav.segmentation.inference import Segmenter
 
 ARCADE = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "arcade"
 needs_arcade = pytest.mark.skipif(not (ARCADE / "syntax" / "val").is_dir(), reason="ARCADE data not present")
@@ -25,22 +26,30 @@ def _where(big: np.ndarray, crop: np.ndarray) -> tuple[float, tuple[int, int]]:
 
 
 def test_phantom_training_crops_are_windows_of_the_whole_image():
-    dm = SegmentationDataModule(source="phantom", image_size=64, crop_size=32, augment={}, seed=0,
-                                num_samples={"train": 2, "val": 1, "test": 1})
+    dm = SegmentationDataModule(
+        source="phantom", image_size=64, crop_size=32, augment={}, seed=0, num_samples={"train": 2, "val": 1, "test": 1}
+    )
     whole = SegmentationDataModule(source="phantom", image_size=64, augment={}, num_samples={"train": 2})
     item, full = dm.dataset("train")[0], whole.dataset("train")[0]
     assert item["image"].shape == (1, 32, 32) and dm.dataset("val")[0]["image"].shape == (1, 64, 64)
     err, (r, c) = _where(full["image"][0].numpy(), item["image"][0].numpy())
     assert err < 1e-6
-    assert torch.equal(item["mask"][0], full["mask"][0, r:r + 32, c:c + 32])
+    assert torch.equal(item["mask"][0], full["mask"][0, r : r + 32, c : c + 32])
 
 
 @needs_arcade
 def test_arcade_native_items_keep_the_label_raster():
     from angionav.data.arcade import load_arcade_sample
 
-    dm = SegmentationDataModule(source="arcade", root=str(ARCADE), image_size=None, crop_size=128, augment={},
-                                seed=0, max_images={"train": 2, "val": 2})
+    dm = SegmentationDataModule(
+        source="arcade",
+        root=str(ARCADE),
+        image_size=None,
+        crop_size=128,
+        augment={},
+        seed=0,
+        max_images={"train": 2, "val": 2},
+    )
     val = dm.dataset("val")[0]
     sample = load_arcade_sample(ARCADE, "val", dm.dataset("val").names[0])
     assert val["image"].shape == (1, 512, 512)
@@ -50,7 +59,7 @@ def test_arcade_native_items_keep_the_label_raster():
     native = load_arcade_sample(ARCADE, "train", dm.dataset("train").names[1])
     err, (r, c) = _where(native.image, crop["image"][0].numpy())
     assert err < 1e-6
-    assert np.array_equal(crop["mask"][0].numpy().astype(bool), native.mask[r:r + 128, c:c + 128])
+    assert np.array_equal(crop["mask"][0].numpy().astype(bool), native.mask[r : r + 128, c : c + 128])
 
 
 def test_native_scale_config_composes_without_a_resize():
@@ -88,8 +97,13 @@ def _model_folder(tmp_path: Path) -> Path:
     """A shipped-model folder (model.pt fp16 state dict + config.yaml) of a tiny SCAR-UNet."""
     from hydra.utils import instantiate
 
-    cfg = OmegaConf.create({"model": {"_target_": "angionav.segmentation.scarunet.SCARUNet", "base_width": 4,
-                                      "depth": 2}, "module": {"threshold": 0.5}, "data": {"image_size": None}})
+    cfg = OmegaConf.create(
+        {
+            "model": {"_target_": "angionav.segmentation.scarunet.SCARUNet", "base_width": 4, "depth": 2},
+            "module": {"threshold": 0.5},
+            "data": {"image_size": None},
+        }
+    )
     net = instantiate(cfg.model)
     folder = tmp_path / "model"
     folder.mkdir()
@@ -112,8 +126,9 @@ def test_segment_writes_masks_at_the_image_size_and_reports_bad_files(tmp_path, 
     status = segment.run(cfg)
     err = capsys.readouterr().err
     assert status == 2
-    assert [line for line in err.splitlines() if line.startswith("error:")] == \
-        [line for line in err.splitlines() if "broken.png" in line and line.startswith("error:")]
+    assert [line for line in err.splitlines() if line.startswith("error:")] == [
+        line for line in err.splitlines() if "broken.png" in line and line.startswith("error:")
+    ]
     mask = cv2.imread(str(tmp_path / "out" / "a_mask.png"), cv2.IMREAD_UNCHANGED)
     prob = cv2.imread(str(tmp_path / "out" / "a_prob.png"), cv2.IMREAD_UNCHANGED)
     assert mask.shape == (70, 90) and set(np.unique(mask)) <= {0, 255} and prob.dtype == np.uint16

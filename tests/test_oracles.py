@@ -191,7 +191,12 @@ def test_hausdorff_max_equals_torchmetrics(seed):
     # Square on purpose: torchmetrics 1.9's own distance transform mis-indexes non-square images (wrong
     # values, or an IndexError when H > W); the scipy oracle above covers non-square images and spacing.
     pred, gt = _masks(seed, (48, 48))
-    ref = tm.hausdorff_distance(torch.from_numpy(pred)[None, None].long(), torch.from_numpy(gt)[None, None].long(),
-                                num_classes=1, include_background=True, input_format="one-hot")
+    ref = tm.hausdorff_distance(
+        torch.from_numpy(pred)[None, None].long(),
+        torch.from_numpy(gt)[None, None].long(),
+        num_classes=1,
+        include_background=True,
+        input_format="one-hot",
+    )
     assert hausdorff(pred, gt, percentile=None) == pytest.approx(float(ref.item()), rel=1e-5)
     assert hd95(pred, gt) <= float(ref.item()) + 1e-9

@@ -1,11 +1,11 @@
 """Disambiguation success and target arrival on hand-built paths with hand-computed answers."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from angionav.planning.metrics import (CaseCrossing, disambiguation_success, path_labels, route_coverage,
-                                       target_arrival)
+from angionav.planning.metrics import CaseCrossing, disambiguation_success, path_labels, route_coverage, target_arrival
 
 
 def row_path(row, c0, c1):
@@ -18,8 +18,8 @@ def col_path(col, r0, r1):
 
 
 def test_coverage_is_the_length_fraction_within_tolerance():
-    path = row_path(10, 0, 20)                       # 20 px long
-    true = np.array([[10.0, 0.0], [10.0, 10.0]])     # cols 0..12 lie within 2 px
+    path = row_path(10, 0, 20)  # 20 px long
+    true = np.array([[10.0, 0.0], [10.0, 10.0]])  # cols 0..12 lie within 2 px
     # weights: col 0 -> 0.5, cols 1..12 -> 1 each: 12.5 of 20 px.
     assert route_coverage(path, true, tol_px=2.0) == pytest.approx(12.5 / 20)
     assert route_coverage(path, true, tol_px=10.0) == pytest.approx(1.0)
@@ -27,11 +27,12 @@ def test_coverage_is_the_length_fraction_within_tolerance():
 
 def test_target_arrival_needs_both_reaching_and_90_percent_on_route():
     true = np.array([[10.0, 0.0], [10.0, 40.0]])
-    on = row_path(11, 0, 40)                         # 1 px off the true route everywhere
+    on = row_path(11, 0, 40)  # 1 px off the true route everywhere
     assert target_arrival(on, true, (10, 40))
-    assert not target_arrival(on[:30], true, (10, 40))     # stops 11 px short
-    detour = np.concatenate([row_path(10, 0, 15), col_path(15, 11, 20), row_path(20, 16, 30),
-                             col_path(30, 19, 10), row_path(10, 31, 40)])
+    assert not target_arrival(on[:30], true, (10, 40))  # stops 11 px short
+    detour = np.concatenate(
+        [row_path(10, 0, 15), col_path(15, 11, 20), row_path(20, 16, 30), col_path(30, 19, 10), row_path(10, 31, 40)]
+    )
     # Off the true route: rows 13..20 at col 15 and 30 plus row 20 -> well over 10 % of the length.
     assert not target_arrival(detour, true, (10, 40))
     near = np.concatenate([row_path(10, 0, 37), [[11, 38], [12, 39], [12, 40]]])
@@ -84,7 +85,7 @@ def test_parent_child_change_at_a_crossing_of_those_two_vessels_is_a_switch():
 def test_unlabelled_pixels_take_the_nearest_label_within_reach():
     lab, _ = crossing_world()
     labels = path_labels(np.array([[28, 5], [26, 5], [40, 20]]), lab)
-    assert labels.tolist() == [1, -1, -1]   # 2 px from row 30 -> 1; 4 px -> none; far -> none
+    assert labels.tolist() == [1, -1, -1]  # 2 px from row 30 -> 1; 4 px -> none; far -> none
 
 
 def crossing_case_file(tmp_path):
@@ -105,9 +106,18 @@ def crossing_case_file(tmp_path):
     np.save(tmp_path / "mask.npy", g.mask)
     np.save(tmp_path / "labels.npy", labels)
     true = np.concatenate([g.edge_paths[E_LM], g.edge_paths[E_LAD_P][1:], g.edge_paths[E_LAD_D][1:]]).astype(float)
-    case = Case(id="x", image="image.npy", mask="mask.npy", labels="labels.npy", source_rc=(2.0, 32.0),
-                target_rc=(58.0, 42.0), true_route_rc=true, route_labels=[0, 1], related=[(0, 1), (0, 2)],
-                crossings=[CaseCrossing(rc=(50.0, 32.0), radius_px=8.0, vessels=(1, 2), on_route=True)])
+    case = Case(
+        id="x",
+        image="image.npy",
+        mask="mask.npy",
+        labels="labels.npy",
+        source_rc=(2.0, 32.0),
+        target_rc=(58.0, 42.0),
+        true_route_rc=true,
+        route_labels=[0, 1],
+        related=[(0, 1), (0, 2)],
+        crossings=[CaseCrossing(rc=(50.0, 32.0), radius_px=8.0, vessels=(1, 2), on_route=True)],
+    )
     path = write_cases(tmp_path / "cases.jsonl", [case])
     return path, case
 
@@ -139,10 +149,13 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
     assert rows["heuristic"]["disambiguation"].startswith("1 / 1 (100.0%)") and rows["dijkstra"]["cases"] == 1
     assert rows["dijkstra"]["paper_disambiguation"] == "12 / 20"
     # The whole-pipeline path: masks from a segmenter (a threshold of the image) give the same answer.
-    pred_rows, pred = run_cases(read_cases(path), both, threshold_segmenter(), "predicted", tmp_path,
-                                graph_cfg={"min_spur_length": 3.0})
-    assert [(r["planner"], r["disambiguation"], r["arrival"]) for r in pred] == \
-        [("dijkstra", False, False), ("heuristic", True, True)]
+    pred_rows, pred = run_cases(
+        read_cases(path), both, threshold_segmenter(), "predicted", tmp_path, graph_cfg={"min_spur_length": 3.0}
+    )
+    assert [(r["planner"], r["disambiguation"], r["arrival"]) for r in pred] == [
+        ("dijkstra", False, False),
+        ("heuristic", True, True),
+    ]
     assert {r["masks"] for r in pred_rows} == {"predicted"}
     with pytest.raises(PlanningRequestError, match="needs a segmentation run"):
         run_cases(read_cases(path), both, None, "predicted", tmp_path)
@@ -159,8 +172,14 @@ def test_a_new_scorer_is_one_more_entry(tmp_path):
 
     path, _ = crossing_case_file(tmp_path)
     long = {**SCORERS, "long": lambda case, inputs, route_rc: len(route_rc) > 40}
-    rows, per_case = run_cases(read_cases(path), Variant("", ["dijkstra", "heuristic"]), base_dir=tmp_path,
-                               scorers=long, graph_cfg={"min_spur_length": 3.0}, keep_paths=True)
+    rows, per_case = run_cases(
+        read_cases(path),
+        Variant("", ["dijkstra", "heuristic"]),
+        base_dir=tmp_path,
+        scorers=long,
+        graph_cfg={"min_spur_length": 3.0},
+        keep_paths=True,
+    )
     for row in rows:
         mine = [r for r in per_case if r["planner"] == row["planner"]]
         assert row["long_successes"] == sum(len(r["path"]) > 40 for r in mine)
@@ -170,27 +189,41 @@ def test_a_new_scorer_is_one_more_entry(tmp_path):
 def test_table3_from_evaluate_writes_csv_latex_provenance_and_per_case_results(tmp_path):
     import csv
 
+    from conftest import REPO
     from hydra import compose, initialize_config_dir
 
     from angionav.evaluation import entry
     from angionav.evaluation.table3 import Variant, run_cases
     from angionav.planning.cases import read_cases
-    from conftest import REPO
 
     path, _ = crossing_case_file(tmp_path)
     out = tmp_path / "results"
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table3", f"out_dir={out}", "name=t3",
-                                             f"table3.cases.phantom={path}", "table3.planners=[dijkstra,heuristic]",
-                                             "table3.masks=[ground_truth]", "table3.planner_conf=null",
-                                             "+table3.graph.min_spur_length=3.0"])
+        cfg = compose(
+            "evaluate",
+            overrides=[
+                "table=table3",
+                f"out_dir={out}",
+                "name=t3",
+                f"table3.cases.phantom={path}",
+                "table3.planners=[dijkstra,heuristic]",
+                "table3.masks=[ground_truth]",
+                "table3.planner_conf=null",
+                "+table3.graph.min_spur_length=3.0",
+            ],
+        )
     entry.run(cfg)
     rows = list(csv.DictReader(open(out / "t3.csv")))
-    direct, _ = run_cases(read_cases(path), Variant("", ["dijkstra", "heuristic"]), base_dir=tmp_path,
-                          dataset="phantom", graph_cfg={"min_spur_length": 3.0})
-    assert [(r["planner"], r["dataset"], int(r["disambiguation_successes"]), int(r["arrival_successes"]))
-            for r in rows] == [(r["planner"], "phantom", r["disambiguation_successes"], r["arrival_successes"])
-                               for r in direct]
+    direct, _ = run_cases(
+        read_cases(path),
+        Variant("", ["dijkstra", "heuristic"]),
+        base_dir=tmp_path,
+        dataset="phantom",
+        graph_cfg={"min_spur_length": 3.0},
+    )
+    assert [
+        (r["planner"], r["dataset"], int(r["disambiguation_successes"]), int(r["arrival_successes"])) for r in rows
+    ] == [(r["planner"], "phantom", r["disambiguation_successes"], r["arrival_successes"]) for r in direct]
     assert {"commit", "segmentation_run", "reasoning_run", "segmentation_config_hash"} <= set(rows[0])
     tex = (out / "t3.tex").read_text()
     assert r"\begin{tabular}" in tex and f"commit {rows[0]['commit']}" in tex

@@ -1,16 +1,16 @@
 """The phantom's geometry and ground truth: checked against the 3D tree, not just run."""
+
 from collections import defaultdict
 
+import networkx as nx
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-import networkx as nx
-
 from angionav.data.phantom import CArm, PhantomConfig, centreline_graph, generate_phantom
 from angionav.data.phantom.realism import vessel_contrast
-from angionav.data.phantom.types import Crossing, Vessel
 from angionav.data.phantom.truth import true_routes
+from angionav.data.phantom.types import Crossing, Vessel
 
 SEEDS = range(8)
 
@@ -75,7 +75,9 @@ def test_lengths_and_branching_angles_are_anatomical(samples):
     for s in samples:
         for v in s.vessels:
             length = np.linalg.norm(np.diff(v.points_3d, axis=0), axis=1).sum()
-            lo, hi = {"LM": (4, 17), "LAD": (80, 170), "LCX": (45, 130), "RCA": (90, 180)}.get(v.name[:3].rstrip("0123456789"), (12, 95))
+            lo, hi = {"LM": (4, 17), "LAD": (80, 170), "LCX": (45, 130), "RCA": (90, 180)}.get(
+                v.name[:3].rstrip("0123456789"), (12, 95)
+            )
             assert lo <= length <= hi, (v.name, length)
             if v.parent is None:
                 continue
@@ -105,8 +107,14 @@ def test_mask_covers_centrelines_and_nothing_far_from_them(samples):
 
 
 def test_projection_matches_cone_beam_geometry():
-    carm = CArm(primary_deg=0.0, secondary_deg=0.0, source_detector_mm=1000.0, source_isocentre_mm=750.0,
-                detector_pixel_mm=0.5, size=101)
+    carm = CArm(
+        primary_deg=0.0,
+        secondary_deg=0.0,
+        source_detector_mm=1000.0,
+        source_isocentre_mm=750.0,
+        detector_pixel_mm=0.5,
+        size=101,
+    )
     rc, depth, px_per_mm = carm.project(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, -50.0, 20.0]]))
     np.testing.assert_allclose(rc[0], [50.0, 50.0])
     # 10 mm to the patient's left at the isocentre: magnification 1000/750, 0.5 mm pixels, to the right
@@ -147,8 +155,11 @@ def test_every_crossing_is_two_vessels_at_different_depths_on_the_same_pixels(sa
 def test_routes_run_from_the_ostium_to_every_distal_end(samples):
     for s in samples:
         # every vessel's end is a distal end except where the vessel splits (LM, RCA at the crux)
-        split = {v.parent for v in s.vessels if v.parent is not None
-                 and v.branch_index == len(s.vessels[v.parent].points_rc) - 1}
+        split = {
+            v.parent
+            for v in s.vessels
+            if v.parent is not None and v.branch_index == len(s.vessels[v.parent].points_rc) - 1
+        }
         assert split == {0}
         assert {r.target for r in s.routes} == {v.id for v in s.vessels} - split
         for r in s.routes:
@@ -170,8 +181,12 @@ def _line(vid, parent, branch_index, start, direction, k=11):
 
 def test_route_passes_only_crossings_on_its_own_part_of_each_vessel():
     # LM (0) runs 10 px down; LAD (1) and LCX (2) leave its end; D1 (3) leaves LAD at index 4
-    vessels = [_line(0, None, -1, (0, 0), (1, 0)), _line(1, 0, 10, (10, 0), (1, 1)),
-               _line(2, 0, 10, (10, 0), (1, -1)), _line(3, 1, 4, (14, 4), (0, 1))]
+    vessels = [
+        _line(0, None, -1, (0, 0), (1, 0)),
+        _line(1, 0, 10, (10, 0), (1, 1)),
+        _line(2, 0, 10, (10, 0), (1, -1)),
+        _line(3, 1, 4, (14, 4), (0, 1)),
+    ]
     crossings = [
         Crossing(np.zeros(2), 2, 3, 5.0, index_a=6, index_b=2),  # LCX index 6 x D1
         Crossing(np.zeros(2), 0, 3, 5.0, index_a=3, index_b=8),  # LM index 3 x D1
@@ -192,8 +207,7 @@ def test_crossings_are_common_enough_for_planning(samples):
 
 
 def test_config_from_plain_dict_and_clear_errors():
-    cfg = PhantomConfig.from_dict({"size": 64, "primary_angle_deg": [-10, 10], "trees": ["left"],
-                                   "difficulty": "hard"})
+    cfg = PhantomConfig.from_dict({"size": 64, "primary_angle_deg": [-10, 10], "trees": ["left"], "difficulty": "hard"})
     assert cfg.primary_angle_deg == (-10.0, 10.0) and cfg.trees == ("left",) and cfg.difficulty == 1.0
     assert cfg.image_params()["contrast_per_mm"] < PhantomConfig().image_params()["contrast_per_mm"]
     with pytest.raises(ValueError, match="unknown phantom parameters \\['sise'\\]"):
@@ -205,7 +219,10 @@ def test_config_from_plain_dict_and_clear_errors():
 
 
 def test_difficulty_and_catheter_change_the_image_but_not_the_ground_truth():
-    easy, hard = generate_phantom(2, {"size": 128, "difficulty": 0.0}), generate_phantom(2, {"size": 128, "difficulty": 1.0})
+    easy, hard = (
+        generate_phantom(2, {"size": 128, "difficulty": 0.0}),
+        generate_phantom(2, {"size": 128, "difficulty": 1.0}),
+    )
     np.testing.assert_array_equal(easy.mask, hard.mask)
     assert len(easy.crossings) == len(hard.crossings)
     assert vessel_contrast(hard.image, hard.mask) < 0.7 * vessel_contrast(easy.image, easy.mask)

@@ -1,4 +1,5 @@
 """Phantom datasets on disk and in torch: round trips, names, seeds and transforms."""
+
 import json
 import subprocess
 import sys
@@ -10,7 +11,10 @@ import pytest
 import torch
 
 from angionav.data.phantom import (
-    PhantomSegmentationDataset, generate_phantom, load_phantom_ground_truth, write_phantom_dataset,
+    PhantomSegmentationDataset,
+    generate_phantom,
+    load_phantom_ground_truth,
+    write_phantom_dataset,
 )
 from angionav.data.phantom.cli import main
 
@@ -59,8 +63,9 @@ def test_written_dataset_round_trips(tmp_path):
     for c, d in zip(back.crossings, original.crossings):
         assert (c.a, c.b, c.index_a, c.index_b, c.area_px) == (d.a, d.b, d.index_a, d.index_b, d.area_px)
         assert c.depth_separation_mm == pytest.approx(d.depth_separation_mm)
-    assert [(r.target, r.vessels, r.crossings) for r in back.routes] == \
-        [(r.target, r.vessels, r.crossings) for r in original.routes]
+    assert [(r.target, r.vessels, r.crossings) for r in back.routes] == [
+        (r.target, r.vessels, r.crossings) for r in original.routes
+    ]
     assert back.spacing == pytest.approx(original.spacing) and back.geometry == original.geometry
 
 
@@ -86,8 +91,24 @@ def test_cli_writes_images_masks_and_json(tmp_path, capsys):
 @pytest.mark.integration
 def test_cli_runs_as_a_module(tmp_path):
     out = tmp_path / "mod"
-    result = subprocess.run([sys.executable, "-m", "angionav.data.phantom.cli", "--out", str(out), "--num", "1",
-                             "--size", "32", "--trees", "right"], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "angionav.data.phantom.cli",
+            "--out",
+            str(out),
+            "--num",
+            "1",
+            "--size",
+            "32",
+            "--trees",
+            "right",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     gt = json.loads((out / "gt" / "phantom_0.json").read_text())
     assert gt["geometry"]["tree"] == "right" and gt["shape"] == [32, 32]

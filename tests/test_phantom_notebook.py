@@ -1,4 +1,5 @@
 """The phantom notebook runs headless on small images and writes its figures (no outputs committed: test_figures)."""
+
 from pathlib import Path
 
 import nbformat
@@ -16,8 +17,9 @@ def test_notebook_runs_small_and_writes_figures(tmp_path, monkeypatch):
     monkeypatch.setenv("OMP_NUM_THREADS", "1")
     monkeypatch.setenv("NO_ALBUMENTATIONS_UPDATE", "1")
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
-                                     resources={"metadata": {"path": str(NOTEBOOK.parent)}})
+    client = nbclient.NotebookClient(
+        nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOK.parent)}}
+    )
     client.execute()
     assert (tmp_path / "phantom_grid.png").stat().st_size > 0
     assert (tmp_path / "phantom_ground_truth.png").stat().st_size > 0

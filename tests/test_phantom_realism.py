@@ -1,4 +1,5 @@
 """The realism statistics used to compare phantom images with ARCADE, on hand-computable inputs."""
+
 from pathlib import Path
 
 import numpy as np
@@ -6,7 +7,11 @@ import pytest
 
 from angionav.data.phantom import generate_phantom, render_tubes
 from angionav.data.phantom.realism import (
-    summarise, vessel_contrast, vessel_fraction, vessel_widths_px, yolo_polygon_mask,
+    summarise,
+    vessel_contrast,
+    vessel_fraction,
+    vessel_widths_px,
+    yolo_polygon_mask,
 )
 from angionav.data.phantom.stats import arcade_pairs, crossing_rows, crossing_sites, crossing_summary
 

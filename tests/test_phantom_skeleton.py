@@ -4,6 +4,7 @@ Two straight tubes rendered by the phantom's rasteriser: crossing at 90 deg they
 junction of degree 4; crossing obliquely the skeleton splits the crossing into two degree-3 junctions
 joined by a short bridge, the case the graph stage must merge back into one crossing.
 """
+
 import cv2
 import numpy as np
 import pytest

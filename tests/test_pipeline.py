@@ -1,4 +1,5 @@
 """The user's pipeline end to end: phantom and real images, given masks and trained models, JSON agreement."""
+
 from __future__ import annotations
 
 import json
@@ -11,8 +12,8 @@ import torch
 from omegaconf import OmegaConf
 from scipy import ndimage
 
-from angionav.segmentation.inference import Segmenter
 from angionav.pipeline import Pipeline, PipelineResult, write_outputs
+from angionav.segmentation.inference import Segmenter
 
 ARCADE_HELP = "real ARCADE data not found (../shared/data/arcade from the repo root)"
 
@@ -30,18 +31,21 @@ def cross_image(size: int = 64) -> tuple[np.ndarray, np.ndarray]:
 def write_run(root: Path, model: dict, state: dict, image_size: int | None = 64, threshold: float = 0.5) -> Path:
     """A run directory as train.py leaves it: config.yaml (model/module/data) and checkpoints/best.ckpt."""
     root.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(OmegaConf.create({"model": model, "module": {"threshold": threshold},
-                                     "data": {"image_size": image_size}}), root / "config.yaml")
+    OmegaConf.save(
+        OmegaConf.create({"model": model, "module": {"threshold": threshold}, "data": {"image_size": image_size}}),
+        root / "config.yaml",
+    )
     (root / "checkpoints").mkdir(exist_ok=True)
-    torch.save({"state_dict": {f"net.{k}": v for k, v in state.items()}, "epoch": 0}, root / "checkpoints" / "best.ckpt")
+    torch.save(
+        {"state_dict": {f"net.{k}": v for k, v in state.items()}, "epoch": 0}, root / "checkpoints" / "best.ckpt"
+    )
     return root
 
 
 def darkness_run(root: Path, image_size: int | None = 64) -> Path:
     """A 'trained' 1x1-conv segmenter with known output: logit = 20 - 40 x, so vessel iff intensity < 0.5."""
     model = {"_target_": "torch.nn.Conv2d", "in_channels": 1, "out_channels": 1, "kernel_size": 1}
-    return write_run(root, model, {"weight": torch.full((1, 1, 1, 1), -40.0), "bias": torch.tensor([20.0])},
-                     image_size)
+    return write_run(root, model, {"weight": torch.full((1, 1, 1, 1), -40.0), "bias": torch.tensor([20.0])}, image_size)
 
 
 def tiny_scarunet_run(root: Path, **overrides) -> Path:
@@ -90,7 +94,9 @@ def test_phantom_route_with_given_mask(tmp_path: Path, planner: str) -> None:
     result = pipe.plan(sample.image, src, tgt, mask=sample.mask, spacing=sample.spacing)
     png, js = write_outputs(result, tmp_path, "phantom")
     check_route(result, js, src, tgt, result.graph.mask)
-    assert result.length_unit == "mm" and result.length > 0.5 * np.linalg.norm(np.subtract(src, tgt)) * sample.spacing[0]
+    assert (
+        result.length_unit == "mm" and result.length > 0.5 * np.linalg.norm(np.subtract(src, tgt)) * sample.spacing[0]
+    )
     assert cv2.imread(str(png)).shape[0] >= 512
 
 
@@ -181,8 +187,10 @@ def test_decision_flags_follow_the_probability() -> None:
     from angionav.planning import PlannedRoute
 
     path = np.array([[10, c] for c in range(0, 21)] + [[10 + k, 20 + k] for k in range(1, 15)])
-    decisions = [dict(group=g, rc=(10.0, 20.0), edge_in=0, edge_out=1, probability=p, is_crossing_predicted=g == 1)
-                 for g, p in enumerate((0.1, 0.55, 0.9, None))]
+    decisions = [
+        dict(group=g, rc=(10.0, 20.0), edge_in=0, edge_out=1, probability=p, is_crossing_predicted=g == 1)
+        for g, p in enumerate((0.1, 0.55, 0.9, None))
+    ]
     route = PlannedRoute("gat", 0.0, [], [], path, path.astype(float), 0.0, decisions)
     out = _decisions(route, Resize((64, 64), (32, 32)), margin=0.15)
     assert [(d.uncertain, d.unlikely) for d in out] == [(False, True), (True, False), (False, False), (False, False)]

@@ -1,11 +1,23 @@
 """Planners on hand-built graphs where each answer is known."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import torch
-from planning_graphs import (BIF, CROSS, E_LAD_D, E_LAD_P, E_LCX_D, E_LCX_P, E_LM, LAD_END, OSTIUM,
-                             crossing_graph, make_graph)
+from planning_graphs import (
+    BIF,
+    CROSS,
+    E_LAD_D,
+    E_LAD_P,
+    E_LCX_D,
+    E_LCX_P,
+    E_LM,
+    LAD_END,
+    OSTIUM,
+    crossing_graph,
+    make_graph,
+)
 
 from angionav.graph.types import JunctionGroup
 from angionav.planning import GraphScores, PlanningError, plan_route
@@ -66,8 +78,10 @@ def test_gat_follows_low_edge_probability():
 def test_gat_transitions_with_correct_scores_passes_the_crossing_straight():
     route = plan_route(crossing_graph(), SRC, TGT, planner="gat_transitions", scores=crossing_scores())
     assert route.edges == TRUE_EDGES
-    assert [(d["group"], d["edge_in"], d["edge_out"]) for d in route.decisions] == [(0, E_LM, E_LAD_P),
-                                                                                  (1, E_LAD_P, E_LAD_D)]
+    assert [(d["group"], d["edge_in"], d["edge_out"]) for d in route.decisions] == [
+        (0, E_LM, E_LAD_P),
+        (1, E_LAD_P, E_LAD_D),
+    ]
     assert route.decisions[1]["probability"] == pytest.approx(0.95)
     assert route.decisions[1]["is_crossing_predicted"] and not route.decisions[0]["is_crossing_predicted"]
     expected = -np.log(0.5) - np.log(0.95) - 3 * np.log(0.9) + route.length / np.hypot(64, 64)
@@ -75,8 +89,9 @@ def test_gat_transitions_with_correct_scores_passes_the_crossing_straight():
 
 
 def test_gat_transitions_with_inverted_scores_switches():
-    route = plan_route(crossing_graph(), SRC, TGT, planner="gat_transitions",
-                       scores=crossing_scores(straight=0.05, switch=0.95))
+    route = plan_route(
+        crossing_graph(), SRC, TGT, planner="gat_transitions", scores=crossing_scores(straight=0.05, switch=0.95)
+    )
     assert route.edges == SHORTCUT_EDGES
 
 
@@ -101,8 +116,11 @@ def test_source_far_from_centreline_is_a_clear_error():
 
 def test_disconnected_components_are_named():
     g = make_graph([(5, 5), (5, 30), (40, 10), (40, 50)], [(0, 1, []), (2, 3, [])])
-    with pytest.raises(PlanningError, match=r"different vessel components: source on \(26 px, x 5..30, y 5..5\), "
-                                            r"target on \(41 px, x 10..50, y 40..40\)"):
+    with pytest.raises(
+        PlanningError,
+        match=r"different vessel components: source on \(26 px, x 5..30, y 5..5\), "
+        r"target on \(41 px, x 10..50, y 40..40\)",
+    ):
         plan_route(g, (5, 6), (40, 49))
 
 
@@ -150,8 +168,9 @@ def test_heuristic_passes_a_bridge_cluster_straight():
     g = cluster_graph()
     route = plan_route(g, (32, 2), (32, 61), planner="heuristic")
     assert route.edges == [0, 1, 2]
-    assert route.decisions == [dict(group=0, rc=(32.0, 32.0), edge_in=0, edge_out=2, probability=None,
-                                    is_crossing_predicted=True)]
+    assert route.decisions == [
+        dict(group=0, rc=(32.0, 32.0), edge_in=0, edge_out=2, probability=None, is_crossing_predicted=True)
+    ]
     assert len(route.pixel_path) == 60
 
 
@@ -178,9 +197,14 @@ def test_label_scores_turn_graph_labels_into_confident_probabilities():
     from angionav.graph.labels import GraphLabels
     from angionav.planning.scores import label_scores
 
-    labels = GraphLabels(edge_vessel=np.array([0, 1, 2]), edge_valid=np.array([1, 0, 1]),
-                         edge_is_bridge=np.zeros(3, bool), node_type=np.array([0, 2, 1]),
-                         transitions=np.array([[0, 0, 1], [0, 0, 2]]), transition_label=np.array([1, 0]))
+    labels = GraphLabels(
+        edge_vessel=np.array([0, 1, 2]),
+        edge_valid=np.array([1, 0, 1]),
+        edge_is_bridge=np.zeros(3, bool),
+        node_type=np.array([0, 2, 1]),
+        transitions=np.array([[0, 0, 1], [0, 0, 2]]),
+        transition_label=np.array([1, 0]),
+    )
     s = label_scores(labels, num_node_types=4, confidence=0.9)
     np.testing.assert_allclose(s.edge_prob, [0.9, 0.1, 0.9])
     assert s.transition_prob == pytest.approx({(0, 0, 1): 0.9, (0, 1, 0): 0.9, (0, 0, 2): 0.1, (0, 2, 0): 0.1})
@@ -237,4 +261,4 @@ def test_a_route_from_a_self_loop_leaves_through_the_junction_without_reentering
         route = plan_route(g, src, (60, 32), planner=planner, scores=scores)
         assert route.edges == [0, 1] and route.nodes == [0, 1]
         # The shorter way round the loop: back to the path start, not on through the far side.
-        np.testing.assert_array_equal(route.pixel_path[:len(path) // 3 + 1], path[:len(path) // 3 + 1][::-1])
+        np.testing.assert_array_equal(route.pixel_path[: len(path) // 3 + 1], path[: len(path) // 3 + 1][::-1])

@@ -1,4 +1,5 @@
 """The training loader resumes mid-epoch: its sampler's order is a function of (seed, epoch) and its state."""
+
 from __future__ import annotations
 
 import torch

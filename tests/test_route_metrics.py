@@ -1,18 +1,31 @@
 """Topological path success, two-sided arrival and the per-junction measures on hand-built cases."""
+
 import numpy as np
 import pytest
 
 from angionav.evaluation.route_metrics import (
-    ChainVessel, Cluster, RouteTruth, configuration_accuracy, densify, join_ends, junction_transitions, score_route,
-    straight_line, topological_success, truth_from_polyline, two_sided_arrival,
+    ChainVessel,
+    Cluster,
+    RouteTruth,
+    configuration_accuracy,
+    densify,
+    join_ends,
+    junction_transitions,
+    score_route,
+    straight_line,
+    topological_success,
+    truth_from_polyline,
+    two_sided_arrival,
 )
 
 P = np.array([[100.0, 20.0], [100.0, 320.0]])  # parent, left to right along row 100, radius 4
 
 
 def _truth(vessels, radii, branch_arcs, route_parts):
-    chain = [ChainVessel.from_polyline(i, np.asarray(v, float), r, b)
-             for i, (v, r, b) in enumerate(zip(vessels, radii, branch_arcs))]
+    chain = [
+        ChainVessel.from_polyline(i, np.asarray(v, float), r, b)
+        for i, (v, r, b) in enumerate(zip(vessels, radii, branch_arcs))
+    ]
     path = np.concatenate([np.asarray(p, float) for p in route_parts])
     path = densify(path, 0.5)
     return RouteTruth(chain, path[-1].copy(), path, np.full(len(path), float(min(radii))))
@@ -90,7 +103,9 @@ def test_child_to_parent_return_fails():
     assert topological_success(_walk([100, 20], *c), truth).success
     ret = _walk([100, 20], [100, 100], [150, 130], [150, 180], [100, 180], [100, 260], [150, 260])
     assert np.linalg.norm(ret[-1] - truth.target_rc) <= 1.0
-    dist = [np.linalg.norm(ret[:, None] - v.points_rc[None], axis=2).min(1) - (v.radius_px.max() + 4) for v in truth.chain]
+    dist = [
+        np.linalg.norm(ret[:, None] - v.points_rc[None], axis=2).min(1) - (v.radius_px.max() + 4) for v in truth.chain
+    ]
     assert (np.minimum(*dist) <= 0.5).all()  # every route pixel is on P or on C
     assert not topological_success(ret, truth).success
 
@@ -162,9 +177,14 @@ def test_ceiling_route_prefers_fewer_wrong_pixels_over_shorter_length():
     from angionav.planning.planners import plan_with_pixel_costs
 
     nodes = [(10, 10), (10, 110)]
-    graph = make_graph(nodes, [(0, 1, [(10, 50), (30, 60), (10, 70)]),   # on the route but for a 20 px bump
-                               (0, 1, [(45, 40), (45, 80)])],             # short cut far from the route
-                       shape=(64, 128))
+    graph = make_graph(
+        nodes,
+        [
+            (0, 1, [(10, 50), (30, 60), (10, 70)]),  # on the route but for a 20 px bump
+            (0, 1, [(45, 40), (45, 80)]),
+        ],  # short cut far from the route
+        shape=(64, 128),
+    )
     path = densify(np.array([[10.0, 10.0], [10.0, 110.0]]), 1.0)
     truth = truth_from_polyline(path, np.zeros(len(path), int), np.full(len(path), 2.0))
     costs = off_route_pixel_costs(graph.edge_paths, truth)

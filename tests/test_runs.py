@@ -1,5 +1,6 @@
 """angionav.runs: one way to find, identify and load runs and shipped models; crafted checkpoints refused by every
 entry point; run kinds checked; non-finite weights refused; export to a shipped model folder and back."""
+
 from __future__ import annotations
 
 import os
@@ -8,15 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
+from test_bad_input import assert_one_line_error, run_plan
+from test_pipeline import cross_image, darkness_run, tiny_scarunet_run
 
 import angionav.config  # noqa: F401  (resolvers)
 from angionav.errors import RunError
-from angionav.runs import (config_diff, config_hash, export_run, find_runs, load_weights_file, open_run)
-from conftest import REPO
-from test_bad_input import assert_one_line_error, run_plan
-from test_pipeline import cross_image, darkness_run, tiny_scarunet_run
+from angionav.runs import config_diff, config_hash, export_run, find_runs, load_weights_file, open_run
 
 
 class Payload:
@@ -35,15 +36,25 @@ def reasoning_run(root: Path, features: str = "no_patches") -> Path:
 
     model = {"_target_": "angionav.reasoning.gat.GATReasoner", "hidden": 8, "heads": 2}
     root.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(OmegaConf.create({"task": "graph", "model": model, "features": {"use_geometry": True,
-                                     "use_patches": False}, "data": {"patch_encoder": "none", "graph": {}}}),
-                   root / "config.yaml")
+    OmegaConf.save(
+        OmegaConf.create(
+            {
+                "task": "graph",
+                "model": model,
+                "features": {"use_geometry": True, "use_patches": False},
+                "data": {"patch_encoder": "none", "graph": {}},
+            }
+        ),
+        root / "config.yaml",
+    )
     (root / "checkpoints").mkdir(exist_ok=True)
     torch.manual_seed(0)
     net = GATReasoner(hidden=8, heads=2)
     net(_toy_data())  # lazy input size
-    torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "global_step": 7},
-               root / "checkpoints" / "best.ckpt")
+    torch.save(
+        {"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()}, "global_step": 7},
+        root / "checkpoints" / "best.ckpt",
+    )
     return root
 
 
@@ -105,8 +116,10 @@ def test_export_card_has_steps_and_val_metrics(tmp_path):
     csv = run / "csv" / "version_0"
     csv.mkdir(parents=True)
     (csv / "metrics.csv").write_text("step,val/dice,train/loss\n9,0.5,1.0\n19,0.75,0.5\n")
-    torch.save({**torch.load(run / "checkpoints" / "best.ckpt", weights_only=True), "global_step": 19},
-               run / "checkpoints" / "best.ckpt")
+    torch.save(
+        {**torch.load(run / "checkpoints" / "best.ckpt", weights_only=True), "global_step": 19},
+        run / "checkpoints" / "best.ckpt",
+    )
     card = (export_run(run, tmp_path / "m") / "README.md").read_text()
     assert "| val/dice | 0.7500 |" in card and "| steps | 19 |" in card and "train/loss" not in card
     assert OmegaConf.load(tmp_path / "m" / "config.yaml").steps == 19
@@ -125,13 +138,23 @@ def test_crafted_checkpoint_is_refused_by_every_entry_point(tmp_path, image_file
     with pytest.raises(RunError, match="pickled objects other than weights"):
         open_run(seg).state_dict()
     # plan.py
-    code, err = run_plan([f"image={image_file}", "source=[6,32]", "target=[49,6]", "planner=dijkstra",
-                          f"out_dir={tmp_path / 'out'}", f"segmentation_run={seg}"], capsys)
+    code, err = run_plan(
+        [
+            f"image={image_file}",
+            "source=[6,32]",
+            "target=[49,6]",
+            "planner=dijkstra",
+            f"out_dir={tmp_path / 'out'}",
+            f"segmentation_run={seg}",
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "pickled objects other than weights", "best.ckpt")
     # evaluate.py (Table I)
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("evaluate", overrides=["table=table1", f"runs={seg}", f"out_dir={tmp_path / 'res'}",
-                                             "fps.enabled=false"])
+        cfg = compose(
+            "evaluate", overrides=["table=table1", f"runs={seg}", f"out_dir={tmp_path / 'res'}", "fps.enabled=false"]
+        )
     with pytest.raises(SystemExit) as stop:
         entry.main(cfg)
     err = capsys.readouterr().err
@@ -162,11 +185,30 @@ def test_crafted_checkpoint_is_refused_by_every_entry_point(tmp_path, image_file
 
 def test_run_of_the_wrong_kind_is_one_line(tmp_path, image_file, capsys):
     seg, gat = darkness_run(tmp_path / "seg"), reasoning_run(tmp_path / "gat")
-    code, err = run_plan([f"image={image_file}", "source=[6,32]", "target=[49,6]", "planner=dijkstra",
-                          f"out_dir={tmp_path / 'out'}", f"segmentation_run={gat}"], capsys)
+    code, err = run_plan(
+        [
+            f"image={image_file}",
+            "source=[6,32]",
+            "target=[49,6]",
+            "planner=dijkstra",
+            f"out_dir={tmp_path / 'out'}",
+            f"segmentation_run={gat}",
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "is a reasoning run", "give it as reasoning_run")
-    code, err = run_plan([f"image={image_file}", "source=[6,32]", "target=[49,6]", "planner=gat",
-                          f"out_dir={tmp_path / 'out'}", f"segmentation_run={seg}", f"reasoning_run={seg}"], capsys)
+    code, err = run_plan(
+        [
+            f"image={image_file}",
+            "source=[6,32]",
+            "target=[49,6]",
+            "planner=gat",
+            f"out_dir={tmp_path / 'out'}",
+            f"segmentation_run={seg}",
+            f"reasoning_run={seg}",
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "is a segmentation run", "give it as segmentation_run")
     assert open_run(gat, kind="graph").kind == "reasoning"
 
@@ -177,8 +219,17 @@ def test_non_finite_weights_are_refused(tmp_path, image_file, capsys):
     blob = torch.load(ckpt, weights_only=True)
     blob["state_dict"]["net.bias"] = torch.tensor([float("nan")])
     torch.save(blob, ckpt)
-    code, err = run_plan([f"image={image_file}", "source=[6,32]", "target=[49,6]", "planner=dijkstra",
-                          f"out_dir={tmp_path / 'out'}", f"segmentation_run={run}"], capsys)
+    code, err = run_plan(
+        [
+            f"image={image_file}",
+            "source=[6,32]",
+            "target=[49,6]",
+            "planner=dijkstra",
+            f"out_dir={tmp_path / 'out'}",
+            f"segmentation_run={run}",
+        ],
+        capsys,
+    )
     assert_one_line_error(code, err, "NaN or Inf weights", "bias")
 
 

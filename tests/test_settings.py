@@ -1,5 +1,6 @@
 """One source of truth for settings: the graph and paths groups, the phantom's defaults and seed ranges, the
 ablations a model supports, and scale as the one place the training input size is written."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -39,12 +40,15 @@ def test_graph_group_reaches_train_figures_and_plan_without_plus() -> None:
     assert _compose("evaluate", ["graph.closing_radius=3"]).graph.closing_radius == 3
     from angionav.pipeline import Pipeline
 
-    plan = _compose("plan", ["graph.closing_radius=3", "segmentation_run=null", "reasoning_run=null",
-                             "planner=dijkstra"])
+    plan = _compose(
+        "plan", ["graph.closing_radius=3", "segmentation_run=null", "reasoning_run=null", "planner=dijkstra"]
+    )
     pipe = Pipeline.from_config(plan)
     assert pipe.graph_cfg["closing_radius"] == 3 and pipe.graph_cfg["min_spur_length"] == 10.0
-    assert Pipeline.from_config(_compose("plan", ["segmentation_run=null", "planner=dijkstra"])).graph_cfg \
+    assert (
+        Pipeline.from_config(_compose("plan", ["segmentation_run=null", "planner=dijkstra"])).graph_cfg
         == DEFAULT_GRAPH_CFG
+    )
 
 
 def test_paths_group_sets_every_data_root() -> None:
@@ -61,8 +65,9 @@ def test_phantom_defaults_come_from_the_dataclass_only() -> None:
     text = (CONF / "data" / "phantom.yaml").read_text()
     assert "detector_size_mm" not in text and "vignetting" not in text
     cfg = _compose("train", ["data.phantom.difficulty=0.8"])
-    expected = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(PhantomConfig()).items()
-                if k != "size"}
+    expected = {
+        k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(PhantomConfig()).items() if k != "size"
+    }
     got = OmegaConf.to_container(cfg.data.phantom)
     assert got == {**expected, "difficulty": 0.8}
     PhantomConfig(**got)  # and it builds
@@ -86,11 +91,18 @@ def test_phantom_seed_ranges_are_written_once() -> None:
     assert TEST_SEED == TEST_SEED_START == PHANTOM_SEED_START["test"]
 
 
-@pytest.mark.parametrize("model, ablation, ok", [
-    ("scarunet", "no_simam", True), ("scarunet", "[no_coordatt,no_se,no_aspp,no_aux]", True),
-    ("scarunet", "dice_only", True), ("unet", "dice_only", True), ("unet", "no_simam", False),
-    ("attention_unet", "no_aspp", False), ("transunet", "no_aux", False),
-])
+@pytest.mark.parametrize(
+    "model, ablation, ok",
+    [
+        ("scarunet", "no_simam", True),
+        ("scarunet", "[no_coordatt,no_se,no_aspp,no_aux]", True),
+        ("scarunet", "dice_only", True),
+        ("unet", "dice_only", True),
+        ("unet", "no_simam", False),
+        ("attention_unet", "no_aspp", False),
+        ("transunet", "no_aux", False),
+    ],
+)
 def test_ablations_are_checked_against_the_model(model: str, ablation: str, ok: bool) -> None:
     cfg = _compose("train", [f"model={model}", f"ablation={ablation}"])
     if ok:
@@ -106,8 +118,10 @@ def test_ablations_are_checked_against_the_model(model: str, ablation: str, ok: 
 
 def test_scale_is_the_one_place_of_the_training_input_size() -> None:
     for data in ("phantom", "arcade", "cimat80"):
-        assert OmegaConf.to_container(OmegaConf.load(CONF / "data" / f"{data}.yaml"))["image_size"] \
+        assert (
+            OmegaConf.to_container(OmegaConf.load(CONF / "data" / f"{data}.yaml"))["image_size"]
             == "${scale.image_size}"
+        )
         assert _compose("train", [f"data={data}", "scale=paper"]).data.image_size == 512
     for path in CONF.rglob("*.yaml"):
         if path.parent.name in ("scale", "experiment"):

@@ -1,4 +1,5 @@
 """The shipped models under models/ load and reproduce the per-image val Dice their model card states."""
+
 from __future__ import annotations
 
 import json

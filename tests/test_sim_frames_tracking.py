@@ -1,4 +1,5 @@
 """Frames of the wire in the phantom, and the learned tip tracker on them."""
+
 from pathlib import Path
 
 import numpy as np

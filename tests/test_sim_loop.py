@@ -1,4 +1,5 @@
 """The closed loop (frames -> tracker -> controller -> wire) and its configuration errors."""
+
 from pathlib import Path
 
 import numpy as np
@@ -22,12 +23,22 @@ def _two_branch_run(target: int, rotate: bool = True, seed: int = 0, side_branch
     k = vessels[target].branch_index
     route = np.concatenate([vessels[0].points_rc[: k + 1], vessels[target].points_rc[1:]])
     split = vessels[0].points_rc[k]
-    ctrl = Controller.create(route, [split], route[-1], {"rotate": rotate}, 15.0, 45.0,
-                             start_rc=tree.project(tree.point(0, 2.0))[0])
+    ctrl = Controller.create(
+        route, [split], route[-1], {"rotate": rotate}, 15.0, 45.0, start_rc=tree.project(tree.point(0, 2.0))[0]
+    )
     wire = Guidewire.create(tree, {}, seed=seed)
     renderer = FrameRenderer(synthetic_roadmap(vessels, carm), {"size": 128}, seed=seed)
-    return run_episode(wire, ctrl, renderer, TruthTracker(wire, 0.3, seed), {0, target},
-                       vessels[target].points_3d[-1], 15.0, 30.0, keep_frames=True)
+    return run_episode(
+        wire,
+        ctrl,
+        renderer,
+        TruthTracker(wire, 0.3, seed),
+        {0, target},
+        vessels[target].points_3d[-1],
+        15.0,
+        30.0,
+        keep_frames=True,
+    )
 
 
 @pytest.mark.parametrize("target", [1, 2])
@@ -57,13 +68,18 @@ def _main(*overrides):
     return exit_info.value.code
 
 
-@pytest.mark.parametrize("overrides, words", [
-    (["closed_loop.render.frame_rate_hz=-15"], "frame_rate_hz must be > 0"),
-    (["closed_loop.phantom_seed=300000", "closed_loop.target_xy=[3,3]", "closed_loop.render.size=128"],
-     "from the nearest vessel centreline"),
-    (["closed_loop.controller.retry_aims=[sideways]"], "retry_aims"),
-    (["+closed_loop.sim.stiffness=3"], "unknown sim settings"),
-])
+@pytest.mark.parametrize(
+    "overrides, words",
+    [
+        (["closed_loop.render.frame_rate_hz=-15"], "frame_rate_hz must be > 0"),
+        (
+            ["closed_loop.phantom_seed=300000", "closed_loop.target_xy=[3,3]", "closed_loop.render.size=128"],
+            "from the nearest vessel centreline",
+        ),
+        (["closed_loop.controller.retry_aims=[sideways]"], "retry_aims"),
+        (["+closed_loop.sim.stiffness=3"], "unknown sim settings"),
+    ],
+)
 def test_bad_config_is_a_one_line_error(overrides, words, capsys):
     assert _main(*overrides) == 2
     err = capsys.readouterr().err.strip()

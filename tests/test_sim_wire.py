@@ -1,4 +1,5 @@
 """The guidewire simulator: branch selection by the J-tip's rotation, crossings, retraction, determinism."""
+
 import numpy as np
 import pytest
 

@@ -1,5 +1,6 @@
 """Sweeps on existing engines: the Optuna search config runs trials that optimise val/dice, the joblib launcher runs
 jobs side by side, and the SLURM (submitit) launcher composes. Tiny phantom runs only."""
+
 from __future__ import annotations
 
 import os
@@ -16,13 +17,27 @@ from angionav.runs import find_runs, logged_metrics
 pytestmark = [pytest.mark.slow, pytest.mark.integration]
 
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled"}
-TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",
-        "data.num_samples.val=2", "trainer.enable_progress_bar=false", "num_threads=1", "trainer.max_epochs=1"]
+TINY = [
+    "scale.image_size=64",
+    "scale.unet_width=4",
+    "scale.batch_size=2",
+    "data.num_samples.train=4",
+    "data.num_samples.val=2",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+    "trainer.max_epochs=1",
+]
 
 
 def train(*overrides: str) -> subprocess.CompletedProcess:
-    done = subprocess.run([sys.executable, str(REPO / "train.py"), *overrides], cwd=REPO, env=ENV,
-                          capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, str(REPO / "train.py"), *overrides],
+        cwd=REPO,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     return done
 
@@ -51,8 +66,11 @@ def test_joblib_launcher_runs_jobs_side_by_side(tmp_path):
 def test_slurm_launcher_composes_for_the_paper_scale_experiment():
     pytest.importorskip("hydra_plugins.hydra_submitit_launcher")
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "experiment=table1",
-                                          "trainer=gpu"], return_hydra_config=True)
+        cfg = compose(
+            "train",
+            overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu", "experiment=table1", "trainer=gpu"],
+            return_hydra_config=True,
+        )
     launcher = cfg.hydra.launcher
     assert launcher._target_.endswith("SlurmLauncher") and launcher.partition == "gpu" and launcher.gpus_per_node == 1
     assert cfg.trainer.accelerator == "gpu" and cfg.scale.name == "paper"

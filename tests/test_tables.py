@@ -1,4 +1,5 @@
 """Result tables: Wilson intervals against known values, seed aggregation, CSV + booktabs LaTeX."""
+
 from __future__ import annotations
 
 import math
@@ -30,12 +31,15 @@ def assert_wellformed(tex: str, n_rows: int) -> list[list[str]]:
     return rows
 
 
-@pytest.mark.parametrize("k, n, lo, hi", [
-    (19, 20, 0.7639, 0.9911),  # Table III's 95 %: worked by hand, z = 1.96
-    (12, 20, 0.3866, 0.7812),
-    (0, 10, 0.0, 0.2775),  # k = 0: upper bound z^2 / (n + z^2)
-    (10, 10, 0.7225, 1.0),  # k = n: lower bound n / (n + z^2)
-])
+@pytest.mark.parametrize(
+    "k, n, lo, hi",
+    [
+        (19, 20, 0.7639, 0.9911),  # Table III's 95 %: worked by hand, z = 1.96
+        (12, 20, 0.3866, 0.7812),
+        (0, 10, 0.0, 0.2775),  # k = 0: upper bound z^2 / (n + z^2)
+        (10, 10, 0.7225, 1.0),  # k = n: lower bound n / (n + z^2)
+    ],
+)
 def test_wilson_interval_known_values(k, n, lo, hi):
     got_lo, got_hi = wilson_interval(k, n)
     assert got_lo == pytest.approx(lo, abs=1e-4)
@@ -96,9 +100,14 @@ def test_latex_escape():
 
 
 def test_describe_constants_keeps_only_shared_fields():
-    rows = [{"dataset": "arcade", "split": "val", "commit": "abc"}, {"dataset": "arcade", "split": "test", "commit": "abc"}]
-    assert describe_constants(rows, {"dataset": "Dataset", "split": "split", "commit": "commit"}) == \
-        "Dataset: arcade; commit: abc."
+    rows = [
+        {"dataset": "arcade", "split": "val", "commit": "abc"},
+        {"dataset": "arcade", "split": "test", "commit": "abc"},
+    ]
+    assert (
+        describe_constants(rows, {"dataset": "Dataset", "split": "split", "commit": "commit"})
+        == "Dataset: arcade; commit: abc."
+    )
 
 
 def test_git_commit_outside_a_repository(tmp_path: Path):
@@ -117,10 +126,14 @@ def test_write_table_csv_and_latex(tmp_path: Path):
         {"run_name": "scarunet-no_simam", "dice": 0.92, "dice_std": math.nan, "fps": 60.0, "dataset": "arcade"},
     ]
     csv_path, tex_path = write_table(
-        rows, "table_demo", out_dir=tmp_path, columns=["run_name", "dice", "fps"],
+        rows,
+        "table_demo",
+        out_dir=tmp_path,
+        columns=["run_name", "dice", "fps"],
         headers={"run_name": "Method", "dice": "Dice (%)", "fps": "FPS"},
         caption="Segmentation on arcade_val",
-        formatters={"dice": lambda r: format_mean_std(r["dice"], r["dice_std"], scale=100)})
+        formatters={"dice": lambda r: format_mean_std(r["dice"], r["dice_std"], scale=100)},
+    )
     frame = pd.read_csv(csv_path)
     assert list(frame.columns) == ["run_name", "dice", "dice_std", "fps", "dataset"]  # CSV keeps every field
     assert frame["dice"].tolist() == [0.894, 0.92]
@@ -149,12 +162,21 @@ def test_write_table_refuses_an_empty_table(tmp_path: Path):
 @pytest.mark.skipif(shutil.which("pdflatex") is None, reason="pdflatex not installed")
 @pytest.mark.integration
 def test_latex_compiles(tmp_path: Path):
-    rows = [rate_row("Shortest path", {"disambiguation": 12, "arrival": 11}, 20),
-            rate_row("GAT_reasoning", {"disambiguation": 19, "arrival": 18}, 20)]
+    rows = [
+        rate_row("Shortest path", {"disambiguation": 12, "arrival": 11}, 20),
+        rate_row("GAT_reasoning", {"disambiguation": 19, "arrival": 18}, 20),
+    ]
     _, tex_path = write_table(rows, "rates", out_dir=tmp_path, columns=["method", "disambiguation", "arrival"])
     doc = tmp_path / "doc.tex"
-    doc.write_text("\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
-                   f"\\input{{{tex_path.name}}}\n\\end{{document}}\n")
-    result = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    doc.write_text(
+        "\\documentclass{article}\n\\usepackage{booktabs}\n\\begin{document}\n"
+        f"\\input{{{tex_path.name}}}\n\\end{{document}}\n"
+    )
+    result = subprocess.run(
+        ["pdflatex", "-interaction=nonstopmode", "-halt-on-error", doc.name],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 0, result.stdout[-2000:]

@@ -1,4 +1,5 @@
 """Training runs end to end: fast_dev_run for every ablation, same seed -> same metrics, kill and resume."""
+
 from __future__ import annotations
 
 import os
@@ -8,14 +9,21 @@ import sys
 
 import pytest
 import torch
+from conftest import REPO
 from hydra import compose, initialize_config_dir
 
 import angionav.config  # noqa: F401
 from angionav.train import run
-from conftest import REPO
 
-TINY = ["scale.image_size=64", "scale.unet_width=4", "scale.batch_size=2", "data.num_samples.train=4",
-        "data.num_samples.val=2", "trainer.enable_progress_bar=false", "num_threads=1"]
+TINY = [
+    "scale.image_size=64",
+    "scale.unet_width=4",
+    "scale.batch_size=2",
+    "data.num_samples.train=4",
+    "data.num_samples.val=2",
+    "trainer.enable_progress_bar=false",
+    "num_threads=1",
+]
 
 
 def train(tmp_path, overrides: list[str]) -> dict[str, float]:
@@ -24,8 +32,9 @@ def train(tmp_path, overrides: list[str]) -> dict[str, float]:
     return run(cfg)
 
 
-@pytest.mark.parametrize("ablation", ["[]", "no_coordatt", "no_simam", "no_se", "no_aspp", "dice_only", "no_aux",
-                                      "[no_simam,no_se]"])
+@pytest.mark.parametrize(
+    "ablation", ["[]", "no_coordatt", "no_simam", "no_se", "no_aspp", "dice_only", "no_aux", "[no_simam,no_se]"]
+)
 def test_fast_dev_run_every_ablation(tmp_path, ablation):
     metrics = train(tmp_path, [f"ablation={ablation}", "trainer.fast_dev_run=true"])
     assert torch.isfinite(torch.tensor(metrics["val/loss"]))
@@ -48,9 +57,20 @@ def test_same_seed_same_metrics(tmp_path):
 def test_missing_dataset_is_one_line_error(tmp_path):
     """train.py on a dataset root that does not exist: one `error:` line naming the path, exit 2."""
     missing = tmp_path / "no_arcade_here"
-    done = subprocess.run([sys.executable, str(REPO / "train.py"), "data=arcade", f"data.root={missing}",
-                           "trainer.fast_dev_run=true", f"hydra.run.dir={tmp_path / 'run'}"],
-                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "train.py"),
+            "data=arcade",
+            f"data.root={missing}",
+            "trainer.fast_dev_run=true",
+            f"hydra.run.dir={tmp_path / 'run'}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
@@ -72,14 +92,19 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
     end: the same val metrics and weights as a run never interrupted. The checkpoints carry the torch, numpy,
     Python and albumentations random states and the training loader's place in its epoch."""
     # 8 images, batches of 2: 4 steps an epoch; last.ckpt every 3 steps; validation after epochs 2, 4, 6
-    overrides = [*TINY, "data.num_samples.train=8", "trainer.max_steps=24", "trainer.max_epochs=-1",
-                 "checkpoint_every_n_steps=3", "trainer.check_val_every_n_epoch=2"]
+    overrides = [
+        *TINY,
+        "data.num_samples.train=8",
+        "trainer.max_steps=24",
+        "trainer.max_epochs=-1",
+        "checkpoint_every_n_steps=3",
+        "trainer.check_val_every_n_epoch=2",
+    ]
     train_py, killer = str(REPO / "train.py"), str(REPO / "tests" / "train_killed_at_step.py")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
 
     def train_cmd(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True,
-                              timeout=900)
+        return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     done = train_cmd(train_py, *overrides, f"hydra.run.dir={whole}")
@@ -126,9 +151,21 @@ def test_train_py_refusal_is_one_line_naming_the_keys(tmp_path):
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose("train", overrides=[*TINY, "optimizer.lr=1e-3", f"run_dir={tmp_path}"])
     OmegaConf.save(cfg, tmp_path / "config.yaml", resolve=True)
-    done = subprocess.run([sys.executable, str(REPO / "train.py"), *TINY, "optimizer.lr=3e-3", "ckpt_path=last",
-                           f"hydra.run.dir={tmp_path}"], cwd=REPO, capture_output=True, text=True, timeout=300,
-                          env={**os.environ, "OMP_NUM_THREADS": "1"})
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "train.py"),
+            *TINY,
+            "optimizer.lr=3e-3",
+            "ckpt_path=last",
+            f"hydra.run.dir={tmp_path}",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     assert done.returncode == 2 and "Traceback" not in done.stderr
     errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "differs in optimizer.lr)" in errors[0], done.stderr[-2000:]
@@ -141,7 +178,9 @@ def test_a_finished_run_is_skipped_and_another_config_refused(tmp_path):
     first = train(tmp_path, ["trainer.max_epochs=1"])
     stamp = (tmp_path / "checkpoints" / "last.ckpt").stat().st_mtime_ns
     again = train(tmp_path, ["trainer.max_epochs=1"])
-    assert again["val/loss"] == first["val/loss"] and (tmp_path / "checkpoints" / "last.ckpt").stat().st_mtime_ns == stamp
+    assert (
+        again["val/loss"] == first["val/loss"] and (tmp_path / "checkpoints" / "last.ckpt").stat().st_mtime_ns == stamp
+    )
     with pytest.raises(RunError, match=r"another config \(differs in optimizer.lr\)"):
         train(tmp_path, ["trainer.max_epochs=1", "optimizer.lr=0.5"])
     (tmp_path / "done.yaml").unlink()  # an unfinished run: resumed only on request

@@ -31,8 +31,23 @@ def target_hashes(pins: list[str]) -> dict[str, str]:
     with tempfile.TemporaryDirectory() as tmp:
         req, report = Path(tmp) / "pins.txt", Path(tmp) / "report.json"
         req.write_text("\n".join(pins) + "\n")
-        subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--dry-run", "--ignore-installed",
-                        "--no-deps", "--report", str(report), "-r", str(req)], check=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--dry-run",
+                "--ignore-installed",
+                "--no-deps",
+                "--report",
+                str(report),
+                "-r",
+                str(req),
+            ],
+            check=True,
+        )
         items = json.loads(report.read_text())["install"]
     out = {}
     for item in items:

@@ -1,4 +1,5 @@
 """OmegaConf resolvers used by ``conf/`` (registered once, on import of the entry points), and where ``conf/`` is."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -13,6 +13,7 @@
 3. prints one line per case (length, junctions, uncertain crossings, target arrival and disambiguation
    against the phantom's 3D truth) and where the overlay pictures and JSON records are.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,22 +32,46 @@ import torch
 import angionav
 from angionav.data.datamodule import PHANTOM_SEED_OFFSETS, SegmentationDataModule
 from angionav.data.phantom import PhantomSegmentationDataset, generate_phantom
+from angionav.data.phantom.config import PHANTOM_SEED_START
 from angionav.data.transforms import build_augmentation
 from angionav.errors import AngionavError
-from angionav.data.phantom.config import PHANTOM_SEED_START
 
 SIZE = 128
 """Phantom and model-grid side in pixels: small enough to train on 2 CPU cores in minutes."""
 PHANTOM = {"size": SIZE, "difficulty": 0.2}
-SEGMENTATION = ["task=segmentation", "data=phantom", "data._target_=angionav.demo.GeneratedOnceDataModule",
-                f"data.image_size={SIZE}", "++data.phantom.difficulty=0.2", "model=scarunet", "model.base_width=8",
-                "model.depth=3", "data.batch_size=4", "data.num_samples.train=48", "data.num_samples.val=8",
-                "trainer.max_epochs=60", "+trainer.max_time=00:00:03:00", "optimizer.lr=3e-3", "logger=csv",
-                "trainer.log_every_n_steps=5", "trainer.enable_progress_bar=false"]
-REASONING = ["task=graph", f"++data.phantom.size={SIZE}", "++data.phantom.difficulty=0.2", "features=no_patches",
-             "data.num_samples.train=96", "data.num_samples.val=16", "trainer.max_epochs=40",
-             "+trainer.max_time=00:00:01:00", "optimizer.lr=3e-3", "logger=csv", "trainer.log_every_n_steps=5",
-             "trainer.enable_progress_bar=false"]
+SEGMENTATION = [
+    "task=segmentation",
+    "data=phantom",
+    "data._target_=angionav.demo.GeneratedOnceDataModule",
+    f"data.image_size={SIZE}",
+    "++data.phantom.difficulty=0.2",
+    "model=scarunet",
+    "model.base_width=8",
+    "model.depth=3",
+    "data.batch_size=4",
+    "data.num_samples.train=48",
+    "data.num_samples.val=8",
+    "trainer.max_epochs=60",
+    "+trainer.max_time=00:00:03:00",
+    "optimizer.lr=3e-3",
+    "logger=csv",
+    "trainer.log_every_n_steps=5",
+    "trainer.enable_progress_bar=false",
+]
+REASONING = [
+    "task=graph",
+    f"++data.phantom.size={SIZE}",
+    "++data.phantom.difficulty=0.2",
+    "features=no_patches",
+    "data.num_samples.train=96",
+    "data.num_samples.val=16",
+    "trainer.max_epochs=40",
+    "+trainer.max_time=00:00:01:00",
+    "optimizer.lr=3e-3",
+    "logger=csv",
+    "trainer.log_every_n_steps=5",
+    "trainer.enable_progress_bar=false",
+]
 """Compact training settings (Hydra overrides of conf/train.yaml). The GAT uses geometry features only:
 without local ResNet-18 weights the patch encoder would be random (see graph.patches)."""
 TEST_SEED = PHANTOM_SEED_START["test"]
@@ -74,9 +99,11 @@ class GeneratedOncePhantomDataset(PhantomSegmentationDataset):
         if self.transform is not None:
             out = self.transform(image=image, mask=mask)
             image, mask = out["image"], out["mask"]
-        return {"image": torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None],
-                "mask": torch.from_numpy(np.ascontiguousarray(mask > 0, dtype=np.float32))[None],
-                "name": f"phantom_{self.seed + index}"}
+        return {
+            "image": torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None],
+            "mask": torch.from_numpy(np.ascontiguousarray(mask > 0, dtype=np.float32))[None],
+            "name": f"phantom_{self.seed + index}",
+        }
 
 
 class GeneratedOnceDataModule(SegmentationDataModule):
@@ -84,10 +111,15 @@ class GeneratedOnceDataModule(SegmentationDataModule):
 
     def dataset(self, split: str):
         if split not in self.datasets and self.source == "phantom":
-            transform = build_augmentation(self.image_size, **self.augment) if split == "train" and self.augment else None
+            transform = (
+                build_augmentation(self.image_size, **self.augment) if split == "train" and self.augment else None
+            )
             self.datasets[split] = GeneratedOncePhantomDataset(
-                self.num_samples[split], seed=PHANTOM_SEED_OFFSETS[split],
-                config={**self.phantom, "size": self.image_size}, transform=transform)
+                self.num_samples[split],
+                seed=PHANTOM_SEED_OFFSETS[split],
+                config={**self.phantom, "size": self.image_size},
+                transform=transform,
+            )
         return super().dataset(split)
 
 
@@ -115,9 +147,12 @@ def ensure_run(run_dir: Path, overrides: list[str], retrain: bool = False, log=p
     if run_dir.exists():
         shutil.rmtree(run_dir)
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose("train", overrides=[*overrides, f"run_dir={run_dir}",
-                                          f"data.cache_root={run_dir.parent / 'graph_cache'}"]
-                      if "task=graph" in overrides else [*overrides, f"run_dir={run_dir}"])
+        cfg = compose(
+            "train",
+            overrides=[*overrides, f"run_dir={run_dir}", f"data.cache_root={run_dir.parent / 'graph_cache'}"]
+            if "task=graph" in overrides
+            else [*overrides, f"run_dir={run_dir}"],
+        )
     start = time.perf_counter()
     log(f"training {run_dir.name} ({' '.join(overrides)}) ...")
     # The demo prints a short summary: Lightning's banners and tips, and library warnings, stay out of it.
@@ -136,13 +171,18 @@ def _case_line(case, result, inputs, planner: str) -> tuple[str, bool, bool]:
 
     arrived = target_arrival(result.route_rc, case.true_route_rc, case.target_rc)
     coverage = route_coverage(result.route_rc, case.true_route_rc)
-    disamb = disambiguation_success(result.route_rc, inputs.label_map, case.crossings, set(case.route_labels),
-                                    case.related_pairs())
+    disamb = disambiguation_success(
+        result.route_rc, inputs.label_map, case.crossings, set(case.route_labels), case.related_pairs()
+    )
     flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
-    return (f"{planner:>15}: {result.length:6.1f} {result.length_unit}, {len(result.crossings)} junctions "
-            f"({flagged} to check), on true route {coverage:4.0%}, arrived={'yes' if arrived else 'no '} "
-            f"disambiguated={'yes' if disamb else 'no '}, "
-            f"{1000 * result.timings['total']:.0f} ms", arrived, disamb)
+    return (
+        f"{planner:>15}: {result.length:6.1f} {result.length_unit}, {len(result.crossings)} junctions "
+        f"({flagged} to check), on true route {coverage:4.0%}, arrived={'yes' if arrived else 'no '} "
+        f"disambiguated={'yes' if disamb else 'no '}, "
+        f"{1000 * result.timings['total']:.0f} ms",
+        arrived,
+        disamb,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -151,25 +191,36 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--root", default="runs/demo", help="cache folder for the models and the pictures")
     parser.add_argument("--cases", type=int, default=4, help="number of phantom cases to plan")
     parser.add_argument("--retrain", action="store_true", help="train the models again even if cached")
-    parser.add_argument("--train", action="store_true",
-                        help="train the demo models into --root instead of using the shipped ones under models/")
+    parser.add_argument(
+        "--train",
+        action="store_true",
+        help="train the demo models into --root instead of using the shipped ones under models/",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(min(2, torch.get_num_threads()))
     root = Path(args.root)
     try:
-        from angionav.reasoning.loading import Reasoner
-        from angionav.segmentation.inference import Segmenter
         from angionav.pipeline import Pipeline, write_outputs
         from angionav.planning.case_generation import phantom_cases, phantom_inputs
+        from angionav.reasoning.loading import Reasoner
+        from angionav.segmentation.inference import Segmenter
 
         use_shipped = not (args.train or args.retrain)
-        seg_run = SHIPPED["segmentation"] if use_shipped and SHIPPED["segmentation"].is_dir() \
+        seg_run = (
+            SHIPPED["segmentation"]
+            if use_shipped and SHIPPED["segmentation"].is_dir()
             else ensure_run(root / "segmentation", SEGMENTATION, args.retrain)
-        gat_run = SHIPPED["reasoning"] if use_shipped and SHIPPED["reasoning"].is_dir() \
+        )
+        gat_run = (
+            SHIPPED["reasoning"]
+            if use_shipped and SHIPPED["reasoning"].is_dir()
             else ensure_run(root / "reasoning", REASONING, args.retrain)
+        )
         segmenter, reasoner = Segmenter.from_run(seg_run), Reasoner.from_run(gat_run)
-        pipelines = {name: Pipeline(segmenter, reasoner.graph_cfg, reasoner, planner=name)
-                     for name in ("gat_transitions", "dijkstra")}
+        pipelines = {
+            name: Pipeline(segmenter, reasoner.graph_cfg, reasoner, planner=name)
+            for name in ("gat_transitions", "dijkstra")
+        }
         cases, images = [], set()
         for case in phantom_cases(range(TEST_SEED, TEST_SEED + 20 * args.cases), PHANTOM, min_cases=5 * args.cases):
             if case.image not in images and len(cases) < args.cases:  # one route per image: varied pictures
@@ -198,8 +249,10 @@ def main(argv: list[str] | None = None) -> int:
             tally[name] = [tally[name][0] + 1, tally[name][1] + arrived, tally[name][2] + disamb]
     print("\nsummary (held-out phantom cases; 'on true route': share of the route within 2 px of the truth):")
     for name, (planned, arrived, disamb) in tally.items():
-        print(f"{name:>15}: planned {planned}/{len(cases)}, target arrival {arrived}/{len(cases)}, "
-              f"disambiguation success {disamb}/{len(cases)}")
+        print(
+            f"{name:>15}: planned {planned}/{len(cases)}, target arrival {arrived}/{len(cases)}, "
+            f"disambiguation success {disamb}/{len(cases)}"
+        )
     print(f"pictures and JSON records: {out}/ (models: {seg_run}, {gat_run})")
     return 0
 

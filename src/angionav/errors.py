@@ -4,6 +4,7 @@ Anything a user can get wrong (the image, the points, the checkpoints, the confi
 of :class:`AngionavError`; programming errors stay ordinary exceptions with tracebacks.
 The planners' own ``PlanningError`` lives in ``angionav.planning``; entry points catch both.
 """
+
 from __future__ import annotations
 
 

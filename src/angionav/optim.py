@@ -1,4 +1,5 @@
 """Learning-rate schedules shared by the segmentation and graph modules."""
+
 from __future__ import annotations
 
 import math
@@ -6,8 +7,9 @@ import math
 import torch
 
 
-def warmup_cosine(optimizer: torch.optim.Optimizer, total_steps: int, warmup_fraction: float = 0.05,
-                  min_lr_ratio: float = 0.01) -> torch.optim.lr_scheduler.LambdaLR:
+def warmup_cosine(
+    optimizer: torch.optim.Optimizer, total_steps: int, warmup_fraction: float = 0.05, min_lr_ratio: float = 0.01
+) -> torch.optim.lr_scheduler.LambdaLR:
     """Linear warm-up over ``warmup_fraction`` of ``total_steps``, then cosine annealing to
     ``min_lr_ratio`` x the base learning rate. Stepped once per optimiser step."""
     warmup = max(1, int(round(warmup_fraction * total_steps)))

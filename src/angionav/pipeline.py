@@ -6,6 +6,7 @@ everything back to the image's own pixels. Users speak ``[x, y]`` (x = column); 
 Every user mistake raises an :class:`~angionav.errors.AngionavError` (or the planners' ``PlanningError``)
 with a one-line message; ``write_outputs`` writes the overlay PNG and the JSON record.
 """
+
 from __future__ import annotations
 
 import json
@@ -57,8 +58,10 @@ def check_vessel_like(mask: np.ndarray, source: str, how: str) -> None:
     """
     fraction = float(mask.mean())
     if fraction > MAX_VESSEL_FRACTION:
-        raise NoVesselsError(f"the {how} of {source} marks {fraction:.0%} of the image as vessel (a vessel tree "
-                             f"covers under {MAX_VESSEL_FRACTION:.0%}): not an angiogram, or pure noise")
+        raise NoVesselsError(
+            f"the {how} of {source} marks {fraction:.0%} of the image as vessel (a vessel tree "
+            f"covers under {MAX_VESSEL_FRACTION:.0%}): not an angiogram, or pure noise"
+        )
     labels, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
     if n == 0:
         return
@@ -66,9 +69,11 @@ def check_vessel_like(mask: np.ndarray, source: str, how: str) -> None:
     sl = ndimage.find_objects(labels)[int(np.argmax(sizes))]
     span = max(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) / max(mask.shape)
     if span < MIN_TREE_SPAN:
-        raise NoVesselsError(f"no vessel tree found in {source}: the {how}'s largest connected structure spans "
-                             f"{span:.0%} of the image (at least {MIN_TREE_SPAN:.0%} expected; {n} fragments): "
-                             "pure noise or not an angiogram")
+        raise NoVesselsError(
+            f"no vessel tree found in {source}: the {how}'s largest connected structure spans "
+            f"{span:.0%} of the image (at least {MIN_TREE_SPAN:.0%} expected; {n} fragments): "
+            "pure noise or not an angiogram"
+        )
 
 
 @dataclass
@@ -135,23 +140,44 @@ class PipelineResult:
         xy = lambda rc: [round(float(rc[1]), 2), round(float(rc[0]), 2)]  # noqa: E731
         g = self.graph
         return {
-            "image": self.source, "frame": self.frame, "image_size_wh": [self.image.shape[1], self.image.shape[0]],
+            "image": self.source,
+            "frame": self.frame,
+            "image_size_wh": [self.image.shape[1], self.image.shape[0]],
             "model_grid_wh": [self.resize.model_shape[1], self.resize.model_shape[0]],
-            "spacing_mm": None if self.spacing is None else list(self.spacing), "spacing_source": self.spacing_source,
-            "planner": self.route.planner, "source_xy": xy(self.source_rc), "target_xy": xy(self.target_rc),
-            "length": round(self.length, 3), "length_unit": self.length_unit,
+            "spacing_mm": None if self.spacing is None else list(self.spacing),
+            "spacing_source": self.spacing_source,
+            "planner": self.route.planner,
+            "source_xy": xy(self.source_rc),
+            "target_xy": xy(self.target_rc),
+            "length": round(self.length, 3),
+            "length_unit": self.length_unit,
             "route_xy": [xy(p) for p in self.route_rc],
             "route_pixels_xy": [[int(c), int(r)] for r, c in self.route_pixels_rc],
             "nodes": [int(n) for n in self.route.nodes],
             "nodes_xy": [xy(self.resize.rc_to_original(g.node_rc[n])) for n in self.route.nodes],
-            "crossings": [{"xy": xy(c.rc), "kind": c.kind, "decision": c.decision,
-                           "probability": None if c.probability is None else round(c.probability, 4),
-                           "uncertain": c.uncertain, "unlikely": c.unlikely} for c in self.crossings],
+            "crossings": [
+                {
+                    "xy": xy(c.rc),
+                    "kind": c.kind,
+                    "decision": c.decision,
+                    "probability": None if c.probability is None else round(c.probability, 4),
+                    "uncertain": c.uncertain,
+                    "unlikely": c.unlikely,
+                }
+                for c in self.crossings
+            ],
             "uncertain_crossings": sum(c.uncertain for c in self.crossings),
             "unlikely_crossings": sum(c.unlikely for c in self.crossings),
-            "off_mask": [{"kind": p["kind"], "mean_prob": round(p["mean_prob"], 4),
-                          "length_px": round(p["length_px"], 2), "start_xy": xy(p["rc"][0]), "end_xy": xy(p["rc"][-1])}
-                         for p in self.off_mask],
+            "off_mask": [
+                {
+                    "kind": p["kind"],
+                    "mean_prob": round(p["mean_prob"], 4),
+                    "length_px": round(p["length_px"], 2),
+                    "start_xy": xy(p["rc"][0]),
+                    "end_xy": xy(p["rc"][-1]),
+                }
+                for p in self.off_mask
+            ],
             "gap_edges_in_graph": self.gap_edges,
             "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
         }
@@ -180,12 +206,16 @@ def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[Cross
     out = []
     for d in route.decisions:
         p = d.get("probability")
-        out.append(CrossingDecision(
-            rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
-            kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
-            decision=_turn(path, np.asarray(d["rc"]), reach),
-            probability=p, uncertain=p is not None and abs(p - 0.5) < margin,
-            unlikely=p is not None and p <= 0.5 - margin))
+        out.append(
+            CrossingDecision(
+                rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
+                kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
+                decision=_turn(path, np.asarray(d["rc"]), reach),
+                probability=p,
+                uncertain=p is not None and abs(p - 0.5) < margin,
+                unlikely=p is not None and p <= 0.5 - margin,
+            )
+        )
     return out
 
 
@@ -208,16 +238,26 @@ class Pipeline:
             mask and extensions of points off the mask within ``reach_px``; None: off.
     """
 
-    def __init__(self, segmenter: Segmenter | None, graph_cfg: dict | None = None, reasoner: Reasoner | None = None,
-                 planner: str = "gat_transitions", max_point_distance_px: float = 15.0,
-                 uncertain_margin: float = 0.15, planner_options: dict | None = None,
-                 input_size: int | None = None, max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
-                 gaps: dict | None = None) -> None:
+    def __init__(
+        self,
+        segmenter: Segmenter | None,
+        graph_cfg: dict | None = None,
+        reasoner: Reasoner | None = None,
+        planner: str = "gat_transitions",
+        max_point_distance_px: float = 15.0,
+        uncertain_margin: float = 0.15,
+        planner_options: dict | None = None,
+        input_size: int | None = None,
+        max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
+        gaps: dict | None = None,
+    ) -> None:
         if planner not in PLANNERS:
             raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
         if planner.startswith("gat") and reasoner is None:
-            raise ConfigError(f"planner '{planner}' needs a reasoning model: set reasoning_run=<run dir or .ckpt>, "
-                              "or choose planner=dijkstra or planner=heuristic")
+            raise ConfigError(
+                f"planner '{planner}' needs a reasoning model: set reasoning_run=<run dir or .ckpt>, "
+                "or choose planner=dijkstra or planner=heuristic"
+            )
         self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
         from angionav.graph.dataset import build_kwargs, graph_settings
 
@@ -235,10 +275,16 @@ class Pipeline:
         multiple = segmenter.size_multiple if segmenter else 1
         if self.input_size is not None:
             side = max(MIN_SIDE, multiple)
-            if isinstance(self.input_size, bool) or not isinstance(self.input_size, int) or self.input_size < side \
-                    or self.input_size % multiple:
-                raise ConfigError(f"input_size must be a whole number of pixels >= {side} and a multiple of {multiple} "
-                                  f"(the segmentation model's size divisor), got {self.input_size!r}")
+            if (
+                isinstance(self.input_size, bool)
+                or not isinstance(self.input_size, int)
+                or self.input_size < side
+                or self.input_size % multiple
+            ):
+                raise ConfigError(
+                    f"input_size must be a whole number of pixels >= {side} and a multiple of {multiple} "
+                    f"(the segmentation model's size divisor), got {self.input_size!r}"
+                )
         if isinstance(max_image_pixels, bool) or not isinstance(max_image_pixels, int) or max_image_pixels < 1:
             raise ConfigError(f"max_image_pixels must be a positive whole number, got {max_image_pixels!r}")
         self.max_image_pixels = max_image_pixels
@@ -251,8 +297,11 @@ class Pipeline:
     def from_config(cls, cfg) -> Pipeline:
         """Build from ``conf/plan.yaml``'s keys (segmentation_run, reasoning_run, planner, graph, ...)."""
         device = str(cfg.get("device") or "cpu")
-        seg = Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size")) \
-            if cfg.get("segmentation_run") else None
+        seg = (
+            Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size"))
+            if cfg.get("segmentation_run")
+            else None
+        )
         rsn = None
         if cfg.get("reasoning_run") and str(cfg.planner.name).startswith("gat"):
             from angionav.reasoning.loading import Reasoner
@@ -260,12 +309,22 @@ class Pipeline:
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
         given = {k: v for k, v in dict(cfg.get("graph") or {}).items() if v is not None}  # null: the run's value
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **given}
-        return cls(seg, graph_cfg, rsn, str(cfg.planner.name), cfg.max_point_distance_px, cfg.uncertain_margin,
-                   dict(cfg.planner.get("options") or {}), cfg.get("input_size"),
-                   int(cfg.get("max_image_pixels") or DEFAULT_MAX_IMAGE_PIXELS), cfg.get("gaps"))
+        return cls(
+            seg,
+            graph_cfg,
+            rsn,
+            str(cfg.planner.name),
+            cfg.max_point_distance_px,
+            cfg.uncertain_margin,
+            dict(cfg.planner.get("options") or {}),
+            cfg.get("input_size"),
+            int(cfg.get("max_image_pixels") or DEFAULT_MAX_IMAGE_PIXELS),
+            cfg.get("gaps"),
+        )
 
-    def _check_point(self, name: str, xy, image_shape: tuple[int, int], mask_image: np.ndarray,
-                     limit: float | None = None):
+    def _check_point(
+        self, name: str, xy, image_shape: tuple[int, int], mask_image: np.ndarray, limit: float | None = None
+    ):
         """(row, col) of an [x, y] point inside the image and, unless ``limit`` is given (the gap stage checks
         the distance itself), within ``max_point_distance_px`` of the mask.
 
@@ -279,8 +338,10 @@ class Pipeline:
         rr, cc = np.nonzero(mask_image)
         dist = float(np.sqrt(((rr - y) ** 2 + (cc - x) ** 2).min())) if rr.size else float("inf")
         if limit is None and dist > self.max_point_distance_px:
-            raise PointError(f"{name} [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel (limit "
-                             f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel")
+            raise PointError(
+                f"{name} [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel (limit "
+                f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel"
+            )
         return (y, x)
 
     def _segment(self, img_model: np.ndarray, mask, shape: tuple[int, int], resize: Resize):
@@ -296,8 +357,16 @@ class Pipeline:
         back = Resize(resize.model_shape, resize.original_shape)
         return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold, probs
 
-    def _repair(self, img_model: np.ndarray, mask_model: np.ndarray, probs: np.ndarray | None, points: list,
-                far: np.ndarray, resize: Resize, mask_image: np.ndarray):
+    def _repair(
+        self,
+        img_model: np.ndarray,
+        mask_model: np.ndarray,
+        probs: np.ndarray | None,
+        points: list,
+        far: np.ndarray,
+        resize: Resize,
+        mask_image: np.ndarray,
+    ):
         """The gap stage (``angionav.graph.gaps``): gap edges over breaks of the mask, then a minimal path for each
         point farther than ``max_point_distance_px`` from it (on a given mask only with ``gaps.given_masks``). Returns (painted mask, painted-kind map, probabilities
         (model grid), number of gap edges); the mask unchanged when gaps are off."""
@@ -324,15 +393,25 @@ class Pipeline:
             try:
                 extensions.append(G.extend_point(painted, probs, resize.rc_to_model(rc), kind, settings, closing))
             except G.NoVesselPath as err:
-                raise PointError(f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
-                                 f"{err.reason} (gaps.reach_px, in image px)") from None
+                raise PointError(
+                    f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
+                    f"{err.reason} (gaps.reach_px, in image px)"
+                ) from None
         if extensions:
             painted, ext_kinds = G.paint(painted, extensions, settings.paint_radius)
             kinds = np.where(kinds > 0, kinds, ext_kinds)
         return painted, kinds, probs, len(bridges)
 
-    def plan(self, image, source_xy, target_xy, mask=None, frame: int | None = None,
-             spacing: tuple[float, float] | None = None, scores_fn=None) -> PipelineResult:
+    def plan(
+        self,
+        image,
+        source_xy,
+        target_xy,
+        mask=None,
+        frame: int | None = None,
+        spacing: tuple[float, float] | None = None,
+        scores_fn=None,
+    ) -> PipelineResult:
         """Plan a route on one angiogram.
 
         Args:
@@ -361,8 +440,10 @@ class Pipeline:
         mask_image, mask_model, probs_model = self._segment(img_model, mask, img.shape, resize)
         t["segmentation"] = time.perf_counter()
         if mask_model.sum() < MIN_VESSEL_PIXELS:
-            raise NoVesselsError(f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
-                                 "check that it is an angiogram with contrast-filled vessels")
+            raise NoVesselsError(
+                f"no vessels found in {source} ({int(mask_model.sum())} vessel pixels): "
+                "check that it is an angiogram with contrast-filled vessels"
+            )
         check_vessel_like(mask_model, source, "given mask" if mask is not None else "segmentation")
         f = resize.factor
         far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
@@ -371,8 +452,14 @@ class Pipeline:
         src_rc = self._check_point("source", source_xy, img.shape, mask_image, limit)
         tgt_rc = self._check_point("target", target_xy, img.shape, mask_image, limit)
         mask_model, kind_map, probs_model, n_gaps = self._repair(
-            img_model, mask_model, probs_model, [("source", source_xy, src_rc), ("target", target_xy, tgt_rc)],
-            far, resize, mask_image)
+            img_model,
+            mask_model,
+            probs_model,
+            [("source", source_xy, src_rc), ("target", target_xy, tgt_rc)],
+            far,
+            resize,
+            mask_image,
+        )
         t["gaps"] = time.perf_counter()
         # Lengths are reported in mm (or image pixels); the graph's own units follow the model's training.
         spacing_model = resize.spacing_to_model(spacing)
@@ -400,8 +487,15 @@ class Pipeline:
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5
         src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
         try:
-            route = plan_route(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])),
-                               planner=self.planner, scores=scores, snap_tolerance_px=tolerance, **options)
+            route = plan_route(
+                graph,
+                (float(src_m[0]), float(src_m[1])),
+                (float(tgt_m[0]), float(tgt_m[1])),
+                planner=self.planner,
+                scores=scores,
+                snap_tolerance_px=tolerance,
+                **options,
+            )
         except PlanningError as err:
             if resize.is_identity:
                 raise
@@ -418,17 +512,37 @@ class Pipeline:
 
             f_len = 1.0 / max(f)
             for part in route_off_mask_parts(route.pixel_path, kind_map, probs_model):
-                off_mask.append({**part, "length_px": part["length_px"] * f_len,
-                                 "rc": resize.rc_to_original(route.pixel_path[part["start"]:part["end"] + 1])})
+                off_mask.append(
+                    {
+                        **part,
+                        "length_px": part["length_px"] * f_len,
+                        "rc": resize.rc_to_original(route.pixel_path[part["start"] : part["end"] + 1]),
+                    }
+                )
         keys = ("load", "segmentation", "gaps", "graph", "patches", "gat", "planning")
         timings = {k: t[k] - t[prev] for prev, k in zip(("start", *keys), keys)}
         timings["total"] = t["planning"] - t["start"]
-        return PipelineResult(source=source, image=img, mask=mask_image, graph=graph, route=route,
-                              route_rc=route_rc, route_pixels_rc=np.round(resize.rc_to_original(route.pixel_path))
-                              .astype(np.int64), source_rc=src_rc, target_rc=tgt_rc, length=length,
-                              length_unit="mm" if spacing is not None else "px", spacing=spacing,
-                              spacing_source=how, resize=resize, crossings=crossings, frame=loaded.frame,
-                              timings=timings, off_mask=off_mask, gap_edges=n_gaps)
+        return PipelineResult(
+            source=source,
+            image=img,
+            mask=mask_image,
+            graph=graph,
+            route=route,
+            route_rc=route_rc,
+            route_pixels_rc=np.round(resize.rc_to_original(route.pixel_path)).astype(np.int64),
+            source_rc=src_rc,
+            target_rc=tgt_rc,
+            length=length,
+            length_unit="mm" if spacing is not None else "px",
+            spacing=spacing,
+            spacing_source=how,
+            resize=resize,
+            crossings=crossings,
+            frame=loaded.frame,
+            timings=timings,
+            off_mask=off_mask,
+            gap_edges=n_gaps,
+        )
 
 
 def safe_stem(name: str, max_length: int = 120) -> str:
@@ -444,8 +558,9 @@ def safe_stem(name: str, max_length: int = 120) -> str:
     return stem[:max_length]
 
 
-def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "route",
-                  reference_rc: np.ndarray | None = None) -> tuple[Path, Path]:
+def write_outputs(
+    result: PipelineResult, out_dir: str | Path, stem: str = "route", reference_rc: np.ndarray | None = None
+) -> tuple[Path, Path]:
     """Write ``<stem>.png`` (overlay) and ``<stem>.json`` (route record) under ``out_dir``; returns both paths.
 
     ``stem`` passes through :func:`safe_stem`, so nothing is written outside ``out_dir``.
@@ -457,19 +572,34 @@ def write_outputs(result: PipelineResult, out_dir: str | Path, stem: str = "rout
     if (out / stem).resolve().parent != out.resolve():  # safe_stem leaves no separator; belt and braces
         raise ConfigError(f"output name {stem!r} would leave out_dir {out}")
     g, rs = result.graph, result.resize
-    markers = [DecisionMarker(c.rc, f"{c.kind[0].upper()}: {c.decision}"
-                              + ("" if c.probability is None else f" p={c.probability:.2f}") + (" !" if c.unlikely else ""),
-                              c.uncertain or c.unlikely) for c in result.crossings]
+    markers = [
+        DecisionMarker(
+            c.rc,
+            f"{c.kind[0].upper()}: {c.decision}"
+            + ("" if c.probability is None else f" p={c.probability:.2f}")
+            + (" !" if c.unlikely else ""),
+            c.uncertain or c.unlikely,
+        )
+        for c in result.crossings
+    ]
     n = len(result.crossings)
     title = f"{result.route.planner}: {result.length:.1f} {result.length_unit}, {n} junction{'' if n == 1 else 's'}"
     flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
     if result.off_mask:
         title += f", {len(result.off_mask)} off-mask part{'' if len(result.off_mask) == 1 else 's'}"
-    picture = draw_overlay(result.image, result.mask, [rs.rc_to_original(p) for p in g.edge_paths],
-                           rs.rc_to_original(g.node_rc), result.route_rc, result.source_rc, result.target_rc,
-                           markers, title + (f", {flagged} to check" if flagged else ""), reference_rc=reference_rc,
-                           off_mask=[(p["rc"], f"{p['kind'].replace('_', ' ')} p={p['mean_prob']:.2f}")
-                                     for p in result.off_mask])
+    picture = draw_overlay(
+        result.image,
+        result.mask,
+        [rs.rc_to_original(p) for p in g.edge_paths],
+        rs.rc_to_original(g.node_rc),
+        result.route_rc,
+        result.source_rc,
+        result.target_rc,
+        markers,
+        title + (f", {flagged} to check" if flagged else ""),
+        reference_rc=reference_rc,
+        off_mask=[(p["rc"], f"{p['kind'].replace('_', ' ')} p={p['mean_prob']:.2f}") for p in result.off_mask],
+    )
     png = save_png(picture, out / f"{stem}.png")
     js = out / f"{stem}.json"
     js.write_text(json.dumps(result.to_json(), indent=1))

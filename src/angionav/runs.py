@@ -18,6 +18,7 @@ may be given. Rules kept here and nowhere else:
 This is a leaf module: it imports only ``angionav.errors`` and third-party libraries; networks are rebuilt from
 the run's own config with ``hydra.utils.instantiate``.
 """
+
 from __future__ import annotations
 
 import datetime
@@ -46,13 +47,25 @@ MODEL_FILE = "model.pt"
 """The weights file of a shipped model folder."""
 KINDS = {"segmentation": "segmentation", "graph": "reasoning"}
 """``cfg.task`` -> what the run is called in messages."""
-NOT_IDENTITY = ("hydra", "seed", "run_dir", "run_name", "ckpt_path", "num_threads", "logger", "overwrite",
-                "steps", "commit", "source_run")
+NOT_IDENTITY = (
+    "hydra",
+    "seed",
+    "run_dir",
+    "run_name",
+    "ckpt_path",
+    "num_threads",
+    "logger",
+    "overwrite",
+    "steps",
+    "commit",
+    "source_run",
+)
 """Top-level keys left out of a run's config hash: where and how it runs, not what it trains (the seed has its
 own ``seed<k>`` folder; ``steps``, ``commit``, ``source_run`` are what export_run adds to a shipped config)."""
 
 
 # --------------------------------------------------------------------------------------------------- identity
+
 
 def identity_config(cfg: DictConfig | dict) -> dict:
     """The part of a config that makes a run what it is (``NOT_IDENTITY`` keys removed), resolved where possible,
@@ -68,8 +81,11 @@ def identity_config(cfg: DictConfig | dict) -> dict:
                 continue
             try:  # each kept node resolves against the whole config (its interpolations may name dropped keys)
                 node = cfg._get_node(key)
-                out[key] = OmegaConf.to_container(cfg[key], resolve=True) if OmegaConf.is_config(node) \
+                out[key] = (
+                    OmegaConf.to_container(cfg[key], resolve=True)
+                    if OmegaConf.is_config(node)
                     else (cfg[key] if not OmegaConf.is_missing(cfg, key) else "???")
+                )
             except Exception:  # an interpolation into the Hydra runtime outside Hydra: hash the text instead
                 out[key] = str(OmegaConf.to_container(cfg, resolve=False).get(key))
         return out
@@ -106,8 +122,9 @@ def git_commit(repo_dir: str | Path | None = None) -> str:
     where = Path(repo_dir) if repo_dir is not None else Path(__file__).resolve().parent
 
     def git(*args: str) -> str:
-        return subprocess.run(["git", *args], cwd=where, capture_output=True, text=True, check=True,
-                              timeout=10).stdout.strip()
+        return subprocess.run(
+            ["git", *args], cwd=where, capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
 
     try:
         commit = git("rev-parse", "--short", "HEAD")
@@ -118,6 +135,7 @@ def git_commit(repo_dir: str | Path | None = None) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ finding runs
+
 
 def config_path(run_dir: str | Path) -> Path | None:
     """The run's config file (``CONFIG_FILES`` order), or None when ``run_dir`` holds none."""
@@ -130,8 +148,11 @@ def config_path(run_dir: str | Path) -> Path | None:
 def is_run_dir(path: str | Path) -> bool:
     """A run folder (a saved config and ``checkpoints/``) or a shipped model folder (config and ``model.pt``)."""
     path = Path(path)
-    return path.is_dir() and config_path(path) is not None and (
-        (path / "checkpoints").is_dir() or (path / MODEL_FILE).is_file())
+    return (
+        path.is_dir()
+        and config_path(path) is not None
+        and ((path / "checkpoints").is_dir() or (path / MODEL_FILE).is_file())
+    )
 
 
 def _natural_key(path: Path) -> list:
@@ -233,6 +254,7 @@ def logged_metrics(run_dir: str | Path) -> pd.DataFrame:
 
 # ----------------------------------------------------------------------------------------------------- loading
 
+
 def load_weights_file(path: str | Path) -> dict:
     """``torch.load(path, weights_only=True)`` with every failure (a pickled object included) as one line."""
     path = Path(path)
@@ -241,8 +263,10 @@ def load_weights_file(path: str | Path) -> dict:
     except Exception as exc:  # UnpicklingError for a crafted file, RuntimeError/EOFError for a damaged one
         text, full = one_line(exc), str(exc).lower()
         if "unsupported global" in full or "unsupported class" in full:
-            raise RunError(f"checkpoint {path} holds pickled objects other than weights and is refused "
-                           "(only weights_only=True files are loaded)") from None
+            raise RunError(
+                f"checkpoint {path} holds pickled objects other than weights and is refused "
+                "(only weights_only=True files are loaded)"
+            ) from None
         raise RunError(f"checkpoint {path} is corrupt or not a PyTorch checkpoint ({text})") from None
 
 
@@ -250,8 +274,10 @@ def check_finite(state: dict[str, torch.Tensor], source: str | Path) -> None:
     """Raise ``RunError`` naming the first tensor of ``state`` that holds NaN or Inf."""
     for name, value in state.items():
         if isinstance(value, torch.Tensor) and value.is_floating_point() and not torch.isfinite(value).all():
-            raise RunError(f"checkpoint {source} has NaN or Inf weights ({name}): the run diverged; use another "
-                           "checkpoint or retrain")
+            raise RunError(
+                f"checkpoint {source} has NaN or Inf weights ({name}): the run diverged; use another "
+                "checkpoint or retrain"
+            )
 
 
 @dataclass(frozen=True)
@@ -295,7 +321,7 @@ class Run:
         parts = self.dir.resolve().parts
         for anchor in ("runs", "models"):
             if anchor in parts:
-                parts = parts[len(parts) - parts[::-1].index(anchor) - (anchor == "models"):]
+                parts = parts[len(parts) - parts[::-1].index(anchor) - (anchor == "models") :]
                 break
         else:
             parts = parts[-3:]
@@ -321,7 +347,7 @@ class Run:
         if not isinstance(state, dict) or not state or not all(isinstance(v, torch.Tensor) for v in state.values()):
             raise RunError(f"checkpoint {self.weights} holds no model weights (state_dict)")
         if prefix and any(k.startswith(prefix) for k in state):
-            state = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+            state = {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}
         check_finite(state, self.weights)
         return {k: v.float() if v.is_floating_point() else v for k, v in state.items()}
 
@@ -390,12 +416,15 @@ def open_run(path: str | Path, kind: str | None = None, checkpoint: str = "best"
             weights = p / MODEL_FILE
         else:
             order = (checkpoint, "last") if checkpoint == "best" else (checkpoint,)
-            weights = next((p / "checkpoints" / f"{c}.ckpt" for c in order if (p / "checkpoints" / f"{c}.ckpt")
-                            .is_file()), None)
+            weights = next(
+                (p / "checkpoints" / f"{c}.ckpt" for c in order if (p / "checkpoints" / f"{c}.ckpt").is_file()), None
+            )
             if weights is None:
-                raise RunError(f"run directory {p} has no checkpoints/{checkpoint}.ckpt"
-                               + (" or checkpoints/last.ckpt" if checkpoint == "best" else "")
-                               + f" nor {MODEL_FILE}")
+                raise RunError(
+                    f"run directory {p} has no checkpoints/{checkpoint}.ckpt"
+                    + (" or checkpoints/last.ckpt" if checkpoint == "best" else "")
+                    + f" nor {MODEL_FILE}"
+                )
     else:
         weights, run_dir = p, p.parent.parent if p.parent.name == "checkpoints" else p.parent
     if config_path(run_dir) is None:
@@ -405,8 +434,9 @@ def open_run(path: str | Path, kind: str | None = None, checkpoint: str = "best"
         wanted = KINDS.get(kind, kind)
         if run.kind != wanted:
             other = "segmentation_run" if run.kind == "segmentation" else "reasoning_run"
-            raise RunError(f"{role or 'the run'} {p} is a {run.kind} run (task={run.task}), not a {wanted} run: "
-                           f"give it as {other}")
+            raise RunError(
+                f"{role or 'the run'} {p} is a {run.kind} run (task={run.task}), not a {wanted} run: give it as {other}"
+            )
     return run
 
 
@@ -447,7 +477,7 @@ The resolved config is `config.yaml` (same schema as a run folder's `config.yaml
 
 LICENCES = {
     "arcade": "Trained on ARCADE (Popov et al., 2024), licensed CC BY 4.0: attribute the ARCADE dataset when you "
-              "use or redistribute this model.",
+    "use or redistribute this model.",
     "phantom": "Trained on the built-in procedural phantom only (no third-party data).",
 }
 
@@ -466,8 +496,14 @@ def _val_metrics(run_dir: Path) -> dict[str, float]:
     return out
 
 
-def export_run(run_dir: str | Path, out_dir: str | Path, name: str | None = None, checkpoint: str = "best",
-               command: str | None = None, extra_card: str = "") -> Path:
+def export_run(
+    run_dir: str | Path,
+    out_dir: str | Path,
+    name: str | None = None,
+    checkpoint: str = "best",
+    command: str | None = None,
+    extra_card: str = "",
+) -> Path:
     """Write a shipped model folder: ``model.pt`` (fp16 network weights), ``config.yaml``, ``README.md``.
 
     The card is filled with facts from the run (data, split, steps, commit, config hash, last val metrics of
@@ -486,17 +522,30 @@ def export_run(run_dir: str | Path, out_dir: str | Path, name: str | None = None
         overrides = [f"{k}={v}" if v else k for k, v in read_overrides(run.dir).items()]
         command = " ".join(["python train.py", *overrides])
     metrics = _val_metrics(run.dir)
-    table = "\n".join(["| metric | value |", "|---|---|", *(f"| {k} | {v:.4f} |" for k, v in metrics.items())]) \
-        if metrics else "(the run has no metrics csv)"
+    table = (
+        "\n".join(["| metric | value |", "|---|---|", *(f"| {k} | {v:.4f} |" for k, v in metrics.items())])
+        if metrics
+        else "(the run has no metrics csv)"
+    )
     source = str(OmegaConf.select(run.config, "data.source", default="") or "unknown")
     card = CARD.format(
-        name=name or out.name, kind=run.kind.capitalize(), run_id=run.id, task=run.task,
+        name=name or out.name,
+        kind=run.kind.capitalize(),
+        run_id=run.id,
+        task=run.task,
         model=run.config.get("model_name") or OmegaConf.select(run.config, "model._target_", default="?"),
-        data=source, train_split=OmegaConf.select(run.config, "data.train_split", default="train"),
-        val_split=OmegaConf.select(run.config, "data.val_split", default="val"), steps=steps, commit=run.commit,
-        hash=run.config_hash, date=datetime.date.today().isoformat(),
-        size_mb=(out / MODEL_FILE).stat().st_size / 2**20, command=command, metrics=table,
-        licence=LICENCES.get(source.split("_")[0], "See the data's own licence."))
+        data=source,
+        train_split=OmegaConf.select(run.config, "data.train_split", default="train"),
+        val_split=OmegaConf.select(run.config, "data.val_split", default="val"),
+        steps=steps,
+        commit=run.commit,
+        hash=run.config_hash,
+        date=datetime.date.today().isoformat(),
+        size_mb=(out / MODEL_FILE).stat().st_size / 2**20,
+        command=command,
+        metrics=table,
+        licence=LICENCES.get(source.split("_")[0], "See the data's own licence."),
+    )
     (out / "README.md").write_text(card + (f"\n{extra_card}\n" if extra_card else ""))
     return out
 

@@ -8,6 +8,7 @@ ranges (spacing > 0, margins in [0, 0.5], points as two finite numbers, ...). Th
 repeats them for train.py; a test keeps the two equal). Ablations are checked against the chosen model by
 :func:`check_ablations`.
 """
+
 # OmegaConf reads these dataclasses' annotations at run time: it needs typing's Optional/List/Dict.
 # ruff: noqa: UP006, UP035, UP045
 from __future__ import annotations
@@ -99,8 +100,11 @@ class PlanSchema:
     paths: PathsSchema = field(default_factory=PathsSchema)
 
 
-_GRAPH_CHOICES = {"closing_shape": ("disk", "square"), "encoder": ("resnet18", "segmentation", "none"),
-                  "spacing": ("pixels", "sample")}
+_GRAPH_CHOICES = {
+    "closing_shape": ("disk", "square"),
+    "encoder": ("resnet18", "segmentation", "none"),
+    "spacing": ("pixels", "sample"),
+}
 
 
 def _merge(schema: type, cfg: Any, what: str) -> DictConfig:
@@ -113,8 +117,9 @@ def _merge(schema: type, cfg: Any, what: str) -> DictConfig:
         msg = one_line(exc)
         if "Key '" in msg and "not in" in msg:
             valid = ", ".join(f.name for f in schema.__dataclass_fields__.values())
-            raise ConfigError(f"config: unknown key {what}{'.' if what and key else ''}{key} ({msg}); "
-                              f"valid keys: {valid}") from None
+            raise ConfigError(
+                f"config: unknown key {what}{'.' if what and key else ''}{key} ({msg}); valid keys: {valid}"
+            ) from None
         raise ConfigError(f"config: {what}{'.' if what and key else ''}{key}: {msg}") from None
     return merged
 
@@ -128,8 +133,11 @@ def finite_number(value: Any, name: str) -> float:
 
 def check_point(value: Any, name: str) -> tuple[float, float]:
     """``[x, y]``: exactly two finite numbers (``12``, ``'45'`` and ``[4, 'a']`` are errors)."""
-    items = list(value) if isinstance(value, (list, tuple)) or hasattr(value, "__array__") \
-        or type(value).__name__ == "ListConfig" else None
+    items = (
+        list(value)
+        if isinstance(value, (list, tuple)) or hasattr(value, "__array__") or type(value).__name__ == "ListConfig"
+        else None
+    )
     if items is None or len(items) != 2:
         raise PointError(f"{name} must be [x, y] (two numbers, image pixels), got {value!r}")
     try:
@@ -151,8 +159,14 @@ def check_spacing(value: Any, name: str = "spacing") -> tuple[float, float] | No
     return s
 
 
-def check_range(value: Any, name: str, low: float | None = None, high: float | None = None,
-                low_open: bool = False, high_open: bool = False) -> float:
+def check_range(
+    value: Any,
+    name: str,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+) -> float:
     """A finite number within [low, high] (``*_open``: the bound itself excluded)."""
     v = finite_number(value, name)
     bad_low = low is not None and (v <= low if low_open else v < low)
@@ -160,8 +174,13 @@ def check_range(value: Any, name: str, low: float | None = None, high: float | N
     if bad_low or bad_high:
         lo = "" if low is None else f"{'(' if low_open else '['}{low:g}"
         hi = "" if high is None else f"{high:g}{')' if high_open else ']'}"
-        rng = f"{lo}, {hi}" if low is not None and high is not None else (f"> {low:g}" if low_open else
-                                                                         f">= {low:g}") if high is None else f"<= {high:g}"
+        rng = (
+            f"{lo}, {hi}"
+            if low is not None and high is not None
+            else (f"> {low:g}" if low_open else f">= {low:g}")
+            if high is None
+            else f"<= {high:g}"
+        )
         raise ConfigError(f"{name} must be in {rng}, got {v:g}")
     return v
 
@@ -174,7 +193,9 @@ def check_graph(graph: Any, what: str = "graph") -> dict:
         if key in out and out[key] not in choices:
             raise ConfigError(f"{what}.{key} must be one of {', '.join(choices)}, got {out[key]!r}")
     if "closing_radius" in out and out["closing_radius"] < 0:
-        raise ConfigError(f"{what}.closing_radius must be >= 0 px (0 disables the closing), got {out['closing_radius']}")
+        raise ConfigError(
+            f"{what}.closing_radius must be >= 0 px (0 disables the closing), got {out['closing_radius']}"
+        )
     for key in ("min_spur_length", "cluster_max_length"):
         if key in out:
             check_range(out[key], f"{what}.{key}", 0.0)
@@ -243,12 +264,24 @@ def check_planner_options(name: str, options: dict) -> None:
         check_range(value, f"planner.options.{key}", 0.0)
 
 
-ABLATION_PARAMS = {"coordatt": "use_coordatt", "simam": "use_simam", "se": "use_se", "aspp": "use_aspp",
-                   "aux": "aux", "hybrid_loss": None}
+ABLATION_PARAMS = {
+    "coordatt": "use_coordatt",
+    "simam": "use_simam",
+    "se": "use_se",
+    "aspp": "use_aspp",
+    "aux": "aux",
+    "hybrid_loss": None,
+}
 """Ablation (``ablations:`` key set by ``conf/ablation/*``) -> the model constructor argument it switches off
 (None: a loss setting that applies to every segmentation model)."""
-ABLATION_FILES = {"coordatt": "no_coordatt", "simam": "no_simam", "se": "no_se", "aspp": "no_aspp", "aux": "no_aux",
-                  "hybrid_loss": "dice_only"}
+ABLATION_FILES = {
+    "coordatt": "no_coordatt",
+    "simam": "no_simam",
+    "se": "no_se",
+    "aspp": "no_aspp",
+    "aux": "no_aux",
+    "hybrid_loss": "dice_only",
+}
 """Ablation key -> its ``conf/ablation/`` choice (what the user types after ``ablation=``)."""
 
 
@@ -269,9 +302,11 @@ def check_ablations(cfg: Any) -> None:
         param = ABLATION_PARAMS.get(name, name)
         if param is not None and (params is None or param not in params):
             offered = ", ".join(ABLATION_FILES.get(a, f"no_{a}") for a in supported) or "none"
-            raise ConfigError(f"ablation={ABLATION_FILES.get(name, f'no_{name}')} does not apply to "
-                              f"model={cfg.get('model_name', target)} (it has no '{param}' argument); "
-                              f"its ablations: {offered}")
+            raise ConfigError(
+                f"ablation={ABLATION_FILES.get(name, f'no_{name}')} does not apply to "
+                f"model={cfg.get('model_name', target)} (it has no '{param}' argument); "
+                f"its ablations: {offered}"
+            )
 
 
 def _constructor_params(target: str) -> set[str] | None:
@@ -283,5 +318,3 @@ def _constructor_params(target: str) -> set[str] | None:
         return set(inspect.signature(getattr(importlib.import_module(module), attr)).parameters)
     except (ImportError, AttributeError, ValueError, TypeError):
         return None
-
-

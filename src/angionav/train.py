@@ -1,4 +1,5 @@
 """Training entry: one Hydra config in, a fitted run directory out (checkpoints, CSV metrics, config)."""
+
 from __future__ import annotations
 
 import logging
@@ -36,8 +37,12 @@ def run_dir_of(cfg: DictConfig) -> Path:
 
 def _generator_state(gen: np.random.Generator) -> dict:
     state = gen.bit_generator.state  # 128-bit ints: kept as text, so the checkpoint stays weights_only-loadable
-    return {"bit_generator": state["bit_generator"], "state": {k: str(v) for k, v in state["state"].items()},
-            "has_uint32": int(state["has_uint32"]), "uinteger": int(state["uinteger"])}
+    return {
+        "bit_generator": state["bit_generator"],
+        "state": {k: str(v) for k, v in state["state"].items()},
+        "has_uint32": int(state["has_uint32"]),
+        "uinteger": int(state["uinteger"]),
+    }
 
 
 def _set_generator_state(gen: np.random.Generator, saved: dict) -> None:
@@ -78,13 +83,19 @@ class RNGState(L.Callback):
         return {
             "torch": torch.get_rng_state(),
             "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
-            "numpy": {"key": torch.from_numpy(np_state[1].astype(np.int64)), "name": np_state[0],
-                      "pos": int(np_state[2]), "has_gauss": int(np_state[3]), "cached": float(np_state[4])},
+            "numpy": {
+                "key": torch.from_numpy(np_state[1].astype(np.int64)),
+                "name": np_state[0],
+                "pos": int(np_state[2]),
+                "has_gauss": int(np_state[3]),
+                "cached": float(np_state[4]),
+            },
             "python": {"version": version, "state": list(mt), "gauss": gauss},
-            "albumentations": [{"numpy": _generator_state(g), "python": [random_state[0], list(random_state[1]),
-                                                                         random_state[2]]}
-                               for g, r in _albumentations_generators(_compose_of(trainer) if trainer else None)
-                               for random_state in [r.getstate()]],
+            "albumentations": [
+                {"numpy": _generator_state(g), "python": [random_state[0], list(random_state[1]), random_state[2]]}
+                for g, r in _albumentations_generators(_compose_of(trainer) if trainer else None)
+                for random_state in [r.getstate()]
+            ],
         }
 
     def load_state_dict(self, state_dict: dict) -> None:
@@ -113,12 +124,28 @@ class RNGState(L.Callback):
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:
     checkpoints = run_dir / "checkpoints"
     periodic = bool(cfg.checkpoint_every_n_steps)
-    best = ModelCheckpoint(dirpath=checkpoints, filename="best", monitor=cfg.monitor, mode=cfg.monitor_mode,
-                           save_top_k=1, save_last=not periodic, enable_version_counter=False,
-                           auto_insert_metric_name=False)
+    best = ModelCheckpoint(
+        dirpath=checkpoints,
+        filename="best",
+        monitor=cfg.monitor,
+        mode=cfg.monitor_mode,
+        save_top_k=1,
+        save_last=not periodic,
+        enable_version_counter=False,
+        auto_insert_metric_name=False,
+    )
     # A step-based last.ckpt, so that a run killed mid-epoch loses little work (ckpt_path=last resumes it).
-    last = ModelCheckpoint(dirpath=checkpoints, every_n_train_steps=cfg.checkpoint_every_n_steps, save_top_k=0,
-                           save_last=True, enable_version_counter=False) if periodic else None
+    last = (
+        ModelCheckpoint(
+            dirpath=checkpoints,
+            every_n_train_steps=cfg.checkpoint_every_n_steps,
+            save_top_k=0,
+            save_last=True,
+            enable_version_counter=False,
+        )
+        if periodic
+        else None
+    )
     extra = [instantiate(c) for c in (cfg.get("callbacks") or {}).values()]
     return [c for c in (best, last, RNGState(), *extra) if c is not None]
 
@@ -137,8 +164,10 @@ def check_same_config(cfg: DictConfig, run_dir: Path) -> None:
         differ = config_diff(OmegaConf.load(saved), cfg)
         if differ:
             shown = ", ".join(differ[:8]) + (f" (+{len(differ) - 8} more)" if len(differ) > 8 else "")
-            raise RunError(f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
-                           "or pass overwrite=true to replace it")
+            raise RunError(
+                f"{run_dir} holds a run of another config (differs in {shown}): choose another run_dir "
+                "or pass overwrite=true to replace it"
+            )
 
 
 def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
@@ -172,8 +201,10 @@ def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
         load_weights_file(cfg.ckpt_path)
         return str(cfg.ckpt_path)
     if any(ckpts.glob("*.ckpt")):
-        raise RunError(f"{run_dir} already holds checkpoints of an unfinished run: resume it with ckpt_path=last, "
-                       "or pass overwrite=true to train again from scratch")
+        raise RunError(
+            f"{run_dir} already holds checkpoints of an unfinished run: resume it with ckpt_path=last, "
+            "or pass overwrite=true to train again from scratch"
+        )
     return None
 
 
@@ -202,12 +233,20 @@ def run(cfg: DictConfig) -> dict[str, float]:
     logger = build_logger(cfg, run_dir)
     if logger:  # the resolved config, as the logger's hyperparameters (hparams.yaml for the CSV logger)
         logger.log_hyperparams({**OmegaConf.to_container(cfg, resolve=True), "config_hash": chash})
-    trainer = L.Trainer(**OmegaConf.to_container(cfg.trainer, resolve=True), default_root_dir=str(run_dir),
-                        callbacks=build_callbacks(cfg, run_dir), logger=logger)
+    trainer = L.Trainer(
+        **OmegaConf.to_container(cfg.trainer, resolve=True),
+        default_root_dir=str(run_dir),
+        callbacks=build_callbacks(cfg, run_dir),
+        logger=logger,
+    )
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
-    log.info("run %s finished at step %d: %s", cfg.run_name, trainer.global_step,
-             {k: round(v, 4) for k, v in metrics.items() if k.startswith("val/")})
+    log.info(
+        "run %s finished at step %d: %s",
+        cfg.run_name,
+        trainer.global_step,
+        {k: round(v, 4) for k, v in metrics.items() if k.startswith("val/")},
+    )
     result = {**metrics, "global_step": float(trainer.global_step)}
     if not trainer.interrupted:
         OmegaConf.save({"global_step": trainer.global_step, "config_hash": chash, "metrics": result}, done)

@@ -4,6 +4,7 @@ Everything here is drawn with OpenCV on an upscaled copy of the image (at least 
 the short side) so that lines and labels stay legible on small inputs. Coordinates are (row, col) in the
 image's own pixels; colours are BGR.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -12,16 +13,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-OUTLINE = (255, 200, 0)      # mask outline: light blue
-GRAPH = (0, 200, 255)        # graph edges: amber
-NODE = (0, 140, 255)         # key nodes: orange
-ROUTE = (40, 40, 230)        # route: red
-SOURCE = (60, 200, 60)       # source: green
-TARGET = (230, 60, 230)      # target: magenta
-CONFIDENT = (80, 220, 80)    # crossing decided with confidence: green
-UNCERTAIN = (0, 215, 255)    # crossing flagged for an operator: yellow
+OUTLINE = (255, 200, 0)  # mask outline: light blue
+GRAPH = (0, 200, 255)  # graph edges: amber
+NODE = (0, 140, 255)  # key nodes: orange
+ROUTE = (40, 40, 230)  # route: red
+SOURCE = (60, 200, 60)  # source: green
+TARGET = (230, 60, 230)  # target: magenta
+CONFIDENT = (80, 220, 80)  # crossing decided with confidence: green
+UNCERTAIN = (0, 215, 255)  # crossing flagged for an operator: yellow
 REFERENCE = (255, 255, 255)  # a known true route, when there is one: white dots
-OFF_MASK = (255, 255, 0)     # route over a gap edge or a point extension (off the segmented vessel): cyan dashes
+OFF_MASK = (255, 255, 0)  # route over a gap edge or a point extension (off the segmented vessel): cyan dashes
 
 
 @dataclass
@@ -44,8 +45,9 @@ def _to_canvas(image: np.ndarray, min_side: int) -> tuple[np.ndarray, float]:
     h, w = image.shape
     scale = max(1.0, float(min_side) / min(h, w))
     grey = (np.clip(image, 0.0, 1.0) * 255).astype(np.uint8)
-    big = cv2.resize(grey, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_NEAREST
-                     if scale >= 2 else cv2.INTER_LINEAR)
+    big = cv2.resize(
+        grey, (round(w * scale), round(h * scale)), interpolation=cv2.INTER_NEAREST if scale >= 2 else cv2.INTER_LINEAR
+    )
     return cv2.cvtColor(big, cv2.COLOR_GRAY2BGR), scale
 
 
@@ -62,16 +64,25 @@ def _text(canvas: np.ndarray, text: str, xy: tuple[int, int], colour: tuple[int,
     (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, size, 1)
     x = int(np.clip(xy[0], 3, max(3, w - tw - 3)))
     y = int(np.clip(xy[1], th + 3, h - base - 3))
-    box = canvas[y - th - 3:y + base + 2, x - 3:x + tw + 3]
+    box = canvas[y - th - 3 : y + base + 2, x - 3 : x + tw + 3]
     box[:] = (box * 0.35).astype(np.uint8)
     cv2.putText(canvas, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, size, colour, 1, cv2.LINE_AA)
 
 
-def draw_overlay(image: np.ndarray, mask: np.ndarray | None, edge_paths: list[np.ndarray],
-                 node_rc: np.ndarray, route_rc: np.ndarray, source_rc: tuple[float, float],
-                 target_rc: tuple[float, float], markers: list[DecisionMarker] = (),
-                 title: str = "", min_side: int = 512, reference_rc: np.ndarray | None = None,
-                 off_mask: list[tuple[np.ndarray, str]] = ()) -> np.ndarray:
+def draw_overlay(
+    image: np.ndarray,
+    mask: np.ndarray | None,
+    edge_paths: list[np.ndarray],
+    node_rc: np.ndarray,
+    route_rc: np.ndarray,
+    source_rc: tuple[float, float],
+    target_rc: tuple[float, float],
+    markers: list[DecisionMarker] = (),
+    title: str = "",
+    min_side: int = 512,
+    reference_rc: np.ndarray | None = None,
+    off_mask: list[tuple[np.ndarray, str]] = (),
+) -> np.ndarray:
     """Draw the route picture.
 
     Args:

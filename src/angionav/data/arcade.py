@@ -8,6 +8,7 @@ Layout under ``root`` (as shipped in ``../shared/data/arcade`` and on Zenodo, re
 The binary vessel mask is the union of all segment polygons; ``segment_map`` keeps which SYNTAX segment
 (YOLO class index) covers each pixel.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -19,16 +20,60 @@ import numpy as np
 from angionav.data.errors import DatasetError
 
 SYNTAX_NAMES: tuple[str, ...] = (
-    "1", "2", "3", "4", "5", "6", "7", "8", "9", "9a", "10", "10a", "11", "12", "12a",
-    "13", "14", "14a", "15", "16", "16a", "16b", "16c", "12b", "14b",
+    "1",
+    "2",
+    "3",
+    "4",
+    "5",
+    "6",
+    "7",
+    "8",
+    "9",
+    "9a",
+    "10",
+    "10a",
+    "11",
+    "12",
+    "12a",
+    "13",
+    "14",
+    "14a",
+    "15",
+    "16",
+    "16a",
+    "16b",
+    "16c",
+    "12b",
+    "14b",
 )
 """YOLO class index -> SYNTAX segment name (class 25, stenosis, is not a vessel segment)."""
 
 SYNTAX_PARENT: dict[str, tuple[str, ...]] = {
-    "1": (), "2": ("1",), "3": ("2",), "4": ("3",), "5": (), "6": ("5",), "7": ("6",), "8": ("7",),
-    "9": ("6", "7"), "9a": ("9",), "10": ("7",), "10a": ("10",), "11": ("5",), "12": ("5",),
-    "12a": ("11",), "13": ("11",), "14": ("13",), "14a": ("14",), "15": ("13",), "16": ("3",),
-    "16a": ("16",), "16b": ("16",), "16c": ("16",), "12b": ("11", "13"), "14b": ("14",),
+    "1": (),
+    "2": ("1",),
+    "3": ("2",),
+    "4": ("3",),
+    "5": (),
+    "6": ("5",),
+    "7": ("6",),
+    "8": ("7",),
+    "9": ("6", "7"),
+    "9a": ("9",),
+    "10": ("7",),
+    "10a": ("10",),
+    "11": ("5",),
+    "12": ("5",),
+    "12a": ("11",),
+    "13": ("11",),
+    "14": ("13",),
+    "14a": ("14",),
+    "15": ("13",),
+    "16": ("3",),
+    "16a": ("16",),
+    "16b": ("16",),
+    "16c": ("16",),
+    "12b": ("11", "13"),
+    "14b": ("14",),
 }
 """SYNTAX segment -> its typical parent segment(s); roots (ostia: RCA 1, left main 5) map to ().
 From the table in the ARCADE README; ARCADE itself does not encode topology."""

@@ -8,6 +8,7 @@ Layout under ``root``::
 Splits: ``train`` = training images 1..32, ``val`` = training images 33..40 (for model selection),
 ``test`` = the 40 testing images. Masks are read as ``gt >= 128`` (a few stray grey values exist).
 """
+
 from __future__ import annotations
 
 from pathlib import Path

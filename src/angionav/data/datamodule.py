@@ -6,10 +6,12 @@ thresholded at 0.5 so thin vessels keep their width in proportion. ``image_size=
 own (native) size: no resizing at all, the mask is the native label raster. ``crop_size`` trains on random
 crops of that size (validation and test always see whole images; the networks are fully convolutional).
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import cv2
 import lightning as L
@@ -20,9 +22,9 @@ from torch.utils.data import DataLoader, Dataset, Sampler
 from angionav.data.arcade import list_arcade_names, load_arcade_sample
 from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
 from angionav.data.errors import DatasetError
+from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_OFFSETS  # noqa: E402
 from angionav.data.transforms import build_train_transform
 
-from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_OFFSETS  # noqa: E402
 """Phantom splits are disjoint seed ranges: split images are never generated twice."""
 
 
@@ -48,8 +50,14 @@ def to_item(image: np.ndarray, mask: np.ndarray, name: str, transform: Callable 
 class ArcadeSegmentationDataset(Dataset):
     """ARCADE SYNTAX split; the mask is the union of the segment polygons."""
 
-    def __init__(self, root: str | Path, split: str, image_size: int | None = 512, transform: Callable | None = None,
-                 max_images: int | None = None) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        split: str,
+        image_size: int | None = 512,
+        transform: Callable | None = None,
+        max_images: int | None = None,
+    ) -> None:
         self.root, self.split, self.image_size, self.transform = Path(root), split, image_size, transform
         self.names = list_arcade_names(root, split)[: max_images or None]
 
@@ -65,8 +73,14 @@ class ArcadeSegmentationDataset(Dataset):
 class CimatSegmentationDataset(Dataset):
     """CIMAT 80-angiogram set (see ``angionav.data.cimat`` for the splits)."""
 
-    def __init__(self, root: str | Path, split: str, image_size: int | None = 320, transform: Callable | None = None,
-                 max_images: int | None = None) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        split: str,
+        image_size: int | None = 320,
+        transform: Callable | None = None,
+        max_images: int | None = None,
+    ) -> None:
         self.pairs = list_cimat_pairs(root, split)[: max_images or None]
         self.split, self.image_size, self.transform = split, image_size, transform
 
@@ -79,8 +93,16 @@ class CimatSegmentationDataset(Dataset):
         return to_item(image, mask, f"cimat_{self.split}_{image_path.stem}", self.transform)
 
 
-def make_dataset(source: str, split: str, image_size: int | None, transform: Callable | None, root: str | None,
-                 max_images: int | None, phantom: dict | None, num_samples: dict[str, int]) -> Dataset:
+def make_dataset(
+    source: str,
+    split: str,
+    image_size: int | None,
+    transform: Callable | None,
+    root: str | None,
+    max_images: int | None,
+    phantom: dict | None,
+    num_samples: dict[str, int],
+) -> Dataset:
     """Dataset of ``source`` ('phantom' | 'arcade' | 'cimat80') for ``split`` ('train' | 'val' | 'test')."""
     if source == "phantom":
         if image_size is None:
@@ -88,8 +110,9 @@ def make_dataset(source: str, split: str, image_size: int | None, transform: Cal
         from angionav.data.phantom import PhantomSegmentationDataset
 
         config = {**(phantom or {}), "size": image_size}
-        return PhantomSegmentationDataset(num_samples[split], seed=PHANTOM_SEED_OFFSETS[split], config=config,
-                                          transform=transform)
+        return PhantomSegmentationDataset(
+            num_samples[split], seed=PHANTOM_SEED_OFFSETS[split], config=config, transform=transform
+        )
     if root is None:
         raise DatasetError(f"data.root must be set for source '{source}'")
     if source == "arcade":
@@ -158,11 +181,22 @@ class SegmentationDataModule(L.LightningDataModule):
     ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x).
     ``image_size=None`` keeps native resolution; ``crop_size`` trains on random crops of that side."""
 
-    def __init__(self, source: str = "phantom", root: str | None = None, image_size: int | None = 256,
-                 batch_size: int = 4, crop_size: int | None = None,
-                 num_workers: int = 0, augment: dict | None = None, train_repeats: int = 1,
-                 max_images: dict[str, int | None] | None = None, num_samples: dict[str, int] | None = None,
-                 phantom: dict | None = None, test_split: str = "test", seed: int | None = None) -> None:
+    def __init__(
+        self,
+        source: str = "phantom",
+        root: str | None = None,
+        image_size: int | None = 256,
+        batch_size: int = 4,
+        crop_size: int | None = None,
+        num_workers: int = 0,
+        augment: dict | None = None,
+        train_repeats: int = 1,
+        max_images: dict[str, int | None] | None = None,
+        num_samples: dict[str, int] | None = None,
+        phantom: dict | None = None,
+        test_split: str = "test",
+        seed: int | None = None,
+    ) -> None:
         super().__init__()
         self.source, self.root, self.image_size, self.crop_size = source, root, image_size, crop_size
         self.batch_size, self.num_workers, self.train_repeats = batch_size, num_workers, train_repeats
@@ -176,10 +210,21 @@ class SegmentationDataModule(L.LightningDataModule):
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
-            transform = (build_train_transform(self.image_size, self.crop_size, self.augment, seed=self.seed)
-                         if split == "train" else None)
-            self.datasets[split] = make_dataset(self.source, split, self.image_size, transform, self.root,
-                                                self.max_images.get(split), self.phantom, self.num_samples)
+            transform = (
+                build_train_transform(self.image_size, self.crop_size, self.augment, seed=self.seed)
+                if split == "train"
+                else None
+            )
+            self.datasets[split] = make_dataset(
+                self.source,
+                split,
+                self.image_size,
+                transform,
+                self.root,
+                self.max_images.get(split),
+                self.phantom,
+                self.num_samples,
+            )
         return self.datasets[split]
 
     def setup(self, stage: str | None = None) -> None:
@@ -193,12 +238,22 @@ class SegmentationDataModule(L.LightningDataModule):
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
         if shuffle:  # resumable mid-epoch; its own generator, so making iterators leaves the global RNG alone
             seed = self.seed if self.seed is not None else torch.initial_seed()
-            return ResumableDataLoader(dataset, batch_size=self.batch_size,
-                                       sampler=ResumableRandomSampler(len(dataset), seed),
-                                       generator=torch.Generator().manual_seed(seed % 2**63),
-                                       num_workers=self.num_workers, persistent_workers=self.num_workers > 0)
-        return DataLoader(dataset, batch_size=self.batch_size, shuffle=False, num_workers=self.num_workers,
-                          persistent_workers=self.num_workers > 0, drop_last=False)
+            return ResumableDataLoader(
+                dataset,
+                batch_size=self.batch_size,
+                sampler=ResumableRandomSampler(len(dataset), seed),
+                generator=torch.Generator().manual_seed(seed % 2**63),
+                num_workers=self.num_workers,
+                persistent_workers=self.num_workers > 0,
+            )
+        return DataLoader(
+            dataset,
+            batch_size=self.batch_size,
+            shuffle=False,
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+            drop_last=False,
+        )
 
     def train_dataloader(self) -> DataLoader:
         dataset = self.dataset("train")

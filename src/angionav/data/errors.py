@@ -1,4 +1,5 @@
 """Errors a user sees when a dataset is missing or malformed: one line that names the path."""
+
 from angionav.errors import AngionavError
 
 

@@ -9,6 +9,7 @@ DICOM after its modality and VOI LUTs) is stretched from its own min..max, becau
 usually hold 10-14-bit detector values. DICOM ``MONOCHROME1`` (high = dark) is inverted.
 The map between an image's grid and the model's input grid is in :mod:`angionav.data.resize`.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -96,15 +97,19 @@ def load_image(path: str | Path, frame: int | None = None, max_pixels: int | Non
     loaded = _load_dicom(path, frame, limit) if fmt == "DICOM" else _load_raster(path, fmt, frame, limit)
     h, w = loaded.image.shape
     if min(h, w) < MIN_SIDE:
-        raise InputImageError(f"image is {w}x{h} pixels (width x height); at least {MIN_SIDE}x{MIN_SIDE} is needed: {path}")
+        raise InputImageError(
+            f"image is {w}x{h} pixels (width x height); at least {MIN_SIDE}x{MIN_SIDE} is needed: {path}"
+        )
     return loaded
 
 
 def check_size(width: int, height: int, limit: int, path: str | Path) -> None:
     """Refuse an image whose decoded size ``width x height`` exceeds ``limit`` pixels, before decoding it."""
     if int(width) * int(height) > limit:
-        raise InputImageError(f"image is {width}x{height} pixels ({int(width) * int(height) / 1e6:.0f} MP), more than "
-                              f"the limit of {limit / 1e6:g} MP (max_image_pixels): {path}")
+        raise InputImageError(
+            f"image is {width}x{height} pixels ({int(width) * int(height) / 1e6:.0f} MP), more than "
+            f"the limit of {limit / 1e6:g} MP (max_image_pixels): {path}"
+        )
 
 
 def to_greyscale(array: np.ndarray, name: str = "image") -> np.ndarray:
@@ -127,7 +132,9 @@ def to_greyscale(array: np.ndarray, name: str = "image") -> np.ndarray:
     if channels == 1:
         return a[..., 0]
     if channels not in (3, 4):
-        raise InputImageError(f"{name} has {channels} channels {tuple(a.shape)}; expected 1 (grey), 3 (RGB) or 4 (RGBA)")
+        raise InputImageError(
+            f"{name} has {channels} channels {tuple(a.shape)}; expected 1 (grey), 3 (RGB) or 4 (RGBA)"
+        )
     full = float(np.iinfo(a.dtype).max) if np.issubdtype(a.dtype, np.integer) else 1.0
     if channels == 4 and np.any(a[..., 3].astype(np.float64) < full):
         raise InputImageError(f"{name} has a transparent alpha channel; save it as an opaque greyscale image")
@@ -136,7 +143,8 @@ def to_greyscale(array: np.ndarray, name: str = "image") -> np.ndarray:
     if spread > _CHANNEL_TOLERANCE:
         raise InputImageError(
             f"{name} is a colour image (channels differ by up to {spread:.0%}); angiograms are greyscale, "
-            "so convert it (or remove coloured annotations) first")
+            "so convert it (or remove coloured annotations) first"
+        )
     return a[..., 0]
 
 
@@ -192,8 +200,9 @@ def _load_raster(path: str | Path, fmt: str, frame: int | None, limit: int = DEF
         raise InputImageError(f"image is too large to decode safely ({one_line(exc)}): {path}") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError, EOFError) as exc:
         if fmt != "TIFF":
-            raise InputImageError(f"could not decode {fmt} file (truncated or corrupt: {one_line(exc)}): {path}") \
-                from None
+            raise InputImageError(
+                f"could not decode {fmt} file (truncated or corrupt: {one_line(exc)}): {path}"
+            ) from None
         array, index, n_frames = _tiff_page(path, frame, limit, exc)
     finally:
         Image.MAX_IMAGE_PIXELS = pillow_limit
@@ -225,8 +234,10 @@ def _tiff_page(path: str | Path, frame: int | None, limit: int, pil_error: BaseE
     except InputImageError:
         raise
     except Exception as exc:  # tifffile raises many types for a damaged file
-        raise InputImageError(f"could not decode TIFF file (truncated or corrupt: {one_line(pil_error)}; "
-                              f"tifffile: {one_line(exc)}): {path}") from None
+        raise InputImageError(
+            f"could not decode TIFF file (truncated or corrupt: {one_line(pil_error)}; "
+            f"tifffile: {one_line(exc)}): {path}"
+        ) from None
 
 
 def _page(img, index: int) -> np.ndarray:
@@ -290,8 +301,9 @@ def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PI
         rows, cols = int(ds.Rows), int(ds.Columns)
         n_frames = int(getattr(ds, "NumberOfFrames", 1) or 1)
     except (AttributeError, TypeError, ValueError) as exc:
-        raise InputImageError(f"DICOM header lacks a usable Rows/Columns/NumberOfFrames ({one_line(exc)}): {path}") \
-            from None
+        raise InputImageError(
+            f"DICOM header lacks a usable Rows/Columns/NumberOfFrames ({one_line(exc)}): {path}"
+        ) from None
     check_size(cols, rows, limit, path)
     index = _frame_index(n_frames, frame, path)
     try:  # one frame decoded at a time (pydicom.pixels runs the installed decoder plugins)
@@ -300,8 +312,9 @@ def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PI
             index = int(np.argmin(means))
         pixels = pixel_array(ds, index=index) if n_frames > 1 else pixel_array(ds)
     except Exception as exc:
-        raise InputImageError(f"could not decode DICOM pixel data (truncated, or an unsupported compression: "
-                              f"{one_line(exc)}): {path}") from None
+        raise InputImageError(
+            f"could not decode DICOM pixel data (truncated, or an unsupported compression: {one_line(exc)}): {path}"
+        ) from None
     samples = int(getattr(ds, "SamplesPerPixel", 1) or 1)
     grey = to_greyscale(pixels, name=f"DICOM image {Path(path).name}") if samples > 1 or pixels.ndim != 2 else pixels
     windowed = "WindowCenter" in ds or "VOILUTSequence" in ds
@@ -320,7 +333,6 @@ def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PI
         image = 1.0 - image
     spacing, how = dicom_spacing(ds)
     return LoadedImage(image.astype(np.float32), spacing, how, str(path), "DICOM", bits, index, n_frames)
-
 
 
 def as_loaded(image: str | Path | np.ndarray, frame: int | None = None, max_pixels: int | None = None) -> LoadedImage:

@@ -3,6 +3,7 @@
 The pipeline segments and builds the graph on the model grid (the resolution the networks were trained
 at), with the pixel spacing scaled to match, and maps the route back to the image's own pixels.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -36,16 +37,20 @@ class Resize:
         if self.is_identity:
             return image.astype(np.float32, copy=False)
         shrink = self.model_shape[0] * self.model_shape[1] < self.original_shape[0] * self.original_shape[1]
-        out = cv2.resize(image.astype(np.float32), (self.model_shape[1], self.model_shape[0]),
-                         interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+        out = cv2.resize(
+            image.astype(np.float32),
+            (self.model_shape[1], self.model_shape[0]),
+            interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR,
+        )
         return np.clip(out, 0.0, 1.0)
 
     def mask_to_model(self, mask: np.ndarray) -> np.ndarray:
         """(H, W) bool mask -> (h, w) bool (nearest neighbour)."""
         if self.is_identity:
             return mask.astype(bool)
-        out = cv2.resize(mask.astype(np.uint8), (self.model_shape[1], self.model_shape[0]),
-                         interpolation=cv2.INTER_NEAREST)
+        out = cv2.resize(
+            mask.astype(np.uint8), (self.model_shape[1], self.model_shape[0]), interpolation=cv2.INTER_NEAREST
+        )
         return out.astype(bool)
 
     def rc_to_model(self, rc: np.ndarray) -> np.ndarray:

@@ -3,6 +3,7 @@
 The paper lists flips, 90-degree rotations, brightness/contrast, Gaussian blur and noise, gamma, zoom,
 affine shift, elastic deformation and crop-resize.
 """
+
 from __future__ import annotations
 
 import albumentations as A
@@ -11,14 +12,17 @@ import albumentations as A
 def random_crop(crop_size: int) -> A.Compose:
     """A ``crop_size`` square at a random place of the image (zero-padded first when the image is smaller);
     the training crops of native-resolution runs, which keep the image's own pixel size."""
-    return A.Compose([
-        A.PadIfNeeded(min_height=crop_size, min_width=crop_size, border_mode=0, fill=0, fill_mask=0),
-        A.RandomCrop(height=crop_size, width=crop_size),
-    ])
+    return A.Compose(
+        [
+            A.PadIfNeeded(min_height=crop_size, min_width=crop_size, border_mode=0, fill=0, fill_mask=0),
+            A.RandomCrop(height=crop_size, width=crop_size),
+        ]
+    )
 
 
-def build_train_transform(image_size: int | None, crop_size: int | None, augment: dict | None,
-                          seed: int | None = None) -> A.Compose | None:
+def build_train_transform(
+    image_size: int | None, crop_size: int | None, augment: dict | None, seed: int | None = None
+) -> A.Compose | None:
     """The training transform: a random ``crop_size`` crop (when set), then the paper's augmentation at the
     crop's size (or ``image_size``). None when there is neither a crop nor any augmentation."""
     size = crop_size or image_size

@@ -15,18 +15,25 @@ Columns: success (tip within 2 mm of the target, in the true route's vessels, ju
 95 % Wilson interval, wrong entries and retractions per case, time to target (simulated s, median over successes),
 tip tracking error (median and p95 px over all frames) and the tracker's miss rate (error > 5 px).
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from scipy.stats import binomtest
 
 from angionav.errors import AngionavError, ConfigError
 from angionav.sim.config import (
-    CLOSED_LOOP_SEED_START, ControllerConfig, RenderConfig, SimConfigError, WireConfig, from_dict,
+    CLOSED_LOOP_SEED_START,
+    ControllerConfig,
+    RenderConfig,
+    SimConfigError,
+    WireConfig,
+    from_dict,
 )
 
 SANITY_ROWS = ("ground_truth_route", "never_rotate")
@@ -56,7 +63,7 @@ def _route_to(sample, vessel: int, index: int) -> tuple[list[int], np.ndarray]:
     for i, vid in enumerate(chain):
         v = sample.vessels[vid]
         end = sample.vessels[chain[i + 1]].branch_index if i + 1 < len(chain) else index
-        parts.append(v.points_rc[(0 if i == 0 else 1): end + 1])
+        parts.append(v.points_rc[(0 if i == 0 else 1) : end + 1])
     return chain, np.concatenate(parts)
 
 
@@ -75,16 +82,20 @@ def case_for_target(sample, target_xy, seed: int, tolerance_px: float = TARGET_T
             best = (float(d[k]), v.id, k)
     dist, vid, k = best
     if dist > tolerance_px:
-        raise SimConfigError(f"target [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel centreline of phantom "
-                             f"{seed} (limit {tolerance_px:g} px): place it on the tree")
+        raise SimConfigError(
+            f"target [{x:g}, {y:g}] is {dist:.1f} px from the nearest vessel centreline of phantom "
+            f"{seed} (limit {tolerance_px:g} px): place it on the tree"
+        )
     chain, path = _route_to(sample, vid, k)
     v = sample.vessels[vid]
-    return ClosedLoopCase(f"phantom-{seed}-xy{x:g},{y:g}", seed, chain, k, v.points_rc[k].copy(),
-                          v.points_3d[k].copy(), path, 0)
+    return ClosedLoopCase(
+        f"phantom-{seed}-xy{x:g},{y:g}", seed, chain, k, v.points_rc[k].copy(), v.points_3d[k].copy(), path, 0
+    )
 
 
-def closed_loop_cases(n: int, seed_start: int = CLOSED_LOOP_SEED_START, render: RenderConfig | None = None,
-                      only_crossing: bool = True) -> list[ClosedLoopCase]:
+def closed_loop_cases(
+    n: int, seed_start: int = CLOSED_LOOP_SEED_START, render: RenderConfig | None = None, only_crossing: bool = True
+) -> list[ClosedLoopCase]:
     """``n`` cases, one per phantom seed from ``seed_start``: its true route passing the most apparent crossings
     (ties: the first), seeds without a crossing route skipped when ``only_crossing``."""
     from angionav.data.phantom.generate import generate_phantom
@@ -99,8 +110,18 @@ def closed_loop_cases(n: int, seed_start: int = CLOSED_LOOP_SEED_START, render: 
             r = routes[0]
             v = sample.vessels[r.target]
             k = len(v.points_rc) - 1
-            cases.append(ClosedLoopCase(f"phantom-{seed}-{r.target}", seed, list(r.vessels), k, v.points_rc[k].copy(),
-                                        v.points_3d[k].copy(), r.path_rc.copy(), len(r.crossings)))
+            cases.append(
+                ClosedLoopCase(
+                    f"phantom-{seed}-{r.target}",
+                    seed,
+                    list(r.vessels),
+                    k,
+                    v.points_rc[k].copy(),
+                    v.points_3d[k].copy(),
+                    r.path_rc.copy(),
+                    len(r.crossings),
+                )
+            )
         seed += 1
     return cases
 
@@ -127,24 +148,48 @@ def _planner_pipelines(planners, reasoning_run, planning_size: int | None, plann
     reasoner = None
     if any(str(p).startswith("gat") for p in planners):
         if not reasoning_run:
-            raise ConfigError("the gat planners need closed_loop.reasoning_run (a trained reasoning run, e.g. "
-                              "runs/demo/reasoning from python -m angionav.demo)")
+            raise ConfigError(
+                "the gat planners need closed_loop.reasoning_run (a trained reasoning run, e.g. "
+                "runs/demo/reasoning from python -m angionav.demo)"
+            )
         from angionav.checkpoints import Reasoner
 
         reasoner = Reasoner.from_run(reasoning_run)
     graph_cfg = reasoner.graph_cfg if reasoner is not None else None
-    return {p: Pipeline(None, graph_cfg, reasoner, planner=str(p), planner_options=dict(planner_options or {}),
-                        input_size=planning_size) for p in planners}
+    return {
+        p: Pipeline(
+            None,
+            graph_cfg,
+            reasoner,
+            planner=str(p),
+            planner_options=dict(planner_options or {}),
+            input_size=planning_size,
+        )
+        for p in planners
+    }
 
 
-def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, only_crossing: bool = True,
-                    planners=("dijkstra", "heuristic", "gat", "gat_transitions"), sanity=SANITY_ROWS,
-                    reasoning_run: str | None = None, planning_size: int | None = 128,
-                    planner_options: Mapping | None = None, tracker: str = "models/tip_tracker",
-                    sim: Mapping | None = None, render: Mapping | None = None, controller: Mapping | None = None,
-                    seed: int = 0, phantom_seed: int | None = None, target_xy=None, render_frames: int = 0,
-                    frames_dir: str = "outputs/closed_loop", gif_every: int = 2, log=print
-                    ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def run_closed_loop(
+    cases: int = 40,
+    seed_start: int = CLOSED_LOOP_SEED_START,
+    only_crossing: bool = True,
+    planners=("dijkstra", "heuristic", "gat", "gat_transitions"),
+    sanity=SANITY_ROWS,
+    reasoning_run: str | None = None,
+    planning_size: int | None = 128,
+    planner_options: Mapping | None = None,
+    tracker: str = "models/tip_tracker",
+    sim: Mapping | None = None,
+    render: Mapping | None = None,
+    controller: Mapping | None = None,
+    seed: int = 0,
+    phantom_seed: int | None = None,
+    target_xy=None,
+    render_frames: int = 0,
+    frames_dir: str = "outputs/closed_loop",
+    gif_every: int = 2,
+    log=print,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every row on every case; returns (rows, per_case). Arguments are ``conf/closed_loop/default.yaml``'s."""
     from angionav.sim.controller import Controller
     from angionav.sim.frames import FrameRenderer, phantom_config, phantom_roadmap, save_gif, save_png_sequence
@@ -170,8 +215,11 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
     if phantom_seed is not None:
         from angionav.data.phantom.generate import generate_phantom
 
-        chosen = [case_for_target(generate_phantom(int(phantom_seed), phantom_config(render_cfg)), target_xy,
-                                  int(phantom_seed))]
+        chosen = [
+            case_for_target(
+                generate_phantom(int(phantom_seed), phantom_config(render_cfg)), target_xy, int(phantom_seed)
+            )
+        ]
     else:
         chosen = closed_loop_cases(int(cases), int(seed_start), render_cfg, bool(only_crossing))
     pipelines = _planner_pipelines(planners, reasoning_run, planning_size, planner_options)
@@ -191,24 +239,38 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
                 route_rc, junction_rcs = case.true_route_rc, true_junctions(sample, case)
             else:
                 try:
-                    result = pipelines[row].plan(sample.image, src_xy, tgt_xy, mask=sample.mask,
-                                                 spacing=tuple(sample.spacing))
+                    result = pipelines[row].plan(
+                        sample.image, src_xy, tgt_xy, mask=sample.mask, spacing=tuple(sample.spacing)
+                    )
                 except AngionavError as err:
                     per_case.append({**record, "status": "not_planned", "success": False, "detail": str(err)})
                     continue
                 route_rc, junction_rcs = result.route_rc, [c.rc for c in result.crossings]
             rotate = ctrl_cfg.rotate and row != "never_rotate"
             junction_rcs = [np.asarray(j, dtype=np.float64) for j in junction_rcs]
-            same = [d for d in done if d[2] == rotate and d[0].shape == np.shape(route_rc)
-                    and np.array_equal(d[0], route_rc) and len(d[1]) == len(junction_rcs)
-                    and all(np.array_equal(a, b) for a, b in zip(d[1], junction_rcs))]
+            same = [
+                d
+                for d in done
+                if d[2] == rotate
+                and d[0].shape == np.shape(route_rc)
+                and np.array_equal(d[0], route_rc)
+                and len(d[1]) == len(junction_rcs)
+                and all(np.array_equal(a, b) for a, b in zip(d[1], junction_rcs))
+            ]
             if same:
                 per_case.append({**same[0][3], **record, "same_run_as": same[0][3]["method"]})
                 log(f"{case.id} {row:>18}: same route as {same[0][3]['method']}")
                 continue
-            ctrl = Controller.create(route_rc, junction_rcs, case.target_rc, {**vars(ctrl_cfg), "rotate": rotate},
-                                     render_cfg.frame_rate_hz, wire_cfg.bend_deg, wire_cfg.initial_rotation_deg,
-                                     start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0])
+            ctrl = Controller.create(
+                route_rc,
+                junction_rcs,
+                case.target_rc,
+                {**vars(ctrl_cfg), "rotate": rotate},
+                render_cfg.frame_rate_hz,
+                wire_cfg.bend_deg,
+                wire_cfg.initial_rotation_deg,
+                start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0],
+            )
             run_seed = int(seed) * 1_000_003 + case.seed
             wire = Guidewire.create(tree, wire_cfg, seed=run_seed, root=case.chain[0])
             renderer = FrameRenderer(roadmap, render_cfg, wire_cfg.radius_mm, seed=run_seed)
@@ -216,22 +278,42 @@ def run_closed_loop(cases: int = 40, seed_start: int = CLOSED_LOOP_SEED_START, o
                 learned.reset()
             trk = learned if learned is not None else TruthTracker(wire)
             keep = n_case < int(render_frames)
-            ep = run_episode(wire, ctrl, renderer, trk, set(case.chain), case.target_3d, render_cfg.frame_rate_hz,
-                             ctrl_cfg.max_time_s, keep_frames=keep)
+            ep = run_episode(
+                wire,
+                ctrl,
+                renderer,
+                trk,
+                set(case.chain),
+                case.target_3d,
+                render_cfg.frame_rate_hz,
+                ctrl_cfg.max_time_s,
+                keep_frames=keep,
+            )
             if keep:
                 out = Path(frames_dir) / case.id / row
                 save_png_sequence(ep.frames_kept, out)
                 save_gif(ep.frames_kept, out / "run.gif", render_cfg.frame_rate_hz, every=gif_every)
             errs = ep.track_errors_px
-            entry = {**record, "status": ep.status, "success": ep.success, "tip_error_mm": ep.tip_error_mm,
-                             "time_s": ep.time_s, "frames": ep.frames, "wrong_entries": ep.wrong_entries,
-                             "retractions": ep.retractions, "track_median_px": float(np.median(errs)),
-                             "track_p95_px": float(np.percentile(errs, 95)),
-                             "track_miss_rate": float(np.mean(errs > MISS_PX)), "track_errors": errs}
+            entry = {
+                **record,
+                "status": ep.status,
+                "success": ep.success,
+                "tip_error_mm": ep.tip_error_mm,
+                "time_s": ep.time_s,
+                "frames": ep.frames,
+                "wrong_entries": ep.wrong_entries,
+                "retractions": ep.retractions,
+                "track_median_px": float(np.median(errs)),
+                "track_p95_px": float(np.percentile(errs, 95)),
+                "track_miss_rate": float(np.mean(errs > MISS_PX)),
+                "track_errors": errs,
+            }
             per_case.append(entry)
             done.append((np.array(route_rc, dtype=np.float64, copy=True), junction_rcs, rotate, entry))
-            log(f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} wrong={ep.wrong_entries} "
-                f"retract={ep.retractions} t={ep.time_s:.1f}s track median {np.median(errs):.2f}px")
+            log(
+                f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} wrong={ep.wrong_entries} "
+                f"retract={ep.retractions} t={ep.time_s:.1f}s track median {np.median(errs):.2f}px"
+            )
     rows = [summarise(row, [r for r in per_case if r["method"] == row]) for row in rows_order]
     for r in per_case:
         r.pop("track_errors", None)
@@ -248,9 +330,15 @@ def summarise(method: str, records: list[dict[str, Any]]) -> dict[str, Any]:
     times = [r["time_s"] for r in ran if r["success"]]
     mean = lambda key: float(np.mean([r[key] for r in ran])) if ran else float("nan")  # noqa: E731
     return {
-        "method": method, "cases": n, "successes": k, "success_rate": k / n if n else float("nan"),
-        "success_lo": lo, "success_hi": hi, "not_planned": n - len(ran),
-        "wrong_entries_per_case": mean("wrong_entries"), "retractions_per_case": mean("retractions"),
+        "method": method,
+        "cases": n,
+        "successes": k,
+        "success_rate": k / n if n else float("nan"),
+        "success_lo": lo,
+        "success_hi": hi,
+        "not_planned": n - len(ran),
+        "wrong_entries_per_case": mean("wrong_entries"),
+        "retractions_per_case": mean("retractions"),
         "time_to_target_s": float(np.median(times)) if times else float("nan"),
         "track_median_px": float(np.median(errs)) if len(errs) else float("nan"),
         "track_p95_px": float(np.percentile(errs, 95)) if len(errs) else float("nan"),
@@ -259,13 +347,24 @@ def summarise(method: str, records: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
-HEADERS = {"method": "Route", "success": "Success (2 mm, 3D truth) [95% CI]", "wrong": "Wrong entries / case",
-           "retractions": "Retractions / case", "time": "Time to target (s)", "tracking": "Tip error median / p95 (px)",
-           "miss": "Tracker miss rate"}
+HEADERS = {
+    "method": "Route",
+    "success": "Success (2 mm, 3D truth) [95% CI]",
+    "wrong": "Wrong entries / case",
+    "retractions": "Retractions / case",
+    "time": "Time to target (s)",
+    "tracking": "Tip error median / p95 (px)",
+    "miss": "Tracker miss rate",
+}
 
 
-def write_closed_loop_table(rows, per_case, name: str = "closed_loop", out_dir: str | Path = "experiments/results",
-                            extra: Mapping[str, Any] | None = None) -> tuple[Path, Path]:
+def write_closed_loop_table(
+    rows,
+    per_case,
+    name: str = "closed_loop",
+    out_dir: str | Path = "experiments/results",
+    extra: Mapping[str, Any] | None = None,
+) -> tuple[Path, Path]:
     """``<name>.csv`` (every field), ``<name>.tex`` (formatted) and ``<name>_cases.csv`` via the table writer."""
     import pandas as pd
 
@@ -273,16 +372,20 @@ def write_closed_loop_table(rows, per_case, name: str = "closed_loop", out_dir: 
 
     rows = [{**r, **dict(extra or {})} for r in rows]
     fmt = {
-        "success": lambda r: (f"{r['successes']} / {r['cases']} ({100 * r['success_rate']:.1f}%) "
-                              f"[{100 * r['success_lo']:.1f}, {100 * r['success_hi']:.1f}]"),
+        "success": lambda r: (
+            f"{r['successes']} / {r['cases']} ({100 * r['success_rate']:.1f}%) "
+            f"[{100 * r['success_lo']:.1f}, {100 * r['success_hi']:.1f}]"
+        ),
         "wrong": lambda r: f"{r['wrong_entries_per_case']:.2f}",
         "retractions": lambda r: f"{r['retractions_per_case']:.2f}",
         "time": lambda r: "–" if np.isnan(r["time_to_target_s"]) else f"{r['time_to_target_s']:.1f}",
         "tracking": lambda r: f"{r['track_median_px']:.2f} / {r['track_p95_px']:.2f}",
         "miss": lambda r: f"{100 * r['track_miss_rate']:.1f}%",
     }
-    caption = ("Closed loop on held-out phantom cases with apparent crossings: success, wrong entries, retractions, "
-               "median simulated time of the successes and the learned tracker's error; 95% Wilson intervals.")
+    caption = (
+        "Closed loop on held-out phantom cases with apparent crossings: success, wrong entries, retractions, "
+        "median simulated time of the successes and the learned tracker's error; 95% Wilson intervals."
+    )
     paths = write_table(rows, name, out_dir, columns=list(HEADERS), headers=HEADERS, caption=caption, formatters=fmt)
     pd.DataFrame(per_case).to_csv(Path(out_dir) / f"{name}_cases.csv", index=False)
     return paths
@@ -292,11 +395,14 @@ def evaluate_closed_loop(cfg) -> tuple[Path, Path]:
     """``evaluate.py table=closed_loop``: run :func:`run_closed_loop` with ``cfg.closed_loop`` and write the table."""
     from omegaconf import OmegaConf
 
-    from angionav.evaluation.tables import git_commit
     import angionav
+    from angionav.evaluation.tables import git_commit
 
     opts = OmegaConf.to_container(cfg.closed_loop, resolve=True)
     rows, per_case = run_closed_loop(**opts)
-    extra = {"commit": git_commit(Path(angionav.__file__).resolve().parent), "tracker": str(opts.get("tracker")),
-             "reasoning_run": str(opts.get("reasoning_run"))}
+    extra = {
+        "commit": git_commit(Path(angionav.__file__).resolve().parent),
+        "tracker": str(opts.get("tracker")),
+        "reasoning_run": str(opts.get("reasoning_run")),
+    }
     return write_closed_loop_table(rows, per_case, cfg.get("name") or "closed_loop", cfg.out_dir, extra)

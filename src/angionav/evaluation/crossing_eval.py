@@ -17,6 +17,7 @@ Rows give successes / cases with 95 % Wilson intervals (``scipy.stats.binomtest(
 per crossing type (cases whose route passes a genuine X-type / side-by-side crossing), and per-junction transition
 accuracy per cluster kind. Run: ``python -m angionav.evaluation.crossing_eval --cases FILE.jsonl``.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -27,7 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from angionav.evaluation.route_metrics import (
-    Cluster, RouteTruth, graph_clusters, join_ends, off_route_pixel_costs, phantom_truth, random_pixel_costs, score_route,
+    Cluster,
+    RouteTruth,
+    graph_clusters,
+    join_ends,
+    off_route_pixel_costs,
+    phantom_truth,
+    random_pixel_costs,
+    score_route,
     straight_line,
 )
 
@@ -67,7 +75,7 @@ def cluster_kinds(graph, sample, tags: list[dict] | None = None) -> dict[int, st
         if t == CROSSING_TYPE and len(centres):
             rc = graph.node_rc[grp.nodes].mean(0)
             near = int(np.argmin(np.linalg.norm(centres - rc, axis=1)))
-            kind = (tags[near]["type"] if tags else "x")
+            kind = tags[near]["type"] if tags else "x"
             out[g] = "crossing-x" if kind == "x" else "crossing-side"
         elif t == BIFURCATION_TYPE:
             out[g] = "bifurcation"
@@ -80,8 +88,9 @@ def _seed_of(case_id: str) -> int:
     return int(hashlib.sha1(case_id.encode()).hexdigest()[:8], 16)
 
 
-def method_routes(case, graph, truth: RouteTruth, methods: Sequence[str], scores=None,
-                  planner_kwargs: dict | None = None) -> dict[str, tuple[np.ndarray | None, float, str]]:
+def method_routes(
+    case, graph, truth: RouteTruth, methods: Sequence[str], scores=None, planner_kwargs: dict | None = None
+) -> dict[str, tuple[np.ndarray | None, float, str]]:
     """method -> (route pixels or None, planning ms, error) for one case on one graph."""
     from angionav.planning import PLANNERS, PlanningError, plan_route
     from angionav.planning.planners import plan_with_pixel_costs
@@ -96,18 +105,23 @@ def method_routes(case, graph, truth: RouteTruth, methods: Sequence[str], scores
             elif m == "straight_line":
                 path = straight_line(case.source_rc, case.target_rc)
             elif m == "random_walk":
-                path = plan_with_pixel_costs(graph, case.source_rc, case.target_rc,
-                                             random_pixel_costs(graph.edge_paths, _seed_of(case.id))).pixel_path
+                path = plan_with_pixel_costs(
+                    graph, case.source_rc, case.target_rc, random_pixel_costs(graph.edge_paths, _seed_of(case.id))
+                ).pixel_path
             elif m in CEILINGS:
                 costs = off_route_pixel_costs(graph.edge_paths, truth)
-                path = plan_with_pixel_costs(graph, case.source_rc, case.target_rc, costs,
-                                             search="node" if m == "ceiling_node" else "transition",
-                                             clusters="crossing" if m == "ceiling_crossing" else "graph").pixel_path
+                path = plan_with_pixel_costs(
+                    graph,
+                    case.source_rc,
+                    case.target_rc,
+                    costs,
+                    search="node" if m == "ceiling_node" else "transition",
+                    clusters="crossing" if m == "ceiling_crossing" else "graph",
+                ).pixel_path
             elif m.split(":")[0] in PLANNERS:  # "planner" or "planner:variant" (options under either name)
                 base = m.split(":")[0]
                 opts = (planner_kwargs or {}).get(m, (planner_kwargs or {}).get(base, {}))
-                path = plan_route(graph, case.source_rc, case.target_rc, planner=base, scores=scores,
-                                  **opts).pixel_path
+                path = plan_route(graph, case.source_rc, case.target_rc, planner=base, scores=scores, **opts).pixel_path
             else:
                 raise ValueError(f"unknown method '{m}'")
         except PlanningError as e:
@@ -119,9 +133,15 @@ def method_routes(case, graph, truth: RouteTruth, methods: Sequence[str], scores
     return out
 
 
-def evaluate_cases(cases, methods: Sequence[str], graph_kwargs: dict | None = None,
-                   scores_fn: Callable | None = None, planner_kwargs: dict | None = None,
-                   build_graph: Callable | None = None, progress: bool = False) -> list[dict]:
+def evaluate_cases(
+    cases,
+    methods: Sequence[str],
+    graph_kwargs: dict | None = None,
+    scores_fn: Callable | None = None,
+    planner_kwargs: dict | None = None,
+    build_graph: Callable | None = None,
+    progress: bool = False,
+) -> list[dict]:
     """One record per case x method (ground-truth masks of phantom cases): case, method, types, topological,
     arrival, reached, precision, recall, j_<kind>_n / j_<kind>_ok (junction transitions), plan_ms, error.
 
@@ -137,9 +157,11 @@ def evaluate_cases(cases, methods: Sequence[str], graph_kwargs: dict | None = No
             raise ValueError(f"case {case.id}: evaluate_cases needs phantom cases (the 3D truth)")
         if cached[0] != case.image:
             sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
-            graph = (build_graph(sample.mask, tuple(sample.spacing), sample.image) if build_graph is not None
-                     else build_vessel_graph(sample.mask, tuple(sample.spacing), image=sample.image,
-                                             **(graph_kwargs or {})))
+            graph = (
+                build_graph(sample.mask, tuple(sample.spacing), sample.image)
+                if build_graph is not None
+                else build_vessel_graph(sample.mask, tuple(sample.spacing), image=sample.image, **(graph_kwargs or {}))
+            )
             kinds = cluster_kinds(graph, sample, case.meta.get("crossing_tags"))
             scores = scores_fn(case, sample, graph) if scores_fn is not None else None
             cached = (case.image, (sample, graph, kinds, scores), None)
@@ -149,10 +171,18 @@ def evaluate_cases(cases, methods: Sequence[str], graph_kwargs: dict | None = No
         types = list(case.meta.get("genuine_types", []))
         for m, (path, ms, err) in method_routes(case, graph, truth, methods, scores, planner_kwargs).items():
             res = score_route(path, truth, clusters)
-            rec = dict(case=case.id, method=m, types="+".join(types), topological=bool(res["topological"]),
-                       arrival=bool(res["arrival"]), reached=bool(res["reached"]),
-                       precision=round(res["precision"], 4), recall=round(res["recall"], 4),
-                       plan_ms=round(ms, 3), error=err)
+            rec = dict(
+                case=case.id,
+                method=m,
+                types="+".join(types),
+                topological=bool(res["topological"]),
+                arrival=bool(res["arrival"]),
+                reached=bool(res["reached"]),
+                precision=round(res["precision"], 4),
+                recall=round(res["recall"], 4),
+                plan_ms=round(ms, 3),
+                error=err,
+            )
             for kind in KINDS:
                 mine = [j for j in res["junctions"] if j["kind"] == kind]
                 rec[f"j_{kind}_n"], rec[f"j_{kind}_ok"] = len(mine), sum(j["correct"] for j in mine)
@@ -176,8 +206,16 @@ def summarise(records: list[dict], methods: Sequence[str] | None = None, titles:
 
         def put(name, k, n, row=row):
             lo, hi = wilson(k, n)
-            row.update({f"{name}_k": k, f"{name}_n": n, f"{name}_rate": k / n if n else float("nan"),
-                        f"{name}_lo": lo, f"{name}_hi": hi, name: cell(k, n)})
+            row.update(
+                {
+                    f"{name}_k": k,
+                    f"{name}_n": n,
+                    f"{name}_rate": k / n if n else float("nan"),
+                    f"{name}_lo": lo,
+                    f"{name}_hi": hi,
+                    name: cell(k, n),
+                }
+            )
 
         put("topological", sum(r["topological"] for r in mine), len(mine))
         put("arrival", sum(r["arrival"] for r in mine), len(mine))
@@ -186,8 +224,11 @@ def summarise(records: list[dict], methods: Sequence[str] | None = None, titles:
             put(f"topological_{label}", sum(r["topological"] for r in sub), len(sub))
         for kind in KINDS:
             put(f"transition_{kind}", sum(r[f"j_{kind}_ok"] for r in mine), sum(r[f"j_{kind}_n"] for r in mine))
-        put("transition_all", sum(r[f"j_{k}_ok"] for r in mine for k in KINDS),
-            sum(r[f"j_{k}_n"] for r in mine for k in KINDS))
+        put(
+            "transition_all",
+            sum(r[f"j_{k}_ok"] for r in mine for k in KINDS),
+            sum(r[f"j_{k}_n"] for r in mine for k in KINDS),
+        )
         row["plan_ms_median"] = float(np.median([r["plan_ms"] for r in mine]))
         row["failures"] = sum(bool(r["error"]) for r in mine)
         rows.append(row)
@@ -205,16 +246,29 @@ def main(argv: list[str] | None = None) -> None:
 
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--cases", default="experiments/cases/phantom_crossings_test.jsonl")
-    parser.add_argument("--methods", nargs="+",
-                        default=list(SANITY) + [p for p in PLANNERS if not p.startswith("gat")] + list(CEILINGS))
+    parser.add_argument(
+        "--methods", nargs="+", default=list(SANITY) + [p for p in PLANNERS if not p.startswith("gat")] + list(CEILINGS)
+    )
     parser.add_argument("--max-cases", type=int, default=None)
-    parser.add_argument("--seeds", nargs=2, type=int, default=None, metavar=("FIRST", "COUNT"),
-                        help="instead of --cases: the crossing cases of these phantom seeds (e.g. training seeds "
-                             "0.. to choose planner options without touching the held-out ones)")
-    parser.add_argument("--planner-conf", default="conf/planner",
-                        help="folder of <planner>.yaml whose options go to plan_route (as Table III); '' for none")
-    parser.add_argument("--planner-options", default="{}",
-                        help='JSON: planner -> plan_route keyword arguments, e.g. \'{"crossing_aware": {"turn_weight": 0.1}}\'')
+    parser.add_argument(
+        "--seeds",
+        nargs=2,
+        type=int,
+        default=None,
+        metavar=("FIRST", "COUNT"),
+        help="instead of --cases: the crossing cases of these phantom seeds (e.g. training seeds "
+        "0.. to choose planner options without touching the held-out ones)",
+    )
+    parser.add_argument(
+        "--planner-conf",
+        default="conf/planner",
+        help="folder of <planner>.yaml whose options go to plan_route (as Table III); '' for none",
+    )
+    parser.add_argument(
+        "--planner-options",
+        default="{}",
+        help='JSON: planner -> plan_route keyword arguments, e.g. \'{"crossing_aware": {"turn_weight": 0.1}}\'',
+    )
     parser.add_argument("--out", default="experiments/results/table3_topology")
     args = parser.parse_args(argv)
     import json
@@ -238,9 +292,11 @@ def main(argv: list[str] | None = None) -> None:
     pd.DataFrame(rows).to_csv(out.with_suffix(".csv"), index=False)
     pd.DataFrame(records).to_csv(out.parent / f"{out.name}_cases.csv", index=False)
     for r in rows:
-        print(f"{r['method']:16s} topo {r['topological']:34s} arrival {r['arrival']:34s} "
-              f"X {r['topological_x_cases']:30s} side {r['topological_side_cases']:30s} "
-              f"trans-x {r['transition_crossing-x']}")
+        print(
+            f"{r['method']:16s} topo {r['topological']:34s} arrival {r['arrival']:34s} "
+            f"X {r['topological_x_cases']:30s} side {r['topological_side_cases']:30s} "
+            f"trans-x {r['transition_crossing-x']}"
+        )
     print(f"-> {out.with_suffix('.csv')}")
 
 

@@ -1,4 +1,5 @@
 """Behind ``./evaluate.py``: check the request, build one table, and report user errors in one line."""
+
 from __future__ import annotations
 
 import logging
@@ -11,10 +12,10 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 import angionav
 from angionav.data.errors import DatasetError
 from angionav.errors import AngionavError
-from angionav.evaluation.table3 import PlanningRequestError
-from angionav.runs import RunError
 from angionav.evaluation.segmentation_eval import SPLITS, evaluate_segmentation, write_segmentation_table
+from angionav.evaluation.table3 import PlanningRequestError
 from angionav.evaluation.tables import git_commit
+from angionav.runs import RunError
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +32,9 @@ def _runs(cfg: DictConfig) -> str | list[str]:
     if isinstance(runs, ListConfig):
         runs = [str(r) for r in OmegaConf.to_container(runs)]
     if not runs:
-        raise EvaluationConfigError("no runs given: pass run directories, globs or a sweep directory, "
-                                    "e.g. runs='runs/table1_cpu/*/*'")
+        raise EvaluationConfigError(
+            "no runs given: pass run directories, globs or a sweep directory, e.g. runs='runs/table1_cpu/*/*'"
+        )
     return runs
 
 
@@ -62,10 +64,18 @@ def run(cfg: DictConfig) -> tuple[Path, Path]:
     if cfg.split not in SPLITS:
         raise EvaluationConfigError(f"unknown split '{cfg.split}': choose one of {', '.join(SPLITS)}")
     rows = evaluate_segmentation(
-        _runs(cfg), split=cfg.split, data_override=OmegaConf.to_container(cfg.data_override, resolve=True),
-        fps=cfg.fps.enabled, max_images=cfg.max_images, device=cfg.device, checkpoint=str(cfg.checkpoint),
-        fps_warmup=cfg.fps.warmup, fps_repeats=cfg.fps.repeats, fps_rounds=cfg.fps.rounds,
-        reference=cfg.fps.reference)
+        _runs(cfg),
+        split=cfg.split,
+        data_override=OmegaConf.to_container(cfg.data_override, resolve=True),
+        fps=cfg.fps.enabled,
+        max_images=cfg.max_images,
+        device=cfg.device,
+        checkpoint=str(cfg.checkpoint),
+        fps_warmup=cfg.fps.warmup,
+        fps_repeats=cfg.fps.repeats,
+        fps_rounds=cfg.fps.rounds,
+        reference=cfg.fps.reference,
+    )
     paths = write_segmentation_table(rows, cfg.table, cfg.out_dir, cfg.get("name"))
     log.info("%s: %d runs -> %s, %s", cfg.table, len(rows), *paths)
     return paths

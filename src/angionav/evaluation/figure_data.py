@@ -12,12 +12,14 @@ routes). The notebooks in ``notebooks/`` only call :func:`load_bundle`; nothing 
 
 Bundles hold image pixels, so they stay out of version control (ARCADE images may not be redistributed).
 """
+
 from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -60,8 +62,11 @@ def _phantom_images(n_images: int, size: int, first_seed: int) -> tuple[np.ndarr
     from angionav.data.phantom import PhantomConfig, generate_phantom
 
     samples = [generate_phantom(first_seed + k, PhantomConfig(size=size)) for k in range(n_images)]
-    return (np.stack([s.image for s in samples]).astype(np.float32), np.stack([s.mask for s in samples]),
-            [f"phantom:{first_seed + k}" for k in range(n_images)])
+    return (
+        np.stack([s.image for s in samples]).astype(np.float32),
+        np.stack([s.mask for s in samples]),
+        [f"phantom:{first_seed + k}" for k in range(n_images)],
+    )
 
 
 def load_segmentation_runs(run_dirs: str | Path | Sequence[str | Path], checkpoint: str = "best") -> list[tuple]:
@@ -81,9 +86,15 @@ def load_segmentation_runs(run_dirs: str | Path | Sequence[str | Path], checkpoi
     return [(run, *load_run(run, checkpoint)) for run in runs]
 
 
-def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path] | Sequence[tuple], n_images: int = 4,
-                        images: str = "split", split: str = "val", checkpoint: str = "best", device: str = "cpu",
-                        phantom_first_seed: int = PHANTOM_SEED_START["test"]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def segmentation_bundle(
+    run_dirs: str | Path | Sequence[str | Path] | Sequence[tuple],
+    n_images: int = 4,
+    images: str = "split",
+    split: str = "val",
+    checkpoint: str = "best",
+    device: str = "cpu",
+    phantom_first_seed: int = PHANTOM_SEED_START["test"],
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Every run's prediction on the same ``n_images`` images.
 
     Args:
@@ -134,21 +145,39 @@ def segmentation_bundle(run_dirs: str | Path | Sequence[str | Path] | Sequence[t
             pred = probs > float(getattr(module, "threshold", 0.5))
             preds.append(pred)
             dice.append([M.dice_from_counts(*M.confusion_counts(p, g)) for p, g in zip(pred, mask)])
-    meta = dict(kind="segmentation", dataset=dataset, images=images, split=split, checkpoint=checkpoint,
-                names=names, labels=[_run_label(cfg) for cfg, _ in loaded], runs=[str(r) for r in runs])
+    meta = dict(
+        kind="segmentation",
+        dataset=dataset,
+        images=images,
+        split=split,
+        checkpoint=checkpoint,
+        names=names,
+        labels=[_run_label(cfg) for cfg, _ in loaded],
+        runs=[str(r) for r in runs],
+    )
     return dict(image=image, mask=mask, pred=np.stack(preds), dice=np.asarray(dice, np.float64)), meta
 
 
 def _graph_record(graph, labels) -> dict[str, Any]:
-    return dict(node_rc=graph.node_rc.tolist(), node_type=labels.node_type.tolist(),
-                edges=graph.edges.tolist(), edge_vessel=labels.edge_vessel.tolist(),
-                edge_valid=labels.edge_valid.tolist(), edge_paths=[p.tolist() for p in graph.edge_paths])
+    return dict(
+        node_rc=graph.node_rc.tolist(),
+        node_type=labels.node_type.tolist(),
+        edges=graph.edges.tolist(),
+        edge_vessel=labels.edge_vessel.tolist(),
+        edge_valid=labels.edge_valid.tolist(),
+        edge_paths=[p.tolist() for p in graph.edge_paths],
+    )
 
 
-def graph_bundle(dataset: str, n_images: int = 3, arcade_root: str | Path | None = None,
-                 phantom_first_seed: int = PHANTOM_SEED_START["test"], phantom_size: int = 512,
-                 graph_kwargs: Mapping[str, Any] | None = None,
-                 scan_images: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def graph_bundle(
+    dataset: str,
+    n_images: int = 3,
+    arcade_root: str | Path | None = None,
+    phantom_first_seed: int = PHANTOM_SEED_START["test"],
+    phantom_size: int = 512,
+    graph_kwargs: Mapping[str, Any] | None = None,
+    scan_images: int | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Vessel graphs of ground-truth masks with their node types (0 endpoint, 1 bifurcation, 2 crossing, 3 other).
 
     Phantom images also carry the true crossing and bifurcation points of the 3D model; ARCADE's types come
@@ -168,8 +197,10 @@ def graph_bundle(dataset: str, n_images: int = 3, arcade_root: str | Path | None
             sample = generate_phantom(phantom_first_seed + k, PhantomConfig(size=phantom_size))
             graph = build_vessel_graph(sample.mask, image=sample.image, **graph_kwargs)
             record = _graph_record(graph, label_phantom(graph, sample))
-            record.update(true_crossings=[_rc_list(c.rc) for c in sample.crossings],
-                          true_bifurcations=[_rc_list(b.rc) for b in sample.bifurcations])
+            record.update(
+                true_crossings=[_rc_list(c.rc) for c in sample.crossings],
+                true_bifurcations=[_rc_list(b.rc) for b in sample.bifurcations],
+            )
             images.append(sample.image), masks.append(sample.mask), records.append(record)
             names.append(f"phantom:{phantom_first_seed + k}")
     elif dataset == "arcade":
@@ -178,7 +209,7 @@ def graph_bundle(dataset: str, n_images: int = 3, arcade_root: str | Path | None
 
         if arcade_root is None or not Path(arcade_root).exists():
             raise FileNotFoundError(f"ARCADE not found at {arcade_root}")
-        for name in list_arcade_names(arcade_root, "val")[:max(n_images, scan_images or 0)]:
+        for name in list_arcade_names(arcade_root, "val")[: max(n_images, scan_images or 0)]:
             sample = load_arcade_sample(arcade_root, "val", name)
             graph = build_vessel_graph(sample.mask, image=sample.image, **graph_kwargs)
             labels = label_arcade(graph, sample.segment_map.astype(np.int64), SYNTAX_NAMES, SYNTAX_PARENT)
@@ -187,12 +218,21 @@ def graph_bundle(dataset: str, n_images: int = 3, arcade_root: str | Path | None
     else:
         raise ValueError(f"dataset must be 'phantom' or 'arcade', got '{dataset}'")
     crossings = [sum(t == 2 for t in r["node_type"]) for r in records]
-    keep = sorted(sorted(range(len(records)), key=lambda k: -crossings[k])[:n_images]) if scan_images \
+    keep = (
+        sorted(sorted(range(len(records)), key=lambda k: -crossings[k])[:n_images])
+        if scan_images
         else list(range(n_images))
+    )
     images, masks = [images[k] for k in keep], [masks[k] for k in keep]
-    meta = dict(kind="graphs", dataset=dataset, names=[names[k] for k in keep], graphs=[records[k] for k in keep],
-                graph_kwargs=graph_kwargs, scanned=len(records),
-                select="most crossing nodes" if scan_images else "first")
+    meta = dict(
+        kind="graphs",
+        dataset=dataset,
+        names=[names[k] for k in keep],
+        graphs=[records[k] for k in keep],
+        graph_kwargs=graph_kwargs,
+        scanned=len(records),
+        select="most crossing nodes" if scan_images else "first",
+    )
     return dict(image=np.stack(images).astype(np.float32), mask=np.stack(masks)), meta
 
 
@@ -200,10 +240,17 @@ def _disagree(outcomes: Sequence[Mapping[str, Any]]) -> bool:
     return len({(o["disambiguation"], o["arrival"]) for o in outcomes}) > 1
 
 
-def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run: str | Path | None = None,
-                 n_cases: int = 4, scan_cases: int | None = 60, select: str = "disagree",
-                 arcade_root: str | Path | None = None, planner_options: Mapping[str, dict] | None = None,
-                 dataset: str | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def route_bundle(
+    cases_file: str | Path,
+    planners: Sequence[str],
+    reasoning_run: str | Path | None = None,
+    n_cases: int = 4,
+    scan_cases: int | None = 60,
+    select: str = "disagree",
+    arcade_root: str | Path | None = None,
+    planner_options: Mapping[str, dict] | None = None,
+    dataset: str | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Every planner's route on apparent-crossing cases, scored as in Table III (ground-truth masks).
 
     Args:
@@ -230,8 +277,16 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
         from angionav.reasoning.loading import Reasoner
 
         reasoner = Reasoner.from_run(reasoning_run)
-    _, per_case = run_cases(cases, Variant("", list(planners), True, None, dict(planner_options or {}), reasoner),
-                            None, "ground_truth", Path(cases_file).parent, arcade_root, dataset, keep_paths=True)
+    _, per_case = run_cases(
+        cases,
+        Variant("", list(planners), True, None, dict(planner_options or {}), reasoner),
+        None,
+        "ground_truth",
+        Path(cases_file).parent,
+        arcade_root,
+        dataset,
+        keep_paths=True,
+    )
     by_case: dict[str, list[dict]] = {}
     for row in per_case:
         by_case.setdefault(row["case"], []).append(row)
@@ -242,22 +297,51 @@ def route_bundle(cases_file: str | Path, planners: Sequence[str], reasoning_run:
     for case in kept:
         inputs = load_inputs(case, Path(cases_file).parent, arcade_root)
         images.append(inputs.image.astype(np.float32)), masks.append(np.asarray(inputs.mask, bool))
-        records.append(dict(
-            id=case.id, image=case.image, source=_rc_list(case.source_rc), target=_rc_list(case.target_rc),
-            true_route=_rc_list(case.true_route_rc), crossings=[dict(rc=_rc_list(c.rc), radius=float(c.radius_px), on_route=bool(c.on_route))
-                       for c in case.crossings],
-            disagree=_disagree(by_case[case.id]),
-            planners={r["planner"]: dict(route=_rc_list(r["path"]), disambiguation=bool(r["disambiguation"]),
-                                         arrival=bool(r["arrival"]), error=r["error"]) for r in by_case[case.id]}))
+        records.append(
+            dict(
+                id=case.id,
+                image=case.image,
+                source=_rc_list(case.source_rc),
+                target=_rc_list(case.target_rc),
+                true_route=_rc_list(case.true_route_rc),
+                crossings=[
+                    dict(rc=_rc_list(c.rc), radius=float(c.radius_px), on_route=bool(c.on_route))
+                    for c in case.crossings
+                ],
+                disagree=_disagree(by_case[case.id]),
+                planners={
+                    r["planner"]: dict(
+                        route=_rc_list(r["path"]),
+                        disambiguation=bool(r["disambiguation"]),
+                        arrival=bool(r["arrival"]),
+                        error=r["error"],
+                    )
+                    for r in by_case[case.id]
+                },
+            )
+        )
     shapes = {im.shape for im in images}
     if len(shapes) > 1:
         raise ValueError(f"cases of {cases_file} have different image shapes {sorted(shapes)}")
-    totals = {p: dict(cases=len(cases), disambiguation=sum(r["disambiguation"] for r in per_case
-                                                            if r["planner"] == p),
-                      arrival=sum(r["arrival"] for r in per_case if r["planner"] == p)) for p in planners}
-    meta = dict(kind="routes", dataset=dataset or cases[0].dataset, cases_file=str(cases_file), select=select,
-                scanned=len(cases), planners=list(planners), reasoning_run=str(reasoning_run or ""),
-                cases=records, scanned_totals=totals)
+    totals = {
+        p: dict(
+            cases=len(cases),
+            disambiguation=sum(r["disambiguation"] for r in per_case if r["planner"] == p),
+            arrival=sum(r["arrival"] for r in per_case if r["planner"] == p),
+        )
+        for p in planners
+    }
+    meta = dict(
+        kind="routes",
+        dataset=dataset or cases[0].dataset,
+        cases_file=str(cases_file),
+        select=select,
+        scanned=len(cases),
+        planners=list(planners),
+        reasoning_run=str(reasoning_run or ""),
+        cases=records,
+        scanned_totals=totals,
+    )
     return dict(image=np.stack(images), mask=np.stack(masks)), meta
 
 
@@ -282,9 +366,13 @@ def write_figure_data(cfg: Mapping[str, Any]) -> list[Path]:
             seg_runs = []
         for dataset, images in (seg["images"] if seg_runs else {}).items():
             try:
-                arrays, meta = segmentation_bundle(seg_runs, int(seg.get("n_images", 4)), images=images,
-                                                   checkpoint=str(seg.get("checkpoint", "best")),
-                                                   device=str(cfg.get("device", "cpu")))
+                arrays, meta = segmentation_bundle(
+                    seg_runs,
+                    int(seg.get("n_images", 4)),
+                    images=images,
+                    checkpoint=str(seg.get("checkpoint", "best")),
+                    device=str(cfg.get("device", "cpu")),
+                )
             except (AngionavError, FileNotFoundError) as err:
                 log.warning("segmentation figure data for %s skipped: %s", dataset, err)
                 continue
@@ -293,10 +381,14 @@ def write_figure_data(cfg: Mapping[str, Any]) -> list[Path]:
     if graphs.get("enabled", True):
         for dataset in graphs.get("datasets") or ():
             try:
-                arrays, meta = graph_bundle(dataset, int(graphs.get("n_images", 3)), arcade_root=arcade_root,
-                                            phantom_size=int(graphs.get("phantom_size", 512)),
-                                            graph_kwargs=graphs.get("graph_kwargs") or {},
-                                            scan_images=graphs.get("scan_images"))
+                arrays, meta = graph_bundle(
+                    dataset,
+                    int(graphs.get("n_images", 3)),
+                    arcade_root=arcade_root,
+                    phantom_size=int(graphs.get("phantom_size", 512)),
+                    graph_kwargs=graphs.get("graph_kwargs") or {},
+                    scan_images=graphs.get("scan_images"),
+                )
             except (AngionavError, FileNotFoundError) as err:
                 log.warning("graph figure data for %s skipped: %s", dataset, err)
                 continue
@@ -309,9 +401,17 @@ def write_figure_data(cfg: Mapping[str, Any]) -> list[Path]:
                 log.warning("route figure data for %s skipped: no case file %s", dataset, cases_file)
                 continue
             try:
-                arrays, meta = route_bundle(cases_file, routes["planners"], routes.get("reasoning_run"),
-                                            int(routes.get("n_cases", 4)), routes.get("scan_cases"),
-                                            str(routes.get("select", "disagree")), arcade_root, options, dataset)
+                arrays, meta = route_bundle(
+                    cases_file,
+                    routes["planners"],
+                    routes.get("reasoning_run"),
+                    int(routes.get("n_cases", 4)),
+                    routes.get("scan_cases"),
+                    str(routes.get("select", "disagree")),
+                    arcade_root,
+                    options,
+                    dataset,
+                )
             except (AngionavError, FileNotFoundError, ValueError) as err:
                 log.warning("route figure data for %s skipped: %s", dataset, err)
                 continue

@@ -11,6 +11,7 @@ the target along the true route (``angionav.planning.metrics.target_arrival``, T
 setting: arrivals, mean coverage of the true route, how many routes used a gap edge or a point extension, and the
 failures by kind.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,8 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-FAILURE_KINDS = (("source_far", r"^source .* from the nearest vessel"), ("target_far", r"^target .* from the nearest vessel"),
-                 ("components", r"different vessel components"), ("no_vessels", r"no vessels|no centreline"))
+FAILURE_KINDS = (
+    ("source_far", r"^source .* from the nearest vessel"),
+    ("target_far", r"^target .* from the nearest vessel"),
+    ("components", r"different vessel components"),
+    ("no_vessels", r"no vessels|no centreline"),
+)
 
 
 def failure_kind(message: str) -> str:
@@ -55,8 +60,15 @@ def cached(segmenter):
     return CachedSegmenter(**{f.name: getattr(segmenter, f.name) for f in fields(segmenter)})
 
 
-def run(model, cases_file: str, arcade_root: str, planner: str = "dijkstra", gaps: dict | None = None,
-        max_cases: int | None = None, progress: bool = True) -> dict:
+def run(
+    model,
+    cases_file: str,
+    arcade_root: str,
+    planner: str = "dijkstra",
+    gaps: dict | None = None,
+    max_cases: int | None = None,
+    progress: bool = True,
+) -> dict:
     """Arrival and failure counts of ``cases_file`` with gaps off and on (see the module docstring)."""
     from omegaconf import OmegaConf
     from tqdm import tqdm
@@ -85,10 +97,20 @@ def run(model, cases_file: str, arcade_root: str, planner: str = "dijkstra", gap
             try:
                 result = pipe.plan(inputs.image, case.source_rc[::-1], case.target_rc[::-1], spacing=inputs.spacing)
                 path = result.route_pixels_rc
-                row.update(arrived=bool(arrival(case, inputs, path)), coverage=float(route_coverage(path, case.true_route_rc)),
-                           off_mask=[{"kind": p["kind"], "mean_prob": round(p["mean_prob"], 4),
-                                      "length_px": round(p["length_px"], 1)} for p in result.off_mask],
-                           gap_edges=result.gap_edges, ms=1000 * result.timings["total"])
+                row.update(
+                    arrived=bool(arrival(case, inputs, path)),
+                    coverage=float(route_coverage(path, case.true_route_rc)),
+                    off_mask=[
+                        {
+                            "kind": p["kind"],
+                            "mean_prob": round(p["mean_prob"], 4),
+                            "length_px": round(p["length_px"], 1),
+                        }
+                        for p in result.off_mask
+                    ],
+                    gap_edges=result.gap_edges,
+                    ms=1000 * result.timings["total"],
+                )
             except (PlanningError, AngionavError) as err:
                 row.update(error=str(err), kind=failure_kind(str(err)))
             per_case.append(row)
@@ -97,7 +119,9 @@ def run(model, cases_file: str, arcade_root: str, planner: str = "dijkstra", gap
         rows = [r for r in per_case if r["setting"] == name]
         kinds = Counter(p["kind"] for r in rows for p in r["off_mask"])
         summary[name] = {
-            "cases": len(rows), "planned": sum(not r["error"] for r in rows), "arrived": sum(r["arrived"] for r in rows),
+            "cases": len(rows),
+            "planned": sum(not r["error"] for r in rows),
+            "arrived": sum(r["arrived"] for r in rows),
             "arrival_rate": sum(r["arrived"] for r in rows) / max(1, len(rows)),
             "mean_coverage": float(np.mean([r["coverage"] for r in rows])) if rows else 0.0,
             "routes_with_gap_edge": sum(any(p["kind"] == "gap" for p in r["off_mask"]) for r in rows),
@@ -106,8 +130,14 @@ def run(model, cases_file: str, arcade_root: str, planner: str = "dijkstra", gap
             "off_mask_parts": dict(kinds),
             "failures": dict(Counter(r["kind"] for r in rows if r["error"])),
         }
-    return {"model": str(getattr(model, "run_id", model)), "cases_file": str(cases_file), "planner": planner, "gaps": gaps,
-            "summary": summary, "per_case": per_case}
+    return {
+        "model": str(getattr(model, "run_id", model)),
+        "cases_file": str(cases_file),
+        "planner": planner,
+        "gaps": gaps,
+        "summary": summary,
+        "per_case": per_case,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -118,11 +148,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--planner", default="dijkstra")
     parser.add_argument("--max-cases", type=int, default=None)
     parser.add_argument("--out", default="experiments/results/arcade_val_gaps.json")
-    parser.add_argument("--native-out", default=None, help="also score every val image at native resolution first "
-                                                           "(JSON here); its probabilities are reused for the cases")
+    parser.add_argument(
+        "--native-out",
+        default=None,
+        help="also score every val image at native resolution first "
+        "(JSON here); its probabilities are reused for the cases",
+    )
     args = parser.parse_args(argv)
     from angionav.errors import AngionavError
-
     from angionav.segmentation.inference import Segmenter
 
     try:

@@ -8,10 +8,12 @@ overlap (Dice) alone is not enough: ``cl_dice`` measures whether centrelines are
 Empty masks are defined explicitly, in the docstring of each metric, so that a mean over a
 split never silently turns into NaN.
 """
+
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import torch

@@ -8,6 +8,7 @@ grid of its training; native models see the whole 512 x 512 image) and scored ag
 (the union of the segment polygons at 512 x 512) with ``angionav.evaluation.metrics``: global Dice, per-image
 Dice, clDice, Betti-0 error and HD95 (px), as Table I's columns.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -20,8 +21,14 @@ import numpy as np
 from angionav.evaluation import metrics as M
 
 
-def evaluate_native(model, root: str | Path, split: str = "val", max_images: int | None = None,
-                    tile_size: int | None = None, progress: bool = True) -> dict:
+def evaluate_native(
+    model,
+    root: str | Path,
+    split: str = "val",
+    max_images: int | None = None,
+    tile_size: int | None = None,
+    progress: bool = True,
+) -> dict:
     """Scores of ``model`` (a path, or a loaded Segmenter) on ARCADE ``split`` at native resolution; per-image
     lists under ``per_image``."""
     from tqdm import tqdm
@@ -43,10 +50,16 @@ def evaluate_native(model, root: str | Path, split: str = "val", max_images: int
         per["cldice"].append(M.cl_dice(pred, sample.mask))
         per["betti0"].append(M.betti0_error(pred, sample.mask))
         per["hd95"].append(M.hd95(pred, sample.mask))
-    out = {"model": str(getattr(model, "run_id", "") or model), "split": split, "n_images": len(names), "threshold": seg.threshold,
-           "model_grid": "native" if seg.input_size is None else seg.input_size,
-           "dice": M.dice_from_counts(tp, fp, fn), "precision": M.precision_from_counts(tp, fp, fn),
-           "recall": M.recall_from_counts(tp, fp, fn)}
+    out = {
+        "model": str(getattr(model, "run_id", "") or model),
+        "split": split,
+        "n_images": len(names),
+        "threshold": seg.threshold,
+        "model_grid": "native" if seg.input_size is None else seg.input_size,
+        "dice": M.dice_from_counts(tp, fp, fn),
+        "precision": M.precision_from_counts(tp, fp, fn),
+        "recall": M.recall_from_counts(tp, fp, fn),
+    }
     for k in ("dice_img", "cldice", "betti0", "hd95"):
         v = np.asarray(per[k], dtype=float)
         out[k], out[f"{k}_std"] = float(v[np.isfinite(v)].mean()), float(v[np.isfinite(v)].std())
@@ -55,7 +68,9 @@ def evaluate_native(model, root: str | Path, split: str = "val", max_images: int
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m angionav.evaluation.native_eval", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m angionav.evaluation.native_eval", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("model", help="shipped model folder, run directory or .ckpt")
     parser.add_argument("--root", default="../shared/data/arcade", help="ARCADE folder (holding syntax/)")
     parser.add_argument("--split", default="val")

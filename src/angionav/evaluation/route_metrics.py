@@ -41,6 +41,7 @@ and, for the per-junction measures, the vessel graph's junction clusters. Defini
   predicted as the truth says (continue or not, at probability 0.5). Configuration accuracy = correct
   clusters / clusters.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -120,8 +121,9 @@ class ChainVessel:
     branch_arc: float | None = None
 
     @classmethod
-    def from_polyline(cls, label: int, points_rc: np.ndarray, radius_px, branch_arc: float | None = None
-                      ) -> "ChainVessel":
+    def from_polyline(
+        cls, label: int, points_rc: np.ndarray, radius_px, branch_arc: float | None = None
+    ) -> ChainVessel:
         radius = np.broadcast_to(np.asarray(radius_px, dtype=np.float64), (len(np.asarray(points_rc)),))
         pts, rad = _densify_with(radius, points_rc, _CENTRELINE_STEP_PX)
         return cls(int(label), pts, rad, arc_length(pts), branch_arc)
@@ -180,7 +182,7 @@ def truth_from_phantom(sample, route) -> RouteTruth:
     ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
     for i, (vid, end) in enumerate(zip(route.vessels, ends)):
         r = vessels[vid].radius_px
-        parts_r.append(r[: end + 1] if i == 0 else r[1: end + 1])
+        parts_r.append(r[: end + 1] if i == 0 else r[1 : end + 1])
     radius = np.concatenate(parts_r)
     path = np.asarray(route.path_rc, dtype=np.float64)
     if len(radius) != len(path):
@@ -197,8 +199,7 @@ def phantom_truth(case, sample) -> RouteTruth:
     raise ValueError(f"case {case.id}: no true route with vessels {case.route_labels} in {case.image}")
 
 
-def truth_from_polyline(path_rc: np.ndarray, labels: np.ndarray, radius_px: np.ndarray,
-                        target_rc=None) -> RouteTruth:
+def truth_from_polyline(path_rc: np.ndarray, labels: np.ndarray, radius_px: np.ndarray, target_rc=None) -> RouteTruth:
     """RouteTruth from a true-route polyline alone (ARCADE, user cases): the chain is the polyline cut into runs
     of one label (``labels`` (K,) per vertex; -1 joins the run before it), each run a chain vessel that leaves
     the previous one at its end."""
@@ -217,8 +218,9 @@ def truth_from_polyline(path_rc: np.ndarray, labels: np.ndarray, radius_px: np.n
     for n, (a, b) in enumerate(runs):
         lo = max(a - 1, 0)  # a child starts at its parent's last vertex
         pts, rad = path[lo:b], radius[lo:b]
-        v = ChainVessel.from_polyline(int(labels[a]), pts if len(pts) > 1 else path[lo:b + 1],
-                                      rad if len(pts) > 1 else radius[lo:b + 1])
+        v = ChainVessel.from_polyline(
+            int(labels[a]), pts if len(pts) > 1 else path[lo : b + 1], rad if len(pts) > 1 else radius[lo : b + 1]
+        )
         if n + 1 < len(runs):
             v.branch_arc = float(v.arc[-1])
         chain.append(v)
@@ -264,8 +266,9 @@ def _step_bounds(arc: np.ndarray, back: float, forward: float) -> tuple[np.ndarr
     return lo, hi
 
 
-def _advance(part: tuple[int, np.ndarray], lo: np.ndarray, hi: np.ndarray, allowed: np.ndarray
-             ) -> tuple[int, np.ndarray] | None:
+def _advance(
+    part: tuple[int, np.ndarray], lo: np.ndarray, hi: np.ndarray, allowed: np.ndarray
+) -> tuple[int, np.ndarray] | None:
     """One walk step on one vessel. ``part`` = (offset, bool run): the reachable centreline points
     offset..offset + len - 1; point j is reachable next when some reachable point lies in lo[j]:hi[j] and
     ``allowed[j]``. Returns the new (offset, run), trimmed, or None when nothing is reachable."""
@@ -282,23 +285,23 @@ def _advance(part: tuple[int, np.ndarray], lo: np.ndarray, hi: np.ndarray, allow
     nz = np.flatnonzero(new)
     if len(nz) == 0:
         return None
-    return ja + int(nz[0]), new[nz[0]: nz[-1] + 1]
+    return ja + int(nz[0]), new[nz[0] : nz[-1] + 1]
 
 
 def _trim(full: np.ndarray) -> tuple[int, np.ndarray] | None:
     nz = np.flatnonzero(full)
-    return None if len(nz) == 0 else (int(nz[0]), full[nz[0]: nz[-1] + 1])
+    return None if len(nz) == 0 else (int(nz[0]), full[nz[0] : nz[-1] + 1])
 
 
 def _merge(part: tuple[int, np.ndarray] | None, size: int, extra: np.ndarray) -> tuple[int, np.ndarray] | None:
     full = np.zeros(size, dtype=bool)
     if part is not None:
-        full[part[0]: part[0] + len(part[1])] = part[1]
+        full[part[0] : part[0] + len(part[1])] = part[1]
     return _trim(full | extra)
 
 
 def _touches(part: tuple[int, np.ndarray] | None, zone: np.ndarray) -> bool:
-    return part is not None and bool((part[1] & zone[part[0]: part[0] + len(part[1])]).any())
+    return part is not None and bool((part[1] & zone[part[0] : part[0] + len(part[1])]).any())
 
 
 def topological_success(route_rc: np.ndarray | None, truth: RouteTruth) -> TopologyResult:
@@ -324,8 +327,9 @@ def topological_success(route_rc: np.ndarray | None, truth: RouteTruth) -> Topol
         cand.append(near)
         bounds.append(_step_bounds(v.arc, BACKWARD_PER_STEP * _WALK_STEP_PX, FORWARD_PER_STEP * _WALK_STEP_PX))
     windows = [v.switch_window() for v in chain]
-    parent_zone = [None if v.branch_arc is None else np.abs(v.arc - v.branch_arc) <= windows[i]
-                   for i, v in enumerate(chain)]
+    parent_zone = [
+        None if v.branch_arc is None else np.abs(v.arc - v.branch_arc) <= windows[i] for i, v in enumerate(chain)
+    ]
     child_zone = [None] + [chain[i].arc <= windows[i - 1] for i in range(1, m)]
     reach: list[tuple[int, np.ndarray] | None] = [None] * m
     reach[0] = _trim(cand[0][0] & (chain[0].arc <= 2.0 * chain[0].radius_at(0.0) + SWITCH_MARGIN_PX))
@@ -378,16 +382,21 @@ def coverage_both_ways(route_rc: np.ndarray, truth: RouteTruth) -> tuple[float, 
     return precision, recall
 
 
-def two_sided_arrival(route_rc: np.ndarray | None, truth: RouteTruth,
-                      min_fraction: float = ARRIVAL_MIN_FRACTION) -> dict:
+def two_sided_arrival(
+    route_rc: np.ndarray | None, truth: RouteTruth, min_fraction: float = ARRIVAL_MIN_FRACTION
+) -> dict:
     """Two-sided arrival (module docstring): dict(arrival, reached, precision, recall)."""
     if route_rc is None or len(route_rc) == 0:
         return dict(arrival=False, reached=False, precision=0.0, recall=0.0)
     route = np.asarray(route_rc, dtype=np.float64)
     reached = bool(np.linalg.norm(route[-1] - truth.target_rc) <= REACH_TOL_PX)
     precision, recall = coverage_both_ways(route, truth)
-    return dict(arrival=bool(reached and precision >= min_fraction and recall >= min_fraction),
-                reached=reached, precision=precision, recall=recall)
+    return dict(
+        arrival=bool(reached and precision >= min_fraction and recall >= min_fraction),
+        reached=reached,
+        precision=precision,
+        recall=recall,
+    )
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -405,8 +414,9 @@ class Cluster:
     group: int = -1
 
 
-def graph_clusters(graph, truth: RouteTruth, kinds: dict[int, str] | None = None, margin_px: float = 2.0
-                   ) -> list[Cluster]:
+def graph_clusters(
+    graph, truth: RouteTruth, kinds: dict[int, str] | None = None, margin_px: float = 2.0
+) -> list[Cluster]:
     """The junction groups of ``graph`` that the true route passes, as disks: centre = mean of the group's node
     and bridge pixels, radius = their largest distance from it + the true route's local radius + ``margin_px``.
     ``kinds``: group index -> kind (default "other")."""
@@ -419,8 +429,7 @@ def graph_clusters(graph, truth: RouteTruth, kinds: dict[int, str] | None = None
         r_local = float(truth.radius_px[j[np.argmin(d)]])
         radius = float(np.linalg.norm(pix - centre, axis=1).max()) + r_local + margin_px
         if d.min() <= r_local + margin_px:
-            out.append(Cluster((float(centre[0]), float(centre[1])), radius,
-                               (kinds or {}).get(g, "other"), g))
+            out.append(Cluster((float(centre[0]), float(centre[1])), radius, (kinds or {}).get(g, "other"), g))
     return out
 
 
@@ -460,8 +469,13 @@ def junction_transitions(route_rc: np.ndarray | None, truth: RouteTruth, cluster
     return out
 
 
-def configuration_accuracy(transitions: np.ndarray, predicted_prob: np.ndarray, truth_label: np.ndarray,
-                           kinds: dict[int, str] | None = None, threshold: float = 0.5) -> dict[str, tuple[int, int]]:
+def configuration_accuracy(
+    transitions: np.ndarray,
+    predicted_prob: np.ndarray,
+    truth_label: np.ndarray,
+    kinds: dict[int, str] | None = None,
+    threshold: float = 0.5,
+) -> dict[str, tuple[int, int]]:
     """Whole-cluster configuration accuracy of a transition scorer: kind -> (correct clusters, clusters), plus
     "all". ``transitions`` (T, 3) rows (group, edge_a, edge_b); ``predicted_prob`` (T,); ``truth_label`` (T,) {0, 1}.
     A cluster is correct when every one of its pairs is predicted (p >= threshold) as its label."""
@@ -522,11 +536,28 @@ def score_route(route_rc: np.ndarray | None, truth: RouteTruth, clusters: list[C
 
 
 __all__ = [
-    "ChainVessel", "RouteTruth", "TopologyResult", "Cluster", "truth_from_phantom", "phantom_truth",
+    "ChainVessel",
+    "RouteTruth",
+    "TopologyResult",
+    "Cluster",
+    "truth_from_phantom",
+    "phantom_truth",
     "truth_from_polyline",
-    "radius_along", "topological_success", "two_sided_arrival", "coverage_both_ways", "graph_clusters",
-    "junction_transitions", "configuration_accuracy", "straight_line", "score_route", "densify", "arc_length",
-    "resample", "off_route_pixel_costs", "random_pixel_costs", "join_ends",
+    "radius_along",
+    "topological_success",
+    "two_sided_arrival",
+    "coverage_both_ways",
+    "graph_clusters",
+    "junction_transitions",
+    "configuration_accuracy",
+    "straight_line",
+    "score_route",
+    "densify",
+    "arc_length",
+    "resample",
+    "off_route_pixel_costs",
+    "random_pixel_costs",
+    "join_ends",
 ]
 
 
@@ -534,8 +565,9 @@ __all__ = [
 # Pixel costs for the ceilings and the random walk
 
 
-def off_route_pixel_costs(edge_paths: list[np.ndarray], truth: RouteTruth, on_route_cost: float = 1e-3
-                          ) -> list[np.ndarray]:
+def off_route_pixel_costs(
+    edge_paths: list[np.ndarray], truth: RouteTruth, on_route_cost: float = 1e-3
+) -> list[np.ndarray]:
     """Per edge, (K,) cost of each skeleton pixel: 1 when it lies farther than r + COVER_MARGIN_PX from the true
     route (r: the true route's local radius), else ``on_route_cost``. Summed without a cap, the cheapest route
     is the one of least off-route length the graph allows (ties: the shortest): the ceiling of a graph

@@ -5,11 +5,13 @@ split, exactly the ``val/dice`` that training logs; ``dice_img`` is the per-imag
 and boundary scores (``cldice``, ``betti0``, ``hd95`` in pixels of the evaluated image size) are
 per-image means. FPS of all runs is measured afterwards, together, by :func:`compare_fps`.
 """
+
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -19,26 +21,53 @@ from torch.utils.data import DataLoader
 
 import angionav
 from angionav.evaluation import metrics as M
-from angionav.runs import find_runs, open_run, read_overrides
 from angionav.evaluation.speed import compare_fps, resolve_device
-from angionav.evaluation.tables import (aggregate_seeds, describe_constants, describe_provenance, format_mean_std,
-                                        git_commit, write_table)
+from angionav.evaluation.tables import (
+    aggregate_seeds,
+    describe_constants,
+    describe_provenance,
+    format_mean_std,
+    git_commit,
+    write_table,
+)
+from angionav.runs import find_runs, open_run, read_overrides
 
 log = logging.getLogger(__name__)
 
 METRICS = ("dice", "precision", "recall", "dice_img", "cldice", "betti0", "hd95")
 SPEED = ("fps", "ms", "fps_ratio")
-MODEL_LABELS = {"unet": "U-Net", "attention_unet": "Attention U-Net", "deeplabv3plus": "DeepLabv3+",
-                "transunet": "TransUNet", "swinunet": "Swin-UNet", "scarunet": "SCAR-UNet"}
-ABLATION_LABELS = {"coordatt": "CoordAttention", "simam": "SimAM", "se": "SE", "aspp": "ASPP",
-                   "hybrid_loss": "Hybrid Loss (Dice only)", "aux": "auxiliary head"}
-HEADERS = {"dice": "Dice (%)", "precision": "Precision (%)", "recall": "Recall (%)", "cldice": "clDice (%)",
-           "betti0": "Betti-0 error", "hd95": "HD95 (px)", "fps": "FPS", "fps_ratio": "FPS / U-Net"}
+MODEL_LABELS = {
+    "unet": "U-Net",
+    "attention_unet": "Attention U-Net",
+    "deeplabv3plus": "DeepLabv3+",
+    "transunet": "TransUNet",
+    "swinunet": "Swin-UNet",
+    "scarunet": "SCAR-UNet",
+}
+ABLATION_LABELS = {
+    "coordatt": "CoordAttention",
+    "simam": "SimAM",
+    "se": "SE",
+    "aspp": "ASPP",
+    "hybrid_loss": "Hybrid Loss (Dice only)",
+    "aux": "auxiliary head",
+}
+HEADERS = {
+    "dice": "Dice (%)",
+    "precision": "Precision (%)",
+    "recall": "Recall (%)",
+    "cldice": "clDice (%)",
+    "betti0": "Betti-0 error",
+    "hd95": "HD95 (px)",
+    "fps": "FPS",
+    "fps_ratio": "FPS / U-Net",
+}
 SPLITS = {"val": ("validate", "val_dataloader"), "test": ("test", "test_dataloader")}
 
 
-def split_loader(cfg: DictConfig, split: str,
-                 data_override: Mapping[str, Any] | None = None) -> tuple[DataLoader, str, DictConfig]:
+def split_loader(
+    cfg: DictConfig, split: str, data_override: Mapping[str, Any] | None = None
+) -> tuple[DataLoader, str, DictConfig]:
     """The run's datamodule (``cfg.data`` with ``data_override`` merged in) and its loader for ``split``.
 
     Returns (loader, split actually read, the data config used): a datamodule's ``test`` may be
@@ -55,8 +84,9 @@ def split_loader(cfg: DictConfig, split: str,
 
 
 @torch.no_grad()
-def evaluate_module(module: torch.nn.Module, loader: DataLoader, max_images: int | None = None,
-                    device: str | torch.device = "cpu") -> dict[str, float]:
+def evaluate_module(
+    module: torch.nn.Module, loader: DataLoader, max_images: int | None = None, device: str | torch.device = "cpu"
+) -> dict[str, float]:
     """Scores of ``module.predict_probs(image) > module.threshold`` against every mask of ``loader``.
 
     Returns ``dice``, ``precision``, ``recall`` (global), ``dice_img``, ``cldice``, ``betti0``, ``hd95``
@@ -86,10 +116,15 @@ def evaluate_module(module: torch.nn.Module, loader: DataLoader, max_images: int
             break
     if not per_image["dice_img"]:
         raise ValueError("the split has no images to evaluate")
-    return {"dice": M.dice_from_counts(tp, fp, fn), "precision": M.precision_from_counts(tp, fp, fn),
-            "recall": M.recall_from_counts(tp, fp, fn), "n_images": len(per_image["dice_img"]),
-            **{k: float(np.mean(v)) for k, v in per_image.items()}, "height": int(images.shape[-2]),
-            "width": int(images.shape[-1])}
+    return {
+        "dice": M.dice_from_counts(tp, fp, fn),
+        "precision": M.precision_from_counts(tp, fp, fn),
+        "recall": M.recall_from_counts(tp, fp, fn),
+        "n_images": len(per_image["dice_img"]),
+        **{k: float(np.mean(v)) for k, v in per_image.items()},
+        "height": int(images.shape[-2]),
+        "width": int(images.shape[-1]),
+    }
 
 
 def _ablation_text(cfg: DictConfig) -> str:
@@ -102,8 +137,11 @@ SWEEP_GROUPS = ("loss", "optimizer", "scheduler", "scale")
 def _sweep_params(cfg: DictConfig) -> dict[str, Any]:
     """The resolved settings a sweep may vary: model, ablations, seed-free trainer budget and every scalar of
     ``SWEEP_GROUPS`` (``loss.w2``, ``optimizer.lr``, ...), whether set on the command line or by interpolation."""
-    params: dict[str, Any] = {"model": cfg.get("model_name", ""), "ablations": _ablation_text(cfg),
-                              "trainer.max_steps": OmegaConf.select(cfg, "trainer.max_steps")}
+    params: dict[str, Any] = {
+        "model": cfg.get("model_name", ""),
+        "ablations": _ablation_text(cfg),
+        "trainer.max_steps": OmegaConf.select(cfg, "trainer.max_steps"),
+    }
     for group in SWEEP_GROUPS:
         node = cfg.get(group)
         if node is None:
@@ -125,11 +163,19 @@ class _ProbsOnly(torch.nn.Module):
         return self.module.predict_probs(images)
 
 
-def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: str = "val",
-                          data_override: Mapping[str, Any] | None = None, fps: bool = True,
-                          max_images: int | None = None, device: str = "cpu", checkpoint: str = "best",
-                          fps_warmup: int = 3, fps_repeats: int = 10, fps_rounds: int = 3,
-                          reference: str = "unet") -> list[dict[str, Any]]:
+def evaluate_segmentation(
+    run_dirs: str | Path | Sequence[str | Path],
+    split: str = "val",
+    data_override: Mapping[str, Any] | None = None,
+    fps: bool = True,
+    max_images: int | None = None,
+    device: str = "cpu",
+    checkpoint: str = "best",
+    fps_warmup: int = 3,
+    fps_repeats: int = 10,
+    fps_rounds: int = 3,
+    reference: str = "unet",
+) -> list[dict[str, Any]]:
     """One row per run: identity, data, the scores of :func:`evaluate_module` and (``fps``) its speed.
 
     ``run_dirs`` goes through :func:`find_runs` (dirs, globs, sweeps). FPS is measured once per
@@ -148,28 +194,45 @@ def evaluate_segmentation(run_dirs: str | Path | Sequence[str | Path], split: st
         size = (scores["height"], scores["width"])
         image_size = image_size or size
         if size != image_size:
-            log.warning("%s is evaluated at %s px but FPS is measured at %s px for every model", run_dir, size,
-                        image_size)
+            log.warning(
+                "%s is evaluated at %s px but FPS is measured at %s px for every model", run_dir, size, image_size
+            )
         step = run.step()
         overrides = read_overrides(run_dir)
         train_commit = run.commit  # the training code's commit, when train.py recorded it
-        rows.append({"run_name": cfg.get("run_name", Path(run_dir).name), "model_name": cfg.get("model_name", ""),
-                     "seed": cfg.get("seed"), "ablations": _ablation_text(cfg),
-                     "dataset": data_cfg.get("source", data_cfg.get("_target_", "")), "split": actual_split,
-                     **scores, "checkpoint": checkpoint, "step": step, "commit": commit,
-                     "train_commit": train_commit, "run_dir": str(run_dir),
-                     "segmentation_run": run.id, "config_hash": run.config_hash,
-                     "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
-                     "_params": _sweep_params(cfg)})
+        rows.append(
+            {
+                "run_name": cfg.get("run_name", Path(run_dir).name),
+                "model_name": cfg.get("model_name", ""),
+                "seed": cfg.get("seed"),
+                "ablations": _ablation_text(cfg),
+                "dataset": data_cfg.get("source", data_cfg.get("_target_", "")),
+                "split": actual_split,
+                **scores,
+                "checkpoint": checkpoint,
+                "step": step,
+                "commit": commit,
+                "train_commit": train_commit,
+                "run_dir": str(run_dir),
+                "segmentation_run": run.id,
+                "config_hash": run.config_hash,
+                "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
+                "_params": _sweep_params(cfg),
+            }
+        )
         nets.setdefault(rows[-1]["run_name"], module)
     if fps:
         timed = {name: _ProbsOnly(m) for name, m in nets.items()}
-        speed = compare_fps(timed, (1, 1, *image_size), fps_warmup, fps_repeats, fps_rounds, torch_device,
-                            reference)
+        speed = compare_fps(timed, (1, 1, *image_size), fps_warmup, fps_repeats, fps_rounds, torch_device, reference)
         for row in rows:
             s = speed[row["run_name"]]
-            row.update(fps=s["fps"], ms=s["ms"], fps_ratio=s["ratio"], device=s["device_name"],
-                       fps_input="1x1x{}x{}".format(*image_size))
+            row.update(
+                fps=s["fps"],
+                ms=s["ms"],
+                fps_ratio=s["ratio"],
+                device=s["device_name"],
+                fps_input="1x1x{}x{}".format(*image_size),
+            )
     return rows
 
 
@@ -211,16 +274,30 @@ def _formatters(columns: Sequence[str]) -> dict:
 
 
 def _caption(title: str, rows: Sequence[Mapping[str, Any]]) -> str:
-    facts = describe_constants(rows, {"dataset": "Dataset", "split": "split", "n_images": "images",
-                                      "device": "FPS device", "fps_input": "FPS input"})
+    facts = describe_constants(
+        rows,
+        {
+            "dataset": "Dataset",
+            "split": "split",
+            "n_images": "images",
+            "device": "FPS device",
+            "fps_input": "FPS input",
+        },
+    )
     facts = f"{facts} {describe_provenance(rows)}".strip()
-    return (f"{title}. Dice, Precision, Recall: global over all pixels (threshold 0.5); clDice, Betti-0 error "
-            f"(8-connected components) and HD95 (pixels): per-image means; mean ± std over seeds; FPS at batch 1 "
-            f"after warm-up, all models in one process. {facts}").strip()
+    return (
+        f"{title}. Dice, Precision, Recall: global over all pixels (threshold 0.5); clDice, Betti-0 error "
+        f"(8-connected components) and HD95 (pixels): per-image means; mean ± std over seeds; FPS at batch 1 "
+        f"after warm-up, all models in one process. {facts}"
+    ).strip()
 
 
-def write_segmentation_table(rows: Sequence[Mapping[str, Any]], table: str = "table1",
-                             out_dir: str | Path = "experiments/results", name: str | None = None) -> tuple[Path, Path]:
+def write_segmentation_table(
+    rows: Sequence[Mapping[str, Any]],
+    table: str = "table1",
+    out_dir: str | Path = "experiments/results",
+    name: str | None = None,
+) -> tuple[Path, Path]:
     """Write Table I (models), Table II (ablations) or the sweep table; returns (csv_path, tex_path).
 
     table1/table2 aggregate seeds of the same ``run_name`` (mean ± std); table2 lists ablations
@@ -239,20 +316,36 @@ def write_segmentation_table(rows: Sequence[Mapping[str, Any]], table: str = "ta
         agg = [{"method": method_label(r, ablation_table=table == "table2"), **r} for r in agg]
         title = "Vessel segmentation" if table == "table1" else "Ablation study of SCAR-UNet"
         headers = {"method": "Method" if table == "table1" else "Model Variant", **HEADERS}
-        return write_table(agg, name or table, out_dir, columns=["method", *shown], headers=headers,
-                           caption=_caption(title, agg), formatters=_formatters(shown))
+        return write_table(
+            agg,
+            name or table,
+            out_dir,
+            columns=["method", *shown],
+            headers=headers,
+            caption=_caption(title, agg),
+            formatters=_formatters(shown),
+        )
     if table == "sweep":
         keys = list(dict.fromkeys(k for r in rows for k in r.get("_params", {})))
         swept = [k for k in keys if len({str(r.get("_params", {}).get(k)) for r in rows}) > 1]
-        out = [{"run_name": c["run_name"], **{k: r.get("_params", {}).get(k, "") for k in swept}, **c}
-               for r, c in zip(rows, clean)]
+        out = [
+            {"run_name": c["run_name"], **{k: r.get("_params", {}).get(k, "") for k in swept}, **c}
+            for r, c in zip(rows, clean)
+        ]
 
         def by_value(row: Mapping[str, Any]) -> tuple:  # numbers by value, then text, swept column by column
-            return tuple((0, float(row[k]), "") if isinstance(row[k], (int, float)) else (1, 0.0, str(row[k]))
-                         for k in swept)
+            return tuple(
+                (0, float(row[k]), "") if isinstance(row[k], (int, float)) else (1, 0.0, str(row[k])) for k in swept
+            )
 
         out.sort(key=by_value)
-        return write_table(out, name or table, out_dir, columns=["run_name", *swept, "seed", *shown],
-                           headers={"run_name": "Run", "seed": "Seed", **HEADERS},
-                           caption=_caption("Loss-weight sweep", out), formatters=_formatters(shown))
+        return write_table(
+            out,
+            name or table,
+            out_dir,
+            columns=["run_name", *swept, "seed", *shown],
+            headers={"run_name": "Run", "seed": "Seed", **HEADERS},
+            caption=_caption("Loss-weight sweep", out),
+            formatters=_formatters(shown),
+        )
     raise ValueError(f"unknown segmentation table '{table}': choose table1, table2 or sweep")

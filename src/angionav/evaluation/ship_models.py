@@ -7,6 +7,7 @@ numbers of the card: ``val_check``, the per-image Dice of the first ``--check-im
 from the exported fp16 weights by :func:`val_check` (``tests/test_shipped_models.py`` recomputes them), and, when
 ``--native-json`` is given, the native-resolution scores of the whole val split (``native_eval``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -50,30 +51,48 @@ def card_section(native: dict | None, check: dict, source: str, notes: str = "")
     """Markdown for the card: native-resolution val scores, the val check, the data licence."""
     lines = []
     if native:
-        lines += ["## Validation at native resolution (all images of the split)", "",
-                  f"Scored by `python -m angionav.evaluation.native_eval` on ARCADE `{native['split']}` "
-                  f"({native['n_images']} images, 512 x 512, against the native label raster; threshold "
-                  f"{native['threshold']}):", "",
-                  "| metric | value |", "|---|---|",
-                  f"| per-image Dice | {native['dice_img']:.4f} +- {native['dice_img_std']:.4f} |",
-                  f"| per-image clDice | {native['cldice']:.4f} +- {native['cldice_std']:.4f} |",
-                  f"| global Dice | {native['dice']:.4f} |",
-                  f"| precision / recall (global) | {native['precision']:.4f} / {native['recall']:.4f} |",
-                  f"| Betti-0 error (per image) | {native['betti0']:.2f} |",
-                  f"| HD95 (px, per image) | {native['hd95']:.2f} |", ""]
-    lines += ["## Check", "", f"Per-image Dice of the shipped fp16 weights on the first {check['n_images']} val "
-              f"images ({', '.join(check['names'])}): " + ", ".join(f"{d:.4f}" for d in check["dice_img"])
-              + " (`metrics.json`, recomputed by `tests/test_shipped_models.py`).", ""]
+        lines += [
+            "## Validation at native resolution (all images of the split)",
+            "",
+            f"Scored by `python -m angionav.evaluation.native_eval` on ARCADE `{native['split']}` "
+            f"({native['n_images']} images, 512 x 512, against the native label raster; threshold "
+            f"{native['threshold']}):",
+            "",
+            "| metric | value |",
+            "|---|---|",
+            f"| per-image Dice | {native['dice_img']:.4f} +- {native['dice_img_std']:.4f} |",
+            f"| per-image clDice | {native['cldice']:.4f} +- {native['cldice_std']:.4f} |",
+            f"| global Dice | {native['dice']:.4f} |",
+            f"| precision / recall (global) | {native['precision']:.4f} / {native['recall']:.4f} |",
+            f"| Betti-0 error (per image) | {native['betti0']:.2f} |",
+            f"| HD95 (px, per image) | {native['hd95']:.2f} |",
+            "",
+        ]
+    lines += [
+        "## Check",
+        "",
+        f"Per-image Dice of the shipped fp16 weights on the first {check['n_images']} val "
+        f"images ({', '.join(check['names'])}): "
+        + ", ".join(f"{d:.4f}" for d in check["dice_img"])
+        + " (`metrics.json`, recomputed by `tests/test_shipped_models.py`).",
+        "",
+    ]
     if notes:
         lines += ["## Notes", "", notes, ""]
     if source.startswith("arcade"):
-        lines += ["## Licence", "", f"Trained on the {ARCADE_ATTRIBUTION}. Attribute ARCADE when you use or "
-                  "redistribute these weights.", ""]
+        lines += [
+            "## Licence",
+            "",
+            f"Trained on the {ARCADE_ATTRIBUTION}. Attribute ARCADE when you use or redistribute these weights.",
+            "",
+        ]
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m angionav.evaluation.ship_models", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m angionav.evaluation.ship_models", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("run")
     parser.add_argument("out")
     parser.add_argument("--native-json", default=None)

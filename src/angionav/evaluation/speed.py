@@ -5,11 +5,12 @@ after warm-up. On a shared, noisy machine a model timed alone can look faster or
 because of what else ran meanwhile, so :func:`compare_fps` interleaves the models in rounds
 (rotating the order) and keeps each model's median round.
 """
+
 from __future__ import annotations
 
 import platform
 import time
-from typing import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -67,8 +68,13 @@ def _time_forwards(model: Model, x: torch.Tensor, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats
 
 
-def measure_fps(model: Model, input_size: Sequence[int] = (1, 1, 256, 256), warmup: int = 3, repeats: int = 10,
-                device: str | torch.device = "cpu") -> dict[str, float | str]:
+def measure_fps(
+    model: Model,
+    input_size: Sequence[int] = (1, 1, 256, 256),
+    warmup: int = 3,
+    repeats: int = 10,
+    device: str | torch.device = "cpu",
+) -> dict[str, float | str]:
     """Frames per second of ``model`` on a random input of ``input_size`` (B, C, H, W).
 
     An ``nn.Module`` is put in eval mode and moved to ``device``; any other callable must already
@@ -86,9 +92,15 @@ def measure_fps(model: Model, input_size: Sequence[int] = (1, 1, 256, 256), warm
     return {"fps": input_size[0] / seconds, "ms": 1000.0 * seconds, "device_name": device_name(device)}
 
 
-def compare_fps(models: Mapping[str, Model], input_size: Sequence[int] = (1, 1, 256, 256), warmup: int = 3,
-                repeats: int = 10, rounds: int = 5, device: str | torch.device = "cpu",
-                reference: str | None = "unet") -> dict[str, dict[str, float | str]]:
+def compare_fps(
+    models: Mapping[str, Model],
+    input_size: Sequence[int] = (1, 1, 256, 256),
+    warmup: int = 3,
+    repeats: int = 10,
+    rounds: int = 5,
+    device: str | torch.device = "cpu",
+    reference: str | None = "unet",
+) -> dict[str, dict[str, float | str]]:
     """FPS of several models measured in interleaved rounds, in one process, on one device and input.
 
     Each round times every model for ``repeats`` forwards, in an order rotated by one per round;
@@ -108,7 +120,7 @@ def compare_fps(models: Mapping[str, Model], input_size: Sequence[int] = (1, 1, 
             _time_forwards(prepared[name], x, warmup)
     times: dict[str, list[float]] = {name: [] for name in names}
     for r in range(rounds):
-        for name in names[r % len(names):] + names[: r % len(names)]:
+        for name in names[r % len(names) :] + names[: r % len(names)]:
             times[name].append(_time_forwards(prepared[name], x, repeats))
     label = device_name(device)
     results = {}

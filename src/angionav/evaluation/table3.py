@@ -11,6 +11,7 @@ show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a :class
 :func:`table3_variants`: which planners, which cases, which scores. Every row carries its provenance: the
 evaluating commit and the id and config hash of the segmentation and reasoning runs that produced it.
 """
+
 from __future__ import annotations
 
 import time
@@ -51,8 +52,11 @@ def _labels(inputs: CaseInputs) -> np.ndarray:
 
 
 def disambiguation(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
-    return bool(disambiguation_success(route_rc, _labels(inputs), case.crossings, set(case.route_labels),
-                                       case.related_pairs(), case.true_route_rc))
+    return bool(
+        disambiguation_success(
+            route_rc, _labels(inputs), case.crossings, set(case.route_labels), case.related_pairs(), case.true_route_rc
+        )
+    )
 
 
 def arrival(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
@@ -107,8 +111,12 @@ def arrival_two_sided(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> b
 
 
 Scorer = Callable[[Case, CaseInputs, np.ndarray], bool]
-SCORERS: dict[str, Scorer] = {"topological": topological, "arrival_two_sided": arrival_two_sided,
-                              "disambiguation": disambiguation, "arrival": arrival}
+SCORERS: dict[str, Scorer] = {
+    "topological": topological,
+    "arrival_two_sided": arrival_two_sided,
+    "disambiguation": disambiguation,
+    "arrival": arrival,
+}
 """Table III's counted metrics: topological path success and two-sided arrival (primary; definitions in
 ``evaluation.route_metrics``), the older pixel metrics disambiguation and arrival (secondary, ``planning.metrics``);
 a route that failed counts False for all."""
@@ -176,15 +184,19 @@ def random_scores(case: Case, inputs: CaseInputs, graph):
 def _graph_truth(case: Case, inputs: CaseInputs, graph):
     """The case's RouteTruth in the graph's pixel grid (the pipeline builds the graph on the image's own grid
     for ground-truth masks; a segmenter's grid is scaled)."""
-    from angionav.evaluation.route_metrics import RouteTruth, ChainVessel
+    from angionav.evaluation.route_metrics import ChainVessel, RouteTruth
 
     truth = case_truth(case, inputs)
     scale = np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)
     if np.allclose(scale, 1.0):
         return truth
     s = float(scale.mean())
-    chain = [ChainVessel.from_polyline(v.label, v.points_rc * scale, v.radius_px * s,
-                                       None if v.branch_arc is None else v.branch_arc * s) for v in truth.chain]
+    chain = [
+        ChainVessel.from_polyline(
+            v.label, v.points_rc * scale, v.radius_px * s, None if v.branch_arc is None else v.branch_arc * s
+        )
+        for v in truth.chain
+    ]
     return RouteTruth(chain, truth.target_rc * scale, truth.path_rc * scale, truth.radius_px * s)
 
 
@@ -211,11 +223,20 @@ def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[
     return out
 
 
-def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: str = "ground_truth",
-              base_dir: str | Path = ".", arcade_root: str | Path | None = None, dataset: str | None = None,
-              keep_paths: bool = False, scorers: Mapping[str, Scorer] | None = None,
-              max_point_distance_px: float = 15.0, graph_cfg: Mapping[str, Any] | None = None,
-              gaps: Mapping[str, Any] | None = None) -> tuple[list[dict], list[dict]]:
+def run_cases(
+    cases: Sequence[Case],
+    variant: Variant,
+    segmenter=None,
+    masks: str = "ground_truth",
+    base_dir: str | Path = ".",
+    arcade_root: str | Path | None = None,
+    dataset: str | None = None,
+    keep_paths: bool = False,
+    scorers: Mapping[str, Scorer] | None = None,
+    max_point_distance_px: float = 15.0,
+    graph_cfg: Mapping[str, Any] | None = None,
+    gaps: Mapping[str, Any] | None = None,
+) -> tuple[list[dict], list[dict]]:
     """(rows, per_case) of one variant: every case with every planner through ``Pipeline``.
 
     ``masks="ground_truth"`` gives the case's mask to a pipeline without a segmenter (planning alone, on the
@@ -232,17 +253,23 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
     if masks == "predicted" and segmenter is None:
         raise PlanningRequestError("masks=predicted needs a segmentation run")
     reasoner = variant.reasoner
-    graph_cfg = {**(dict(reasoner.graph_cfg) if reasoner is not None else {}),
-                 **{k: v for k, v in dict(graph_cfg or {}).items() if v is not None}}  # null: the run's value
+    graph_cfg = {
+        **(dict(reasoner.graph_cfg) if reasoner is not None else {}),
+        **{k: v for k, v in dict(graph_cfg or {}).items() if v is not None},
+    }  # null: the run's value
     pipes = {}
     for planner in variant.planners:
         if planner.startswith("gat") and reasoner is None:
             raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run)")
-        pipes[planner] = Pipeline(segmenter if masks == "predicted" else None, graph_cfg,
-                                  reasoner if planner.startswith("gat") else None, planner=planner,
-                                  max_point_distance_px=max_point_distance_px,
-                                  planner_options=(variant.planner_options or {}).get(planner),
-                                  gaps=None if gaps is None else dict(gaps))
+        pipes[planner] = Pipeline(
+            segmenter if masks == "predicted" else None,
+            graph_cfg,
+            reasoner if planner.startswith("gat") else None,
+            planner=planner,
+            max_point_distance_px=max_point_distance_px,
+            planner_options=(variant.planner_options or {}).get(planner),
+            gaps=None if gaps is None else dict(gaps),
+        )
     chosen = [c for c in cases if c.is_crossing_case or not variant.only_crossing]
     per_case: list[dict] = []
     inputs_key, inputs = None, None
@@ -253,19 +280,37 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
             fn = None if variant.scores_fn is None else (lambda g, c=case, i=inputs: variant.scores_fn(c, i, g))
             t0 = time.perf_counter()
             try:
-                result = pipe.plan(inputs.image, case.source_rc[::-1], case.target_rc[::-1],
-                                   mask=inputs.mask if masks == "ground_truth" else None, spacing=inputs.spacing,
-                                   scores_fn=fn)
+                result = pipe.plan(
+                    inputs.image,
+                    case.source_rc[::-1],
+                    case.target_rc[::-1],
+                    mask=inputs.mask if masks == "ground_truth" else None,
+                    spacing=inputs.spacing,
+                    scores_fn=fn,
+                )
                 path, error = result.route_pixels_rc, ""
             except (PlanningError, AngionavError) as err:
                 path, error = None, str(err)
             ms = 1000 * (time.perf_counter() - t0)
-            ok = {name: (path is not None and case.true_route_rc is not None and bool(fn_(case, inputs, path)))
-                  for name, fn_ in scorers.items()}
+            ok = {
+                name: (path is not None and case.true_route_rc is not None and bool(fn_(case, inputs, path)))
+                for name, fn_ in scorers.items()
+            }
             coverage = route_coverage(path, case.true_route_rc) if path is not None else 0.0
-            per_case.append(dict(case=case.id, dataset=dataset or case.dataset, masks=masks, planner=planner,
-                                 variant=variant.name, **ok, coverage=coverage, ms=ms, error=error,
-                                 **({"path": path} if keep_paths else {})))
+            per_case.append(
+                dict(
+                    case=case.id,
+                    dataset=dataset or case.dataset,
+                    masks=masks,
+                    planner=planner,
+                    variant=variant.name,
+                    **ok,
+                    coverage=coverage,
+                    ms=ms,
+                    error=error,
+                    **({"path": path} if keep_paths else {}),
+                )
+            )
     rows = []
     for planner in variant.planners:
         mine = [r for r in per_case if r["planner"] == planner]
@@ -274,17 +319,24 @@ def run_cases(cases: Sequence[Case], variant: Variant, segmenter=None, masks: st
         title = PLANNER_TITLES[planner] + (f" [{variant.name}]" if variant.name else "")
         row = rate_row(title, {name: sum(r[name] for r in mine) for name in scorers}, len(mine))
         paper = {} if variant.name else PAPER_TABLE3.get(planner, {})
-        row.update(dataset=dataset or mine[0]["dataset"], masks=masks, planner=planner, variant=variant.name,
-                   paper_disambiguation="{} / {}".format(*paper["disambiguation"]) if paper else "",
-                   paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
-                   failures=sum(bool(r["error"]) for r in mine))
+        row.update(
+            dataset=dataset or mine[0]["dataset"],
+            masks=masks,
+            planner=planner,
+            variant=variant.name,
+            paper_disambiguation="{} / {}".format(*paper["disambiguation"]) if paper else "",
+            paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
+            failures=sum(bool(r["error"]) for r in mine),
+        )
         rows.append(row)
     return rows, per_case
 
 
 def _provenance(run, prefix: str) -> dict[str, str]:
-    return {f"{prefix}_run": getattr(run, "run_id", "") if run is not None else "",
-            f"{prefix}_config_hash": getattr(run, "config_hash", "") if run is not None else ""}
+    return {
+        f"{prefix}_run": getattr(run, "run_id", "") if run is not None else "",
+        f"{prefix}_config_hash": getattr(run, "config_hash", "") if run is not None else "",
+    }
 
 
 def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, Any]:
@@ -292,8 +344,9 @@ def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, An
     if isinstance(segmentation_run, Mapping):
         unknown = sorted(set(segmentation_run) - set(datasets))
         if unknown:
-            raise PlanningRequestError(f"segmentation_run names datasets without cases: {', '.join(unknown)} "
-                                       f"(cases: {', '.join(datasets)})")
+            raise PlanningRequestError(
+                f"segmentation_run names datasets without cases: {', '.join(unknown)} (cases: {', '.join(datasets)})"
+            )
         return {d: segmentation_run.get(d) for d in datasets}
     return {d: segmentation_run for d in datasets}
 
@@ -316,13 +369,22 @@ def _load_reasoner(path):
     return rsn
 
 
-def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], masks: Sequence[str] = MASK_SOURCES,
-                    reasoning_run: str | Path | None = None, segmentation_run=None,
-                    arcade_root: str | Path | None = None, max_cases: int | None = None,
-                    all_routes: bool = False, diagnostics: bool = False,
-                    compare: Mapping[str, str] | None = None, planner_conf: str | None = "conf/planner",
-                    max_point_distance_px: float = 15.0, graph: Mapping[str, Any] | None = None,
-                    gaps: Mapping[str, Any] | None = None) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def evaluate_table3(
+    cases: Mapping[str, str | Path],
+    planners: Sequence[str],
+    masks: Sequence[str] = MASK_SOURCES,
+    reasoning_run: str | Path | None = None,
+    segmentation_run=None,
+    arcade_root: str | Path | None = None,
+    max_cases: int | None = None,
+    all_routes: bool = False,
+    diagnostics: bool = False,
+    compare: Mapping[str, str] | None = None,
+    planner_conf: str | None = "conf/planner",
+    max_point_distance_px: float = 15.0,
+    graph: Mapping[str, Any] | None = None,
+    gaps: Mapping[str, Any] | None = None,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
     Row kinds: the planners on apparent-crossing cases; ``all_routes``: on every case; ``compare``
@@ -334,8 +396,10 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
     from angionav.planning.cases import read_cases
 
     if not cases:
-        raise PlanningRequestError("table3.cases is empty: give dataset=case-file pairs, "
-                                   "e.g. +table3.cases.phantom=experiments/cases/phantom_test.jsonl")
+        raise PlanningRequestError(
+            "table3.cases is empty: give dataset=case-file pairs, "
+            "e.g. +table3.cases.phantom=experiments/cases/phantom_test.jsonl"
+        )
     missing = [str(p) for p in cases.values() if not Path(p).is_file()]
     if missing:
         raise PlanningRequestError(f"case file not found: {', '.join(missing)}")
@@ -351,8 +415,10 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
     if "predicted" in masks:
         lacking = [d for d, run in seg_runs.items() if not run]
         if lacking:
-            raise PlanningRequestError("masks=predicted needs table3.segmentation_run (a trained segmentation run, "
-                                       f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}")
+            raise PlanningRequestError(
+                "masks=predicted needs table3.segmentation_run (a trained segmentation run, "
+                f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}"
+            )
     reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
     loaded = {run: _load_segmenter(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
     options = planner_options(planner_conf, PLANNERS)
@@ -371,30 +437,67 @@ def evaluate_table3(cases: Mapping[str, str | Path], planners: Sequence[str], ma
             if diagnostics and source == "ground_truth":
                 variants.append(Variant("ground-truth labels", gat, True, oracle_scores, options, reasoner))
             if diagnostics:  # sanity rows and the graph's ceiling, through the same pipeline and metrics
-                variants.append(Variant("graph ceiling (uncapped)", ["gat"], True, ceiling_scores,
-                                        {"gat": {"length_weight": 0.0}}, reasoner))
-                variants.append(Variant("random skeleton walk", ["gat"], True, random_scores,
-                                        {"gat": {"length_weight": 0.0}}, reasoner))
+                variants.append(
+                    Variant(
+                        "graph ceiling (uncapped)",
+                        ["gat"],
+                        True,
+                        ceiling_scores,
+                        {"gat": {"length_weight": 0.0}},
+                        reasoner,
+                    )
+                )
+                variants.append(
+                    Variant(
+                        "random skeleton walk", ["gat"], True, random_scores, {"gat": {"length_weight": 0.0}}, reasoner
+                    )
+                )
             for variant in variants:
-                found, cases_rows = run_cases(chosen, variant, segmenter, source, Path(path).parent, arcade_root,
-                                              dataset, max_point_distance_px=max_point_distance_px,
-                                              graph_cfg=graph, gaps=gaps)
-                prov = {**_provenance(segmenter, "segmentation"), **_provenance(
-                    variant.reasoner if any(p.startswith("gat") for p in variant.planners) else None, "reasoning")}
+                found, cases_rows = run_cases(
+                    chosen,
+                    variant,
+                    segmenter,
+                    source,
+                    Path(path).parent,
+                    arcade_root,
+                    dataset,
+                    max_point_distance_px=max_point_distance_px,
+                    graph_cfg=graph,
+                    gaps=gaps,
+                )
+                prov = {
+                    **_provenance(segmenter, "segmentation"),
+                    **_provenance(
+                        variant.reasoner if any(p.startswith("gat") for p in variant.planners) else None, "reasoning"
+                    ),
+                }
                 rows += [{**r, **prov} for r in found]
                 per_case += [{**r, **prov} for r in cases_rows]
     return rows, per_case
 
 
-def write_table3(rows: list[dict], name: str = "table3", out_dir: str | Path = "experiments/results",
-                 metrics: Sequence[str] = ("topological", "arrival_two_sided", "disambiguation", "arrival")
-                 ) -> tuple[Path, Path]:
+def write_table3(
+    rows: list[dict],
+    name: str = "table3",
+    out_dir: str | Path = "experiments/results",
+    metrics: Sequence[str] = ("topological", "arrival_two_sided", "disambiguation", "arrival"),
+) -> tuple[Path, Path]:
     """Table III rows as CSV and LaTeX (the caption names the commit and the runs that produced them)."""
-    return write_rate_table(rows, name, out_dir, metrics=metrics,
-                            keys=("method", "dataset", "masks", "paper_disambiguation", "paper_arrival"),
-                            headers={"method": "Method", "dataset": "Data", "masks": "Masks",
-                                     "topological": "Topological path success (k / n, rate, 95% CI)",
-                                     "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
-                                     "disambiguation": "Disambiguation success (k / n, rate, 95% CI)",
-                                     "arrival": "Target arrival (k / n, rate, 95% CI)",
-                                     "paper_disambiguation": "Paper disamb.", "paper_arrival": "Paper arrival"})
+    return write_rate_table(
+        rows,
+        name,
+        out_dir,
+        metrics=metrics,
+        keys=("method", "dataset", "masks", "paper_disambiguation", "paper_arrival"),
+        headers={
+            "method": "Method",
+            "dataset": "Data",
+            "masks": "Masks",
+            "topological": "Topological path success (k / n, rate, 95% CI)",
+            "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
+            "disambiguation": "Disambiguation success (k / n, rate, 95% CI)",
+            "arrival": "Target arrival (k / n, rate, 95% CI)",
+            "paper_disambiguation": "Paper disamb.",
+            "paper_arrival": "Paper arrival",
+        },
+    )

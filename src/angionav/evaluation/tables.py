@@ -5,6 +5,7 @@ shows formatted text (percentages, ``mean ± std``) as a ``tabular`` inside a ``
 to ``\\input`` into a paper that loads ``booktabs``. The LaTeX is rendered by pandas' ``Styler.to_latex``
 (``hrules=True`` for booktabs rules) with its LaTeX escaping (``Styler.format(escape="latex")``).
 """
+
 from __future__ import annotations
 
 import math
@@ -56,13 +57,21 @@ def rate_row(name: str, successes: Mapping[str, int], n: int, z: float = 1.96) -
     row: dict[str, Any] = {"method": name, "cases": n}
     for metric, k in successes.items():
         lo, hi = wilson_interval(k, n, z)
-        row.update({f"{metric}_successes": k, f"{metric}_rate": k / n, f"{metric}_lo": lo, f"{metric}_hi": hi,
-                    metric: rate_cell(k, n, z)})
+        row.update(
+            {
+                f"{metric}_successes": k,
+                f"{metric}_rate": k / n,
+                f"{metric}_lo": lo,
+                f"{metric}_hi": hi,
+                metric: rate_cell(k, n, z),
+            }
+        )
     return row
 
 
-def aggregate_seeds(rows: Sequence[Row], metrics: Sequence[str], by: str = "run_name",
-                    seed_key: str = "seed") -> list[dict[str, Any]]:
+def aggregate_seeds(
+    rows: Sequence[Row], metrics: Sequence[str], by: str = "run_name", seed_key: str = "seed"
+) -> list[dict[str, Any]]:
     """Collapse rows that differ only in seed into one row per ``by`` value (first-appearance order).
 
     Each output row keeps the first row's other fields, gets ``seeds`` (the count), ``<m>`` (mean) and
@@ -110,8 +119,13 @@ def latex_escape(text: str) -> str:
     """Escape LaTeX's special characters as ``Styler.format(escape="latex")`` does (and render ± and × in
     math mode); for the captions, which the Styler passes through unescaped."""
     text = " ".join(str(text).splitlines())
-    one_cell = (pd.DataFrame([[text]], dtype=object).style.hide(axis="index").hide(axis="columns")
-                .format(escape="latex", formatter=_unicode_to_latex).to_latex())
+    one_cell = (
+        pd.DataFrame([[text]], dtype=object)
+        .style.hide(axis="index")
+        .hide(axis="columns")
+        .format(escape="latex", formatter=_unicode_to_latex)
+        .to_latex()
+    )
     # three lines: \begin{tabular}{l}, the cell followed by " \\", \end{tabular}
     return one_cell.splitlines()[1].removesuffix(r" \\")
 
@@ -145,8 +159,10 @@ def describe_provenance(rows: Sequence[Row]) -> str:
         hash_key = key.replace("_run", "_config_hash")
         runs = dict.fromkeys((str(r[key]), str(r.get(hash_key) or "")) for r in rows if r.get(key))
         if runs:
-            parts.append(f"{label}{'s' if len(runs) > 1 else ''} " + ", ".join(
-                f"{run} (config {h})" if h else run for run, h in runs))
+            parts.append(
+                f"{label}{'s' if len(runs) > 1 else ''} "
+                + ", ".join(f"{run} (config {h})" if h else run for run, h in runs)
+            )
     return ("Produced by " + "; ".join(parts) + ".") if parts else ""
 
 
@@ -156,9 +172,14 @@ def _default_format(value: Any) -> str:
     return str(value)
 
 
-def to_latex(rows: Sequence[Row], columns: Sequence[str], headers: Mapping[str, str] | None = None,
-             caption: str | None = None, label: str | None = None,
-             formatters: Mapping[str, Callable[[Row], str]] | None = None) -> str:
+def to_latex(
+    rows: Sequence[Row],
+    columns: Sequence[str],
+    headers: Mapping[str, str] | None = None,
+    caption: str | None = None,
+    label: str | None = None,
+    formatters: Mapping[str, Callable[[Row], str]] | None = None,
+) -> str:
     """A booktabs ``tabular`` (first column left, others centred) in a ``table`` float, by ``Styler.to_latex``.
 
     ``formatters[column](row)`` gives a cell's plain text (it may combine fields, e.g. mean and std);
@@ -168,20 +189,36 @@ def to_latex(rows: Sequence[Row], columns: Sequence[str], headers: Mapping[str, 
     labels = [str(headers.get(c, c)) for c in columns]
     if len(set(labels)) != len(labels):
         raise ValueError(f"two columns share a header: {labels}")
-    cells = [[formatters[c](row) if c in formatters else _default_format(row.get(c, "")) for c in columns]
-             for row in rows]
-    styler = (pd.DataFrame(cells, columns=labels, dtype=object).style.hide(axis="index")
-              .format(escape="latex", formatter=_unicode_to_latex)
-              .format_index(escape="latex", formatter=_unicode_to_latex, axis=1))
+    cells = [
+        [formatters[c](row) if c in formatters else _default_format(row.get(c, "")) for c in columns] for row in rows
+    ]
+    styler = (
+        pd.DataFrame(cells, columns=labels, dtype=object)
+        .style.hide(axis="index")
+        .format(escape="latex", formatter=_unicode_to_latex)
+        .format_index(escape="latex", formatter=_unicode_to_latex, axis=1)
+    )
     return styler.to_latex(
-        column_format="l" + "c" * (len(columns) - 1), hrules=True, environment="table", position="!htbp",
-        position_float="centering", caption=latex_escape(caption) if caption else None, label=label)
+        column_format="l" + "c" * (len(columns) - 1),
+        hrules=True,
+        environment="table",
+        position="!htbp",
+        position_float="centering",
+        caption=latex_escape(caption) if caption else None,
+        label=label,
+    )
 
 
-def write_table(rows: Sequence[Row], name: str, out_dir: str | Path = "experiments/results",
-                columns: Sequence[str] | None = None, headers: Mapping[str, str] | None = None,
-                caption: str | None = None, formatters: Mapping[str, Callable[[Row], str]] | None = None,
-                label: str | None = None) -> tuple[Path, Path]:
+def write_table(
+    rows: Sequence[Row],
+    name: str,
+    out_dir: str | Path = "experiments/results",
+    columns: Sequence[str] | None = None,
+    headers: Mapping[str, str] | None = None,
+    caption: str | None = None,
+    formatters: Mapping[str, Callable[[Row], str]] | None = None,
+    label: str | None = None,
+) -> tuple[Path, Path]:
     """Write ``<out_dir>/<name>.csv`` (every field of every row) and ``<name>.tex`` (``columns`` only).
 
     Returns (csv_path, tex_path). ``columns`` defaults to every field; ``label`` to ``tab:<name>``.
@@ -216,22 +253,30 @@ def tabular_cells(tex: str) -> list[list[str]]:
     for line in filter(None, (line.strip() for line in body.splitlines())):
         if not line.endswith(r"\\"):
             raise ValueError(f"row not ended by \\\\: {line}")
-        cells = [c.strip() for c in re.split(r"(?<!\\)&", line[: -2])]
+        cells = [c.strip() for c in re.split(r"(?<!\\)&", line[:-2])]
         if len(cells) != ncols:
             raise ValueError(f"{len(cells)} cells for {ncols} columns: {line}")
         rows.append(cells)
     return rows
 
 
-RATE_HEADERS = {"method": "Method", "dataset": "Data", "masks": "Masks",
-                "disambiguation": "Disambiguation success (successes / cases)",
-                "arrival": "Target arrival (successes / cases)"}
+RATE_HEADERS = {
+    "method": "Method",
+    "dataset": "Data",
+    "masks": "Masks",
+    "disambiguation": "Disambiguation success (successes / cases)",
+    "arrival": "Target arrival (successes / cases)",
+}
 
 
-def write_rate_table(rows: Sequence[Row], name: str = "table3", out_dir: str | Path = "experiments/results",
-                     metrics: Sequence[str] = ("disambiguation", "arrival"),
-                     keys: Sequence[str] = ("method", "dataset", "masks"),
-                     headers: Mapping[str, str] | None = None) -> tuple[Path, Path]:
+def write_rate_table(
+    rows: Sequence[Row],
+    name: str = "table3",
+    out_dir: str | Path = "experiments/results",
+    metrics: Sequence[str] = ("disambiguation", "arrival"),
+    keys: Sequence[str] = ("method", "dataset", "masks"),
+    headers: Mapping[str, str] | None = None,
+) -> tuple[Path, Path]:
     """Table III: rows of :func:`rate_row` (plus any ``dataset`` / ``masks`` fields) as CSV and LaTeX.
 
     The LaTeX shows ``keys`` present in the rows, then each metric's ``k / n (rate%) [lo, hi]`` cell.
@@ -239,7 +284,7 @@ def write_rate_table(rows: Sequence[Row], name: str = "table3", out_dir: str | P
     if not rows:
         raise ValueError(f"table '{name}' has no rows")
     columns = [k for k in keys if k in rows[0]] + [m for m in metrics if m in rows[0]]
-    caption = ("Successful cases / total cases (rate) with 95% Wilson intervals. "
-               + describe_provenance(rows)).strip()
-    return write_table(rows, name, out_dir, columns=columns, headers={**RATE_HEADERS, **dict(headers or {})},
-                       caption=caption)
+    caption = ("Successful cases / total cases (rate) with 95% Wilson intervals. " + describe_provenance(rows)).strip()
+    return write_table(
+        rows, name, out_dir, columns=columns, headers={**RATE_HEADERS, **dict(headers or {})}, caption=caption
+    )

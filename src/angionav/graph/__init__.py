@@ -3,6 +3,7 @@
 The light, always-needed entry points are re-exported here; ``patches`` and ``dataset`` (torch, PyG)
 are imported from their modules.
 """
+
 from angionav.graph.build import (
     EDGE_FEATURE_NAMES,
     NODE_FEATURE_NAMES,
@@ -14,7 +15,15 @@ from angionav.graph.features import branch_direction
 from angionav.graph.types import ENDPOINT, JUNCTION, LOOP_ANCHOR, JunctionGroup, VesselGraph
 
 __all__ = [
-    "EDGE_FEATURE_NAMES", "NODE_FEATURE_NAMES", "ENDPOINT", "JUNCTION", "LOOP_ANCHOR",
-    "JunctionGroup", "VesselGraph", "branch_direction", "build_vessel_graph", "junction_groups",
+    "EDGE_FEATURE_NAMES",
+    "NODE_FEATURE_NAMES",
+    "ENDPOINT",
+    "JUNCTION",
+    "LOOP_ANCHOR",
+    "JunctionGroup",
+    "VesselGraph",
+    "branch_direction",
+    "build_vessel_graph",
+    "junction_groups",
     "transition_pairs",
 ]

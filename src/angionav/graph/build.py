@@ -3,6 +3,7 @@
 ``build_vessel_graph`` is a pure function on the planning hot path: closing, skeletonisation, spur pruning,
 key nodes, unique paths between them, the paper's edge and node features, junction groups and extras.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -92,8 +93,11 @@ def build_vessel_graph(
     graph.edge_features = {k: geo[k] for k in EDGE_FEATURE_NAMES}
     graph.node_features = _node_features(graph, image)
     # Every edge is segmented vessel until angionav.graph.gaps.annotate_edges flags gap edges and extensions.
-    graph.edge_attrs = {"gap_kind": np.zeros(graph.num_edges, dtype=np.int64), "gap_length": np.zeros(graph.num_edges),
-                        "gap_prob": np.ones(graph.num_edges)}
+    graph.edge_attrs = {
+        "gap_kind": np.zeros(graph.num_edges, dtype=np.int64),
+        "gap_length": np.zeros(graph.num_edges),
+        "gap_prob": np.ones(graph.num_edges),
+    }
     return graph
 
 
@@ -136,7 +140,7 @@ def transition_pairs(graph: VesselGraph) -> np.ndarray:
     for g, grp in enumerate(graph.groups):
         ext = sorted(set(grp.external_edges))
         for i, a in enumerate(ext):
-            for b in ext[i + 1:]:
+            for b in ext[i + 1 :]:
                 rows.append((g, a, b))
     return np.asarray(rows, dtype=np.int64).reshape(-1, 3)
 
@@ -169,8 +173,12 @@ def _node_features(graph: VesselGraph, image: np.ndarray | None) -> dict[str, np
     g_lo, g_hi = grouped_angle_range(end_group[external], dirs[external], max(n_grp, 1))
     member = node_group >= 0
     gi = node_group[member]
-    for name, values in (("cluster_size", size), ("cluster_bridge_length", bridge_len),
-                         ("group_min_angle", g_lo), ("group_max_angle", g_hi)):
+    for name, values in (
+        ("cluster_size", size),
+        ("cluster_bridge_length", bridge_len),
+        ("group_min_angle", g_lo),
+        ("group_max_angle", g_hi),
+    ):
         feats[name] = np.zeros(n)
         feats[name][member] = values[gi]
     feats["in_cluster"] = (feats["cluster_size"] > 1).astype(float)

@@ -18,6 +18,7 @@ The result keeps the graph's edges: a merged band's bridge becomes an internal e
 through-paths traverse (the edge two vessels share), and a planner that searches over (node, incoming edge)
 states (``planning.search.transition_search``) can pass the same cluster twice (a self-crossing vessel).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
@@ -54,8 +55,13 @@ def travel_turn(dir_in: np.ndarray, dir_out: np.ndarray) -> float:
     return float(np.arccos(np.clip(np.dot(-np.asarray(dir_in), np.asarray(dir_out)), -1.0, 1.0)))
 
 
-def pair_arms(dirs: dict[int, np.ndarray], widths: dict[int, float], straight_deg: float = 45.0,
-              width_weight: float = 0.5, allowed: set[frozenset[int]] | None = None) -> dict[int, int] | None:
+def pair_arms(
+    dirs: dict[int, np.ndarray],
+    widths: dict[int, float],
+    straight_deg: float = 45.0,
+    width_weight: float = 0.5,
+    allowed: set[frozenset[int]] | None = None,
+) -> dict[int, int] | None:
     """The through-path pairing of a cluster's arms, or None when they do not pair up completely.
 
     Args:
@@ -72,7 +78,7 @@ def pair_arms(dirs: dict[int, np.ndarray], widths: dict[int, float], straight_de
     g = nx.Graph()
     limit = np.deg2rad(straight_deg)
     for i, a in enumerate(arms):
-        for b in arms[i + 1:]:
+        for b in arms[i + 1 :]:
             if allowed is not None and frozenset((a, b)) not in allowed:
                 continue
             turn = travel_turn(dirs[a], dirs[b])
@@ -101,12 +107,19 @@ def _arm_geometry(graph: VesselGraph, grp: JunctionGroup, arms: list[int]) -> tu
     return dirs, widths
 
 
-def crossing_clusters(graph: VesselGraph, max_bridge_px: float = 80.0, straight_deg: float = 45.0,
-                      width_weight: float = 0.5, band_width_ratio: float = 1.15,
-                      band_min_length: float = 3.0) -> CrossingClusters:
+def crossing_clusters(
+    graph: VesselGraph,
+    max_bridge_px: float = 80.0,
+    straight_deg: float = 45.0,
+    width_weight: float = 0.5,
+    band_width_ratio: float = 1.15,
+    band_min_length: float = 3.0,
+) -> CrossingClusters:
     """Crossing-aware clusters of ``graph`` (see the module docstring)."""
-    groups = [replace(g, nodes=list(g.nodes), internal_edges=list(g.internal_edges),
-                      external_edges=list(g.external_edges)) for g in graph.groups]
+    groups = [
+        replace(g, nodes=list(g.nodes), internal_edges=list(g.internal_edges), external_edges=list(g.external_edges))
+        for g in graph.groups
+    ]
     node_group = {n: i for i, g in enumerate(groups) for n in g.nodes}
     lengths = path_lengths_px(graph.edge_paths) if graph.num_edges else np.zeros(0)
     diam = graph.edge_features.get("diameter")
@@ -133,8 +146,11 @@ def crossing_clusters(graph: VesselGraph, max_bridge_px: float = 80.0, straight_
         pairing = pair_arms({**dirs_a, **dirs_b}, {**w_a, **w_b}, straight_deg, width_weight, allowed)
         if pairing is None:
             continue
-        grp = JunctionGroup(nodes=sorted(a.nodes + b.nodes), internal_edges=sorted(a.internal_edges + b.internal_edges + [e]),
-                            external_edges=sorted(arms_a + arms_b))
+        grp = JunctionGroup(
+            nodes=sorted(a.nodes + b.nodes),
+            internal_edges=sorted(a.internal_edges + b.internal_edges + [e]),
+            external_edges=sorted(arms_a + arms_b),
+        )
         merged_into[gu] = merged_into[gv] = len(merged)
         merged.append((grp, pairing))
     out_groups: list[JunctionGroup] = [g for i, g in enumerate(groups) if i not in merged_into]
@@ -153,9 +169,11 @@ def crossing_clusters(graph: VesselGraph, max_bridge_px: float = 80.0, straight_
         out_groups.append(grp)
     order = sorted(range(len(out_groups)), key=lambda i: min(out_groups[i].nodes))
     remap = {old: new for new, old in enumerate(order)}
-    return CrossingClusters(groups=[out_groups[i] for i in order],
-                            partner={remap[g]: p for g, p in partner.items()},
-                            merged={remap[g] for g in merged_ids})
+    return CrossingClusters(
+        groups=[out_groups[i] for i in order],
+        partner={remap[g]: p for g, p in partner.items()},
+        merged={remap[g] for g in merged_ids},
+    )
 
 
 def with_clusters(graph: VesselGraph, clusters: CrossingClusters) -> VesselGraph:

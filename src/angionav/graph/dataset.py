@@ -6,6 +6,7 @@ source arguments (ARCADE: the resolved ``data_root``), the *content* hash of ``p
 image: phantom splits use disjoint seed ranges (test seeds start at 100000, never trained on); ARCADE
 splits are its own image splits.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -31,6 +32,7 @@ CODE_VERSION = "graph-v4"
 SOURCES = ("phantom", "arcade")
 SPLITS = ("train", "val", "test")
 from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_BASE  # noqa: E402
+
 DEFAULT_GRAPH_CFG: dict[str, Any] = {
     "closing_shape": "disk",
     "closing_radius": 1,
@@ -58,9 +60,12 @@ def graph_settings(graph_cfg: Mapping[str, Any] | None) -> dict[str, Any]:
 
 def build_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The ``build_vessel_graph`` keyword arguments in a graph config."""
-    return {"closing_radius": int(cfg["closing_radius"]), "closing_shape": str(cfg["closing_shape"]),
-            "min_spur_length": float(cfg["min_spur_length"]),
-            "cluster_max_length": float(cfg["cluster_max_length"])}
+    return {
+        "closing_radius": int(cfg["closing_radius"]),
+        "closing_shape": str(cfg["closing_shape"]),
+        "min_spur_length": float(cfg["min_spur_length"]),
+        "cluster_max_length": float(cfg["cluster_max_length"]),
+    }
 
 
 def file_digest(path: str | Path) -> str:
@@ -163,8 +168,10 @@ class VesselGraphDataset(InMemoryDataset):
         self.cfg = graph_settings(graph_cfg)
         encoder = self.cfg["encoder"] if patch_encoder is None else patch_encoder
         if encoder not in ("resnet18", "none"):
-            raise ValueError(f"cached datasets embed patches with 'resnet18' or 'none', got {encoder!r}; "
-                             "embed with a segmentation encoder through PatchEmbedder + graph_to_data")
+            raise ValueError(
+                f"cached datasets embed patches with 'resnet18' or 'none', got {encoder!r}; "
+                "embed with a segmentation encoder through PatchEmbedder + graph_to_data"
+            )
         if source == "arcade" and data_root is None:
             raise ValueError("source='arcade' needs data_root (the folder that holds syntax/)")
         if source == "phantom" and num_samples is None:
@@ -176,20 +183,28 @@ class VesselGraphDataset(InMemoryDataset):
         self.data_root = None if data_root is None else str(data_root)
         self.phantom_cfg = dict(phantom_cfg or {})
         self.patch_weights = None if patch_weights is None else str(patch_weights)
-        key = cache_key({
-            "graph_cfg": self.cfg, "source": source, "split": split, "num_samples": num_samples,
-            "seed": self.seed if source == "phantom" else None, "patch_encoder": encoder,
-            "phantom_cfg": self.phantom_cfg if source == "phantom" else None,
-            "data_root": str(Path(self.data_root).resolve()) if source == "arcade" else None,
-            "patch_weights": file_digest(self.patch_weights) if self.patch_weights and encoder != "none" else None,
-        })
+        key = cache_key(
+            {
+                "graph_cfg": self.cfg,
+                "source": source,
+                "split": split,
+                "num_samples": num_samples,
+                "seed": self.seed if source == "phantom" else None,
+                "patch_encoder": encoder,
+                "phantom_cfg": self.phantom_cfg if source == "phantom" else None,
+                "data_root": str(Path(self.data_root).resolve()) if source == "arcade" else None,
+                "patch_weights": file_digest(self.patch_weights) if self.patch_weights and encoder != "none" else None,
+            }
+        )
         self.cache_dir = Path(root) / f"{source}_{split}_{key}"
         super().__init__(str(self.cache_dir))
         try:
             self.load(self.processed_paths[0], data_cls=VesselData)
         except Exception as err:  # an unreadable cache: rebuild rather than fail
-            warnings.warn(f"graph cache {self.processed_paths[0]} is unreadable ({type(err).__name__}: {err}); "
-                          "rebuilding it", stacklevel=2)
+            warnings.warn(
+                f"graph cache {self.processed_paths[0]} is unreadable ({type(err).__name__}: {err}); rebuilding it",
+                stacklevel=2,
+            )
             Path(self.processed_paths[0]).unlink(missing_ok=True)
             self.process()
             self.load(self.processed_paths[0], data_cls=VesselData)
@@ -207,8 +222,12 @@ class VesselGraphDataset(InMemoryDataset):
 
     def jobs(self) -> list[dict[str, Any]]:
         """One build job per image of this split."""
-        common = {"source": self.source, "cfg": self.cfg, "patch_encoder": self.patch_encoder,
-                  "patch_weights": self.patch_weights}
+        common = {
+            "source": self.source,
+            "cfg": self.cfg,
+            "patch_encoder": self.patch_encoder,
+            "patch_weights": self.patch_weights,
+        }
         if self.source == "phantom":
             base = PHANTOM_SEED_BASE[self.split] + self.seed
             return [{**common, "seed": base + i, "phantom_cfg": self.phantom_cfg} for i in range(self.num_samples)]

@@ -5,6 +5,7 @@ angles are radians. Steps along a path are measured in the physical frame M u_k 
 so turning and branch angles are true angles under anisotropic spacing (identical to the pixel-frame
 equation when the spacing is isotropic).
 """
+
 from __future__ import annotations
 
 import cv2

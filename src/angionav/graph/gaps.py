@@ -17,6 +17,7 @@ usual, and :func:`annotate_edges` flags the edges that run over painted pixels (
 ``gap_length``, ``gap_prob``), which the planners pay ``cost_factor`` times their length for. All lengths here
 are model-grid pixels.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -159,8 +160,9 @@ def _find(parent: list[int], a: int) -> int:
     return a
 
 
-def find_gap_bridges(mask: np.ndarray, probs: np.ndarray, settings: GapSettings,
-                     closing_radius: int = 1) -> list[BridgePath]:
+def find_gap_bridges(
+    mask: np.ndarray, probs: np.ndarray, settings: GapSettings, closing_radius: int = 1
+) -> list[BridgePath]:
     """Gap edges of ``mask`` (H, W bool) on ``probs`` (H, W in [0, 1]): see the module docstring."""
     closed = close_mask(mask, closing_radius)
     skel = skeleton_of(closed)
@@ -200,8 +202,9 @@ def find_gap_bridges(mask: np.ndarray, probs: np.ndarray, settings: GapSettings,
     return accepted
 
 
-def extend_point(mask: np.ndarray, probs: np.ndarray, point_rc, kind: int, settings: GapSettings,
-                 closing_radius: int = 1) -> BridgePath:
+def extend_point(
+    mask: np.ndarray, probs: np.ndarray, point_rc, kind: int, settings: GapSettings, closing_radius: int = 1
+) -> BridgePath:
     """Minimal path from ``point_rc`` (off the mask) to the cheapest centreline pixel within ``reach_px``.
 
     Raises:
@@ -231,9 +234,12 @@ def extend_point(mask: np.ndarray, probs: np.ndarray, point_rc, kind: int, setti
     mean_p = float(probs[path[off, 0], path[off, 1]].mean())
     length = _arc(path, off)
     if mean_p < settings.min_point_prob or length > 2 * settings.reach_px:
-        raise NoVesselPath(distance, f"no plausible vessel path within the reach of {settings.reach_px:g} px "
-                                     f"(mean vessel probability {mean_p:.3f} along the best one, "
-                                     f"min_point_prob {settings.min_point_prob:g})")
+        raise NoVesselPath(
+            distance,
+            f"no plausible vessel path within the reach of {settings.reach_px:g} px "
+            f"(mean vessel probability {mean_p:.3f} along the best one, "
+            f"min_point_prob {settings.min_point_prob:g})",
+        )
     return BridgePath(kind, path, off, mean_p, length)
 
 
@@ -282,10 +288,16 @@ def route_off_mask_parts(pixel_path: np.ndarray, kind_map: np.ndarray, probs: np
         j = i
         while j + 1 < len(k) and k[j + 1] > 0:
             j += 1
-        seg = pixel_path[i:j + 1]
-        kinds = k[i:j + 1]
-        parts.append(dict(kind=KIND_NAMES[int(np.bincount(kinds).argmax())], start=i, end=j,
-                          mean_prob=float(probs[seg[:, 0], seg[:, 1]].mean()),
-                          length_px=float(np.linalg.norm(np.diff(seg.astype(np.float64), axis=0), axis=1).sum())))
+        seg = pixel_path[i : j + 1]
+        kinds = k[i : j + 1]
+        parts.append(
+            dict(
+                kind=KIND_NAMES[int(np.bincount(kinds).argmax())],
+                start=i,
+                end=j,
+                mean_prob=float(probs[seg[:, 0], seg[:, 1]].mean()),
+                length_px=float(np.linalg.norm(np.diff(seg.astype(np.float64), axis=0), axis=1).sum()),
+            )
+        )
         i = j + 1
     return parts

@@ -15,6 +15,7 @@ Layout of one graph (N nodes, E undirected edges, G junction groups, T transitio
         edge_vessel (E,), edge_is_bridge (E,) bool
 All index tensors are shifted correctly when graphs are batched (see ``VesselData.__inc__``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -81,7 +82,11 @@ def graph_to_data(
     ``patch_names`` defaults to ``patch_<k>``; pass ``patch_feature_names(sizes, C)`` to keep the sizes.
     """
     n, e = graph.num_nodes, graph.num_edges
-    geo = np.stack([graph.node_features[k] for k in NODE_FEATURE_NAMES], 1) if n else np.zeros((0, len(NODE_FEATURE_NAMES)))
+    geo = (
+        np.stack([graph.node_features[k] for k in NODE_FEATURE_NAMES], 1)
+        if n
+        else np.zeros((0, len(NODE_FEATURE_NAMES)))
+    )
     names = list(NODE_FEATURE_NAMES)
     if patch_features is not None:
         patch_features = np.asarray(patch_features, dtype=np.float32).reshape(n, -1)
@@ -91,7 +96,11 @@ def graph_to_data(
             raise ValueError(f"{len(patch_names)} patch names for {patch_features.shape[1]} patch columns")
         geo = np.concatenate([geo, patch_features], 1)
         names += list(patch_names)
-    ef = np.stack([graph.edge_features[k] for k in EDGE_FEATURE_NAMES], 1) if e else np.zeros((0, len(EDGE_FEATURE_NAMES)))
+    ef = (
+        np.stack([graph.edge_features[k] for k in EDGE_FEATURE_NAMES], 1)
+        if e
+        else np.zeros((0, len(EDGE_FEATURE_NAMES)))
+    )
     edges = torch.as_tensor(graph.edges, dtype=torch.long).reshape(-1, 2)
     pairs = [(node, g) for g, grp in enumerate(graph.groups) for node in grp.nodes]
     data = VesselData(
@@ -111,8 +120,9 @@ def graph_to_data(
         spacing=torch.tensor(graph.spacing, dtype=torch.float32).view(1, 2),
     )
     if labels is not None:
-        if len(labels.transitions) != len(data.transitions) or not np.array_equal(labels.transitions,
-                                                                                  data.transitions.numpy()):
+        if len(labels.transitions) != len(data.transitions) or not np.array_equal(
+            labels.transitions, data.transitions.numpy()
+        ):
             raise ValueError("labels.transitions do not match transition_pairs(graph)")
         data.edge_y = torch.as_tensor(labels.edge_valid, dtype=torch.long)
         data.node_y = torch.as_tensor(labels.node_type, dtype=torch.long)

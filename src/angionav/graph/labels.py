@@ -5,6 +5,7 @@ mask merges a vessel with clutter, and loop anchors). A transition (group, edge_
 route may pass from edge_a to edge_b there: one vessel (or segment) continues, or the two are parent and
 child at a true bifurcation; 0 when the pair switches vessels (a projection crossing, or two siblings).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -172,8 +173,9 @@ def label_phantom(graph: VesselGraph, sample: PhantomSample, tol_px: float = 3.0
             continue
         continues = bool((shared[a] & shared[b]).any())  # through a bridge both vessels share
         labels[t] = int(continues or (va, vb) in group_bifs[g] or (vb, va) in group_bifs[g])
-    return GraphLabels(edge_vessel, edge_valid, edge_is_bridge, _node_types_from_groups(graph, group_type),
-                       transitions, labels)
+    return GraphLabels(
+        edge_vessel, edge_valid, edge_is_bridge, _node_types_from_groups(graph, group_type), transitions, labels
+    )
 
 
 def label_arcade(
@@ -216,8 +218,10 @@ def label_arcade(
         gu, gv = group_of.get(int(u)), group_of.get(int(v))
         if gu is None or gv is None or u == v or edge_vessel[e] < 0 or not short[e]:
             continue
-        outside = [[int(edge_vessel[x]) for x in graph.groups[g].external_edges if x != e and edge_vessel[x] >= 0]
-                   for g in (gu, gv)]
+        outside = [
+            [int(edge_vessel[x]) for x in graph.groups[g].external_edges if x != e and edge_vessel[x] >= 0]
+            for g in (gu, gv)
+        ]
         if gu == gv:  # a bridge inside one group: segments on two of the group's branches
             passing = {x for x in outside[0] if outside[0].count(x) >= 2}
         else:  # a long bridge between two groups: segments on both sides
@@ -233,12 +237,25 @@ def label_arcade(
         elif any(a != b and related(a, b) for a in segs for b in segs):
             group_type[g] = BIFURCATION_TYPE
     transitions = transition_pairs(graph)
-    labels = np.array([int(bool(sets[a] & sets[b]) or (edge_vessel[a] >= 0 and edge_vessel[b] >= 0
-                                                       and related(edge_vessel[a], edge_vessel[b])))
-                       for _, a, b in transitions], dtype=np.int64)
-    return GraphLabels(edge_vessel, edge_valid, bridge, _node_types_from_groups(graph, group_type),
-                       transitions, labels)
+    labels = np.array(
+        [
+            int(
+                bool(sets[a] & sets[b])
+                or (edge_vessel[a] >= 0 and edge_vessel[b] >= 0 and related(edge_vessel[a], edge_vessel[b]))
+            )
+            for _, a, b in transitions
+        ],
+        dtype=np.int64,
+    )
+    return GraphLabels(edge_vessel, edge_valid, bridge, _node_types_from_groups(graph, group_type), transitions, labels)
 
 
-__all__ = ["GraphLabels", "label_phantom", "label_arcade", "ENDPOINT_TYPE", "BIFURCATION_TYPE",
-           "CROSSING_TYPE", "OTHER_TYPE"]
+__all__ = [
+    "GraphLabels",
+    "label_phantom",
+    "label_arcade",
+    "ENDPOINT_TYPE",
+    "BIFURCATION_TYPE",
+    "CROSSING_TYPE",
+    "OTHER_TYPE",
+]

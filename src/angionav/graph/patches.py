@@ -5,6 +5,7 @@ here: pass ``weights_path`` (a local torchvision ``resnet18`` state dict) for pr
 it the network is randomly initialised and a warning says so. The trained segmentation encoder (e.g. a
 SCAR-UNet's ``encode``) can be used instead, so the two can be compared on the same patches.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -59,8 +60,10 @@ def resnet18_trunk(weights_path: str | Path | None = None) -> nn.Module:
     if weights_path is not None:
         path = Path(weights_path)
         if not path.is_file():
-            raise FileNotFoundError(f"ResNet-18 weights not found at {path}; give a local torchvision "
-                                    "resnet18 state dict (nothing is downloaded)")
+            raise FileNotFoundError(
+                f"ResNet-18 weights not found at {path}; give a local torchvision "
+                "resnet18 state dict (nothing is downloaded)"
+            )
         state = torch.load(path, map_location="cpu", weights_only=True)
         state = {k: v for k, v in state.items() if not k.startswith("fc.")}
         missing, unexpected = net.load_state_dict(state, strict=False)
@@ -127,8 +130,11 @@ class PatchEmbedder:
             self.net: nn.Module = resnet18_trunk(weights_path)
             self.channels = 3
             if weights_path is None and not _warned_random:
-                warnings.warn("PatchEmbedder: ResNet-18 is randomly initialised with a fixed seed (no weights_path; "
-                              "ImageNet weights are never downloaded)", stacklevel=2)
+                warnings.warn(
+                    "PatchEmbedder: ResNet-18 is randomly initialised with a fixed seed (no weights_path; "
+                    "ImageNet weights are never downloaded)",
+                    stacklevel=2,
+                )
                 _warned_random = True
         else:
             if segmentation_encoder is None:
@@ -168,7 +174,7 @@ class PatchEmbedder:
                 x = torch.from_numpy(patches).unsqueeze(1)
                 feats = []
                 for i in range(0, len(x), self.batch_size):
-                    xb = x[i:i + self.batch_size].to(self.device)
+                    xb = x[i : i + self.batch_size].to(self.device)
                     if self.channels == 3:
                         xb = xb.expand(-1, 3, -1, -1)
                     feats.append(self.net(xb).float().cpu())

@@ -6,6 +6,7 @@ branches joins them into one edge (or becomes a loop anchor when they are one lo
 one branch becomes that branch's endpoint, and one left with none disappears. Passes repeat because a
 junction turned endpoint can make its remaining short edge a spur.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,8 +15,9 @@ from angionav.graph.skeleton import RawGraph, path_lengths_px, pixel_graph, trac
 from angionav.graph.types import ENDPOINT, JUNCTION, LOOP_ANCHOR
 
 
-def prune_spurs(skel: np.ndarray, min_length: float,
-                max_passes: int = 8) -> tuple[np.ndarray, RawGraph, dict[str, int]]:
+def prune_spurs(
+    skel: np.ndarray, min_length: float, max_passes: int = 8
+) -> tuple[np.ndarray, RawGraph, dict[str, int]]:
     """Trace ``skel`` ((H, W) bool) and prune spurs shorter than ``min_length`` px.
 
     Isolated pieces shorter than ``min_length`` (two endpoints) and isolated pixels fall under the same

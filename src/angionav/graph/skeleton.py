@@ -5,6 +5,7 @@ Skeleton pixels are linked by *m-adjacency* (mixed adjacency): two pixels are ne
 that plain 8-adjacency creates at every staircase step, so the degree of a pixel is its true number of
 branches. Everything here is vectorised over skeleton pixels; the only Python loops run once per edge.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -55,7 +56,7 @@ def skeleton_of(mask: np.ndarray) -> np.ndarray:
     c0, r0, w, h = cv2.boundingRect(m.view(np.uint8) if m.flags.c_contiguous else m.astype(np.uint8))
     if w == 0 or h == 0:
         return out
-    out[r0:r0 + h, c0:c0 + w] = skeletonize(np.pad(m[r0:r0 + h, c0:c0 + w], 1))[1:-1, 1:-1]
+    out[r0 : r0 + h, c0 : c0 + w] = skeletonize(np.pad(m[r0 : r0 + h, c0 : c0 + w], 1))[1:-1, 1:-1]
     return out
 
 
@@ -84,8 +85,9 @@ class PixelGraph:
 _BLOCKERS = (np.array([0, 0, 3, 3]), np.array([1, 2, 1, 2]))
 
 
-def pixel_graph(skel: np.ndarray | None = None, flat: np.ndarray | None = None,
-                shape: tuple[int, int] | None = None) -> PixelGraph:
+def pixel_graph(
+    skel: np.ndarray | None = None, flat: np.ndarray | None = None, shape: tuple[int, int] | None = None
+) -> PixelGraph:
     """m-adjacency of the skeleton pixels, from an (H, W) bool image or raster indices ``flat`` + ``shape``."""
     if skel is not None:
         shape = skel.shape
@@ -101,8 +103,7 @@ def pixel_graph(skel: np.ndarray | None = None, flat: np.ndarray | None = None,
     orth = raw[:, :4] >= 0
     diag = nbr[:, 4:]
     diag[orth[:, _BLOCKERS[0]] | orth[:, _BLOCKERS[1]]] = -1
-    return PixelGraph(shape=(h, w), flat=flat, rc=np.stack([r, c], 1), nbr=nbr, raw_nbr=raw,
-                      degree=(nbr >= 0).sum(1))
+    return PixelGraph(shape=(h, w), flat=flat, rc=np.stack([r, c], 1), nbr=nbr, raw_nbr=raw, degree=(nbr >= 0).sum(1))
 
 
 @dataclass
@@ -169,8 +170,9 @@ def _chain_runs(pg: PixelGraph, is_key: np.ndarray) -> tuple[np.ndarray, np.ndar
     root = nc
     # CSR straight from the neighbour table (rows ``a`` are already sorted); the root's row links the ends.
     indptr = np.concatenate([[0], np.cumsum(cdeg), [len(a) + len(ends)]])
-    g = csr_matrix((np.ones(len(a) + len(ends), dtype=np.int8), np.concatenate([b, ends]), indptr),
-                   shape=(nc + 1, nc + 1))
+    g = csr_matrix(
+        (np.ones(len(a) + len(ends), dtype=np.int8), np.concatenate([b, ends]), indptr), shape=(nc + 1, nc + 1)
+    )
     order, pred = depth_first_order(g, root, directed=True, return_predecessors=True)
     order = order[1:]
     starts = [np.flatnonzero(pred[order] == root)]
@@ -181,9 +183,13 @@ def _chain_runs(pg: PixelGraph, is_key: np.ndarray) -> tuple[np.ndarray, np.ndar
         keep = left[a] & left[b]
         lab = _components(nc, a[keep], b[keep])
         firsts = _first_per_label(np.flatnonzero(left), lab)
-        g2 = coo_matrix((np.ones(int(keep.sum()) + len(firsts), dtype=np.int8),
-                         (np.concatenate([a[keep], np.full(len(firsts), root)]), np.concatenate([b[keep], firsts]))),
-                        shape=(nc + 1, nc + 1)).tocsr()
+        g2 = coo_matrix(
+            (
+                np.ones(int(keep.sum()) + len(firsts), dtype=np.int8),
+                (np.concatenate([a[keep], np.full(len(firsts), root)]), np.concatenate([b[keep], firsts])),
+            ),
+            shape=(nc + 1, nc + 1),
+        ).tocsr()
         o2, p2 = depth_first_order(g2, root, directed=True, return_predecessors=True)
         o2 = o2[1:]
         starts.append(len(order) + np.flatnonzero(p2[o2] == root))
@@ -274,11 +280,13 @@ def trace_graph(pg: PixelGraph) -> RawGraph:
     anchors = len(node_pix) + np.arange(n_ring)
     node_pix = np.concatenate([node_pix, ring_first])
     node_kind = np.concatenate([node_kind, np.full(n_ring, LOOP_ANCHOR)])
-    edges = np.concatenate([
-        np.stack([node_of[pu], node_of[pv]], 1),
-        np.stack([anchors, anchors], 1),
-        np.stack([node_of[kp], node_of[kq]], 1),
-    ]).astype(np.int64)
+    edges = np.concatenate(
+        [
+            np.stack([node_of[pu], node_of[pv]], 1),
+            np.stack([anchors, anchors], 1),
+            np.stack([node_of[kp], node_of[kq]], 1),
+        ]
+    ).astype(np.int64)
     # Start and end every path on its nodes' representative pixels.
     b_off = np.cumsum(body_len) - body_len
     hu, hv = node_pix[edges[:, 0]], node_pix[edges[:, 1]]

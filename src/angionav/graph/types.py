@@ -4,6 +4,7 @@ Coordinates are pixel (row, col) everywhere inside the package (named ``*_rc``);
 ``[x, y]`` of ``plan.py`` is converted at the pipeline boundary (x = col, y = row).
 Lengths and diameters are millimetres when ``spacing`` is known, else pixels (spacing = (1, 1)).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -4,6 +4,7 @@
 ``dijkstra`` (arc length), ``heuristic`` (explicit geometric rules), ``gat`` (paper: -log p_ij) and
 ``gat_transitions`` (-log continuation probabilities over (junction, incoming edge) states).
 """
+
 from __future__ import annotations
 
 from angionav.planning.errors import PlanningError

@@ -9,6 +9,7 @@ present child, each segment touching the next; source and target are the chain's
 first and last segment farthest from their neighbour segment; the true route is the skeleton path through
 the chain's own mask; crossings are the junction groups ``label_arcade`` types as crossings.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -17,8 +18,8 @@ import numpy as np
 from scipy.ndimage import binary_closing, binary_dilation, distance_transform_edt
 from scipy.spatial import cKDTree
 
-from angionav.planning.cases import Case, CaseInputs
 from angionav.data.phantom.config import PHANTOM_SEED_START
+from angionav.planning.cases import Case, CaseInputs
 from angionav.planning.metrics import CaseCrossing, path_labels
 from angionav.planning.phantom_truth import mask_digest, phantom_arrays, phantom_label_map  # noqa: F401
 
@@ -48,6 +49,7 @@ def simplify(polyline_rc: np.ndarray, tolerance_px: float) -> np.ndarray:
 def lineage_pairs(parent: dict[int, tuple[int, ...]]) -> list[tuple[int, int]]:
     """(ancestor, descendant) pairs of a tree given as node -> parents: a route may pass from a vessel into
     any of its descendants (intermediate segments can be shorter than a crossing's extent)."""
+
     def ancestors(v, seen=()):
         out = set()
         for p in parent.get(v, ()):
@@ -82,7 +84,7 @@ def _overlap_run(v, near: np.ndarray, index: int) -> float:
         lo -= 1
     while hi + 1 < len(near) and near[hi + 1]:
         hi += 1
-    return float(np.linalg.norm(np.diff(v.points_rc[lo: hi + 1], axis=0), axis=1).sum())
+    return float(np.linalg.norm(np.diff(v.points_rc[lo : hi + 1], axis=0), axis=1).sum())
 
 
 def overlap_length_px(sample, crossing) -> float:
@@ -101,7 +103,8 @@ def overlap_length_px(sample, crossing) -> float:
 
 
 def vessel_relation(vessels, a: int, b: int) -> str:
-    """"ancestor" (one is an ancestor of the other), "sibling" (same parent) or "unrelated"."""
+    """ "ancestor" (one is an ancestor of the other), "sibling" (same parent) or "unrelated"."""
+
     def ancestors(v):
         out = []
         while vessels[v].parent is not None:
@@ -131,9 +134,16 @@ def crossing_tags(sample) -> list[dict]:
         side = angle < X_MIN_ANGLE_DEG or overlap > SIDE_OVERLAP_FACTOR * (ra + rb)
         d_bif = float(np.linalg.norm(bif - np.asarray(c.rc), axis=1).min()) if len(bif) else np.inf
         genuine = d_bif > 0.5 * overlap + 2 * max(ra, rb) + BIFURCATION_MARGIN_PX
-        tags.append(dict(type="side" if side else "x", angle_deg=round(angle, 1), overlap_px=round(overlap, 1),
-                         relation=vessel_relation(sample.vessels, c.a, c.b),
-                         bifurcation_px=round(min(d_bif, 1e4), 1), genuine=bool(genuine)))
+        tags.append(
+            dict(
+                type="side" if side else "x",
+                angle_deg=round(angle, 1),
+                overlap_px=round(overlap, 1),
+                relation=vessel_relation(sample.vessels, c.a, c.b),
+                bifurcation_px=round(min(d_bif, 1e4), 1),
+                genuine=bool(genuine),
+            )
+        )
     return tags
 
 
@@ -143,8 +153,12 @@ def route_self_overlap(sample, route) -> bool:
     the left main seen end-on, a branch folding back over its parent)."""
     vessels = sample.vessels
     ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
-    pts = np.concatenate([vessels[v].points_rc[(0 if i == 0 else 1): e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))])
-    rad = np.concatenate([vessels[v].radius_px[(0 if i == 0 else 1): e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))])
+    pts = np.concatenate(
+        [vessels[v].points_rc[(0 if i == 0 else 1) : e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))]
+    )
+    rad = np.concatenate(
+        [vessels[v].radius_px[(0 if i == 0 else 1) : e + 1] for i, (v, e) in enumerate(zip(route.vessels, ends))]
+    )
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     pairs = cKDTree(pts).query_pairs(2 * float(rad.max()), output_type="ndarray")
     if len(pairs) == 0:
@@ -155,8 +169,13 @@ def route_self_overlap(sample, route) -> bool:
     return bool((close & far).any())
 
 
-def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: int | None = None,
-                  only_crossing: bool = True, genuine_only: bool = False) -> list[Case]:
+def phantom_cases(
+    seeds: Iterable[int],
+    config: dict | None = None,
+    min_cases: int | None = None,
+    only_crossing: bool = True,
+    genuine_only: bool = False,
+) -> list[Case]:
     """Cases from phantom seeds: every true route (or only those passing an apparent crossing).
 
     Each case's ``meta`` carries ``crossing_tags`` (:func:`crossing_tags`, in the order of ``crossings``),
@@ -177,20 +196,46 @@ def phantom_cases(seeds: Iterable[int], config: dict | None = None, min_cases: i
             if only_crossing and not route.crossings:
                 continue
             own = set(route.vessels)
-            genuine = sorted({tags[i]["type"] for i in route.crossings
-                              if tags[i]["genuine"] and not {s.crossings[i].a, s.crossings[i].b} <= own})
+            genuine = sorted(
+                {
+                    tags[i]["type"]
+                    for i in route.crossings
+                    if tags[i]["genuine"] and not {s.crossings[i].a, s.crossings[i].b} <= own
+                }
+            )
             overlap = route_self_overlap(s, route)
             if genuine_only and (overlap or not genuine):
                 continue
-            crossings = [CaseCrossing(rc=(float(c.rc[0]), float(c.rc[1])), radius_px=radii[i], vessels=(c.a, c.b),
-                                      on_route=i in route.crossings) for i, c in enumerate(s.crossings)]
-            cases.append(Case(
-                id=f"phantom-{seed}-{r}", image=f"phantom:{seed}", source_rc=tuple(map(float, route.path_rc[0])),
-                target_rc=tuple(map(float, route.path_rc[-1])), true_route_rc=simplify(route.path_rc, ROUTE_SIMPLIFY_PX["phantom"]),
-                crossings=crossings, route_labels=list(route.vessels), related=related,
-                spacing=tuple(s.spacing), dataset="phantom",
-                meta={"mask_sha1": mask_digest(s.mask), "crossing_tags": tags, "self_overlap": overlap,
-                      "genuine_types": genuine, **({"phantom_config": config} if config else {})}))
+            crossings = [
+                CaseCrossing(
+                    rc=(float(c.rc[0]), float(c.rc[1])),
+                    radius_px=radii[i],
+                    vessels=(c.a, c.b),
+                    on_route=i in route.crossings,
+                )
+                for i, c in enumerate(s.crossings)
+            ]
+            cases.append(
+                Case(
+                    id=f"phantom-{seed}-{r}",
+                    image=f"phantom:{seed}",
+                    source_rc=tuple(map(float, route.path_rc[0])),
+                    target_rc=tuple(map(float, route.path_rc[-1])),
+                    true_route_rc=simplify(route.path_rc, ROUTE_SIMPLIFY_PX["phantom"]),
+                    crossings=crossings,
+                    route_labels=list(route.vessels),
+                    related=related,
+                    spacing=tuple(s.spacing),
+                    dataset="phantom",
+                    meta={
+                        "mask_sha1": mask_digest(s.mask),
+                        "crossing_tags": tags,
+                        "self_overlap": overlap,
+                        "genuine_types": genuine,
+                        **({"phantom_config": config} if config else {}),
+                    },
+                )
+            )
         if min_cases is not None and len(cases) >= min_cases:
             break
     return cases
@@ -253,8 +298,15 @@ def arcade_crossings(graph, segment_map: np.ndarray) -> list[tuple[tuple[float, 
             continue
         segs = [int(s) for s in lab.edge_vessel[grp.external_edges] if s >= 0]
         through = sorted({s for s in segs if segs.count(s) >= 2})
-        pair = next(((a, b) for a in through for b in through
-                     if a < b and names[a] not in parents[names[b]] and names[b] not in parents[names[a]]), None)
+        pair = next(
+            (
+                (a, b)
+                for a in through
+                for b in through
+                if a < b and names[a] not in parents[names[b]] and names[b] not in parents[names[a]]
+            ),
+            None,
+        )
         if pair is None:
             continue
         pix = np.concatenate([graph.node_rc[grp.nodes]] + [graph.edge_paths[e] for e in grp.internal_edges])
@@ -294,13 +346,28 @@ def arcade_cases(root, split: str = "val", names: list[str] | None = None, **gra
             case_crossings = []
             for rc, radius, pair in crossings:
                 near = np.linalg.norm(true - np.asarray(rc), axis=1).min() <= radius
-                case_crossings.append(CaseCrossing(rc=rc, radius_px=radius, vessels=pair,
-                                                   on_route=bool(near and (pair[0] in chain or pair[1] in chain))))
-            cases.append(Case(
-                id=f"arcade-{split}-{name}-{syntax_names[chain[-1]]}", image=f"arcade:{split}/{name}",
-                source_rc=tuple(map(float, src)), target_rc=tuple(map(float, tgt)), true_route_rc=simplify(true, ROUTE_SIMPLIFY_PX["arcade"]),
-                crossings=case_crossings, route_labels=chain, related=related, dataset="arcade",
-                meta={"chain": [syntax_names[c] for c in chain]}))
+                case_crossings.append(
+                    CaseCrossing(
+                        rc=rc,
+                        radius_px=radius,
+                        vessels=pair,
+                        on_route=bool(near and (pair[0] in chain or pair[1] in chain)),
+                    )
+                )
+            cases.append(
+                Case(
+                    id=f"arcade-{split}-{name}-{syntax_names[chain[-1]]}",
+                    image=f"arcade:{split}/{name}",
+                    source_rc=tuple(map(float, src)),
+                    target_rc=tuple(map(float, tgt)),
+                    true_route_rc=simplify(true, ROUTE_SIMPLIFY_PX["arcade"]),
+                    crossings=case_crossings,
+                    route_labels=chain,
+                    related=related,
+                    dataset="arcade",
+                    meta={"chain": [syntax_names[c] for c in chain]},
+                )
+            )
     return cases
 
 
@@ -308,8 +375,9 @@ ARCADE_MIN_OVERLAP_PX = 10
 """Two SYNTAX polygons that share fewer pixels than this only touch at their outlines."""
 
 
-def arcade_polygon_crossings(label_path, shape: tuple[int, int], min_overlap_px: int = ARCADE_MIN_OVERLAP_PX
-                             ) -> list[dict]:
+def arcade_polygon_crossings(
+    label_path, shape: tuple[int, int], min_overlap_px: int = ARCADE_MIN_OVERLAP_PX
+) -> list[dict]:
     """Apparent crossings mined from one image's SYNTAX polygons: every connected overlap (>= ``min_overlap_px``
     pixels) of two segment polygons that are neither ancestor and descendant in the SYNTAX tree (parent and child
     segments overlap where they join) nor siblings (same parent: they overlap at their shared branch point).
@@ -332,7 +400,7 @@ def arcade_polygon_crossings(label_path, shape: tuple[int, int], min_overlap_px:
         layers.append((int(values[0]), layer > 0))
     out = []
     for i, (a, la) in enumerate(layers):
-        for b, lb in layers[i + 1:]:
+        for b, lb in layers[i + 1 :]:
             if a == b or frozenset((a, b)) in related:
                 continue
             if set(parents[names[a]]) & set(parents[names[b]]):
@@ -344,8 +412,13 @@ def arcade_polygon_crossings(label_path, shape: tuple[int, int], min_overlap_px:
             for k in range(1, count):
                 rr, cc = np.nonzero(lab == k)
                 if len(rr) >= min_overlap_px:
-                    out.append(dict(rc=(float(rr.mean()), float(cc.mean())), area_px=int(len(rr)),
-                                    segments=(min(a, b), max(a, b))))
+                    out.append(
+                        dict(
+                            rc=(float(rr.mean()), float(cc.mean())),
+                            area_px=int(len(rr)),
+                            segments=(min(a, b), max(a, b)),
+                        )
+                    )
     return out
 
 
@@ -368,12 +441,15 @@ def arcade_crossing_counts(root, cases: list[Case], split: str = "val", reach_px
         route = densify(case.true_route_rc, 0.5)
         for c in found:
             radius = np.sqrt(c["area_px"] / np.pi) + reach_px
-            if set(c["segments"]) & set(case.route_labels) and \
-                    np.linalg.norm(route - np.asarray(c["rc"]), axis=1).min() <= radius:
+            if (
+                set(c["segments"]) & set(case.route_labels)
+                and np.linalg.norm(route - np.asarray(c["rc"]), axis=1).min() <= radius
+            ):
                 passing += 1
                 break
-    return dict(images=len(by_image), crossings=sum(len(v) for v in by_image.values()), cases=len(cases),
-                cases_passing=passing)
+    return dict(
+        images=len(by_image), crossings=sum(len(v) for v in by_image.values()), cases=len(cases), cases_passing=passing
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -383,15 +459,21 @@ def main(argv: list[str] | None = None) -> None:
     from angionav.planning.cases import write_cases
 
     parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("source", choices=("phantom", "arcade", "arcade-crossings"),
-                        help="arcade-crossings: count the cases of the case file OUT that pass a SYNTAX polygon crossing")
+    parser.add_argument(
+        "source",
+        choices=("phantom", "arcade", "arcade-crossings"),
+        help="arcade-crossings: count the cases of the case file OUT that pass a SYNTAX polygon crossing",
+    )
     parser.add_argument("out")
     parser.add_argument("--min-cases", type=int, default=300, help="phantom: apparent-crossing cases to reach")
     parser.add_argument("--first-seed", type=int, default=TEST_SEED_START)
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
     parser.add_argument("--split", default="val")
-    parser.add_argument("--genuine-only", action="store_true",
-                        help="phantom: only routes that pass a genuine crossing and do not overlap themselves")
+    parser.add_argument(
+        "--genuine-only",
+        action="store_true",
+        help="phantom: only routes that pass a genuine crossing and do not overlap themselves",
+    )
     args = parser.parse_args(argv)
     if args.source == "arcade-crossings":
         from angionav.planning.cases import read_cases
@@ -399,8 +481,11 @@ def main(argv: list[str] | None = None) -> None:
         print(arcade_crossing_counts(args.arcade_root, read_cases(args.out), args.split))
         return
     if args.source == "phantom":
-        cases = phantom_cases(range(args.first_seed, args.first_seed + 100 * args.min_cases), min_cases=args.min_cases,
-                              genuine_only=args.genuine_only)
+        cases = phantom_cases(
+            range(args.first_seed, args.first_seed + 100 * args.min_cases),
+            min_cases=args.min_cases,
+            genuine_only=args.genuine_only,
+        )
     else:
         cases = arcade_cases(args.arcade_root, args.split)
     path = write_cases(args.out, cases)

@@ -15,6 +15,7 @@ regenerates a phantom (``meta.phantom_config`` holds non-default generator setti
 the mask digest that detects a changed generator; mask and label map come with it) and ``"image": "arcade:<split>/<name>"`` reads ARCADE from a root given at load time.
 An *apparent-crossing case* is one with at least one crossing with ``on_route`` true.
 """
+
 from __future__ import annotations
 
 import json
@@ -69,8 +70,11 @@ def _xy(rc) -> list[float]:
 
 def _rc(xy, name: str = "point") -> tuple[float, float]:
     """[x, y] -> (row, col); exactly two finite numbers ("45", 12 and [1, "a"] are errors)."""
-    ok = isinstance(xy, (list, tuple)) and len(xy) == 2 and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in xy)
+    ok = (
+        isinstance(xy, (list, tuple))
+        and len(xy) == 2
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in xy)
+    )
     if not ok:
         raise ValueError(f"{name} must be [x, y] with two finite numbers, got {json.dumps(xy)}")
     return float(xy[1]), float(xy[0])
@@ -86,8 +90,15 @@ def case_to_json(case: Case) -> dict:
     if case.true_route_rc is not None:
         out["true_route"] = [_xy(p) for p in np.asarray(case.true_route_rc)]
     if case.crossings:
-        out["crossings"] = [dict(xy=_xy(c.rc), radius_px=round(float(c.radius_px), 2),
-                                 vessels=[int(v) for v in c.vessels], on_route=bool(c.on_route)) for c in case.crossings]
+        out["crossings"] = [
+            dict(
+                xy=_xy(c.rc),
+                radius_px=round(float(c.radius_px), 2),
+                vessels=[int(v) for v in c.vessels],
+                on_route=bool(c.on_route),
+            )
+            for c in case.crossings
+        ]
     if case.route_labels:
         out["route_labels"] = [int(v) for v in case.route_labels]
     if case.related:
@@ -121,16 +132,28 @@ def case_from_json(obj: dict, where: str = "case") -> Case:
         raise ValueError(f"{where}: {exc}") from None
     route = obj.get("true_route")
     return Case(
-        id=str(obj.get("id", where)), image=str(obj["image"]), source_rc=src,
-        target_rc=tgt, mask=obj.get("mask"), labels=obj.get("labels"),
+        id=str(obj.get("id", where)),
+        image=str(obj["image"]),
+        source_rc=src,
+        target_rc=tgt,
+        mask=obj.get("mask"),
+        labels=obj.get("labels"),
         true_route_rc=None if route is None else np.array([_rc(p) for p in route], dtype=np.float64).reshape(-1, 2),
-        crossings=[CaseCrossing(rc=_rc(c["xy"]), radius_px=float(c.get("radius_px", 8.0)),
-                                vessels=tuple(int(v) for v in c["vessels"]), on_route=bool(c.get("on_route", False)))
-                   for c in obj.get("crossings", [])],
+        crossings=[
+            CaseCrossing(
+                rc=_rc(c["xy"]),
+                radius_px=float(c.get("radius_px", 8.0)),
+                vessels=tuple(int(v) for v in c["vessels"]),
+                on_route=bool(c.get("on_route", False)),
+            )
+            for c in obj.get("crossings", [])
+        ],
         route_labels=[int(v) for v in obj.get("route_labels", [])],
         related=[(int(a), int(b)) for a, b in obj.get("related", [])],
         spacing=spacing,
-        dataset=str(obj.get("dataset", "user")), meta=dict(obj.get("meta", {})))
+        dataset=str(obj.get("dataset", "user")),
+        meta=dict(obj.get("meta", {})),
+    )
 
 
 def write_cases(path: str | Path, cases: list[Case]) -> Path:
@@ -211,8 +234,11 @@ def load_inputs(case: Case, base_dir: str | Path = ".", arcade_root: str | Path 
     if case.image.startswith("phantom:"):
         from angionav.planning.phantom_truth import phantom_arrays
 
-        return CaseInputs(*phantom_arrays(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"),
-                                          case.meta.get("mask_sha1")))
+        return CaseInputs(
+            *phantom_arrays(
+                int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"), case.meta.get("mask_sha1")
+            )
+        )
     if case.image.startswith("arcade:"):
         if arcade_root is None:
             raise ValueError(f"case {case.id} is an ARCADE case: pass arcade_root")

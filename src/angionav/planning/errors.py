@@ -1,4 +1,5 @@
 """The planners' one error class (re-exported by ``angionav.planning``)."""
+
 from __future__ import annotations
 
 from angionav.errors import AngionavError

@@ -11,6 +11,7 @@ The rules, applied at every junction group (a junction or a short-bridge junctio
    ``straight_deg``. At a crossing the route may only continue straight (into the partner of its incoming edge
    under that pairing); every turn there is forbidden.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -35,8 +36,14 @@ class JunctionRules:
         straight_deg: largest turn (degrees) that still counts as "straight on" in the crossing test.
     """
 
-    def __init__(self, graph: VesselGraph, groups, angle_weight: float = 0.25, diameter_weight: float = 2.0,
-                 straight_deg: float = 40.0) -> None:
+    def __init__(
+        self,
+        graph: VesselGraph,
+        groups,
+        angle_weight: float = 0.25,
+        diameter_weight: float = 2.0,
+        straight_deg: float = 40.0,
+    ) -> None:
         self.graph, self.groups = graph, groups
         self.angle_weight, self.diameter_weight = angle_weight, diameter_weight
         self.straight = np.deg2rad(straight_deg)
@@ -90,4 +97,3 @@ class JunctionRules:
             if da > 0 and db > 0:
                 cost += self.diameter_weight * abs(np.log(da / db))
         return cost
-

@@ -24,6 +24,7 @@ Definitions (the same text is in the README):
 * **Target arrival**: the route's last pixel is within ``reach_tol_px`` (5 px) of the target, and at least
   ``min_fraction`` (90 %) of the route's arc length lies within ``tol_px`` (2 px) of the true route polyline.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -79,8 +80,14 @@ def route_coverage(path_rc: np.ndarray, true_route_rc: np.ndarray, tol_px: float
     return float(w[dist <= tol_px].sum() / w.sum())
 
 
-def target_arrival(path_rc: np.ndarray, true_route_rc: np.ndarray, target_rc, tol_px: float = 2.0,
-                   min_fraction: float = 0.9, reach_tol_px: float = 5.0) -> bool:
+def target_arrival(
+    path_rc: np.ndarray,
+    true_route_rc: np.ndarray,
+    target_rc,
+    tol_px: float = 2.0,
+    min_fraction: float = 0.9,
+    reach_tol_px: float = 5.0,
+) -> bool:
     """Target arrival (see module docstring): ends within ``reach_tol_px`` of ``target_rc`` and at least
     ``min_fraction`` of its length lies within ``tol_px`` of the true route."""
     path = np.asarray(path_rc, dtype=np.float64)
@@ -119,13 +126,14 @@ def _majority(values: list[int]) -> int | None:
 def _labels_around(labels: np.ndarray, inside: np.ndarray) -> tuple[int | None, int | None]:
     """Majority labels of the LABEL_WINDOW labelled pixels before the disk and after it (see module docstring)."""
     k = np.flatnonzero(inside)
-    before = [int(x) for x in labels[:k[0]] if x >= 0][-LABEL_WINDOW:][::-1]
-    after = [int(x) for x in labels[k[-1] + 1:] if x >= 0][:LABEL_WINDOW]
+    before = [int(x) for x in labels[: k[0]] if x >= 0][-LABEL_WINDOW:][::-1]
+    after = [int(x) for x in labels[k[-1] + 1 :] if x >= 0][:LABEL_WINDOW]
     return _majority(before), _majority(after)
 
 
-def switches_vessel(before: int | None, after: int | None, crossing: CaseCrossing,
-                    related: set[frozenset[int]]) -> bool:
+def switches_vessel(
+    before: int | None, after: int | None, crossing: CaseCrossing, related: set[frozenset[int]]
+) -> bool:
     """Switching vessel at a crossing (see module docstring); ``related`` holds ancestor/descendant label pairs."""
     if before is None or after is None or before == after:
         return False
@@ -138,9 +146,15 @@ def _on_track(path: np.ndarray, window: np.ndarray, tree: cKDTree, tol_px: float
     return True if len(window) == 0 else bool(np.median(tree.query(path[window])[0]) <= tol_px)
 
 
-def crossing_outcomes(path_rc: np.ndarray, labels: np.ndarray, crossings: list[CaseCrossing],
-                      route_labels: set[int], related: set[frozenset[int]],
-                      true_route_rc: np.ndarray | None = None, tol_px: float = 2.0) -> list[dict]:
+def crossing_outcomes(
+    path_rc: np.ndarray,
+    labels: np.ndarray,
+    crossings: list[CaseCrossing],
+    route_labels: set[int],
+    related: set[frozenset[int]],
+    true_route_rc: np.ndarray | None = None,
+    tol_px: float = 2.0,
+) -> list[dict]:
     """Per crossing: passed, before, after, switched, on_track, ok (its part of disambiguation success)."""
     path = np.asarray(path_rc, dtype=np.float64)
     tree = None if true_route_rc is None else cKDTree(densify(true_route_rc))
@@ -162,15 +176,32 @@ def crossing_outcomes(path_rc: np.ndarray, labels: np.ndarray, crossings: list[C
             ok = passed and bool(on_track)
         else:
             ok = passed and not switched and all(x is None or x in route_labels for x in (before, after))
-        out.append(dict(rc=c.rc, on_route=c.on_route, passed=passed, before=before, after=after,
-                        switched=switched, on_track=on_track, ok=bool(ok)))
+        out.append(
+            dict(
+                rc=c.rc,
+                on_route=c.on_route,
+                passed=passed,
+                before=before,
+                after=after,
+                switched=switched,
+                on_track=on_track,
+                ok=bool(ok),
+            )
+        )
     return out
 
 
-def disambiguation_success(path_rc: np.ndarray, label_map: np.ndarray, crossings: list[CaseCrossing],
-                           route_labels: set[int], related: set[frozenset[int]],
-                           true_route_rc: np.ndarray | None = None, tol_px: float = 2.0) -> bool:
+def disambiguation_success(
+    path_rc: np.ndarray,
+    label_map: np.ndarray,
+    crossings: list[CaseCrossing],
+    route_labels: set[int],
+    related: set[frozenset[int]],
+    true_route_rc: np.ndarray | None = None,
+    tol_px: float = 2.0,
+) -> bool:
     """Disambiguation success (see module docstring) of a (K, 2) pixel route; ``true_route_rc`` (K, 2) when known."""
     labels = path_labels(path_rc, label_map) if len(path_rc) else np.zeros(0, np.int64)
-    return all(o["ok"] for o in crossing_outcomes(path_rc, labels, crossings, route_labels, related,
-                                                  true_route_rc, tol_px))
+    return all(
+        o["ok"] for o in crossing_outcomes(path_rc, labels, crossings, route_labels, related, true_route_rc, tol_px)
+    )

@@ -3,6 +3,7 @@
 Shared by ``planning.cases.load_inputs`` (reading case files) and ``planning.case_generation`` (writing them);
 it imports neither, so the two do not import each other.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -34,8 +35,9 @@ def mask_digest(mask: np.ndarray) -> str:
     return hashlib.sha1(np.packbits(np.asarray(mask, dtype=bool)).tobytes()).hexdigest()[:16]
 
 
-def phantom_arrays(seed: int, config: dict | None = None, expected_digest: str | None = None
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
+def phantom_arrays(
+    seed: int, config: dict | None = None, expected_digest: str | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[float, float]]:
     """(image, mask, label map, spacing) of phantom ``seed``.
 
     Raises:
@@ -46,6 +48,8 @@ def phantom_arrays(seed: int, config: dict | None = None, expected_digest: str |
 
     s = generate_phantom(seed, config)
     if expected_digest is not None and mask_digest(s.mask) != expected_digest:
-        raise ValueError(f"phantom seed {seed} no longer matches its case file (the generator changed); "
-                         "regenerate the cases: python -m angionav.planning.case_generation phantom <out.jsonl>")
+        raise ValueError(
+            f"phantom seed {seed} no longer matches its case file (the generator changed); "
+            "regenerate the cases: python -m angionav.planning.case_generation phantom <out.jsonl>"
+        )
     return s.image, s.mask, phantom_label_map(s), tuple(s.spacing)

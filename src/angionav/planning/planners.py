@@ -17,6 +17,7 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
   bifurcation; ``turn_weight`` adds a cost per radian of turn there); pieces cost their normalised length.
   It needs no model scores (``scores`` is ignored).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -66,8 +67,9 @@ class PlannedRoute:
     target_snap_px: float = 0.0
 
 
-def _edge_costs(graph: VesselGraph, scores: GraphScores | None, planner: str, curvature_weight: float,
-                diameter_weight: float) -> np.ndarray:
+def _edge_costs(
+    graph: VesselGraph, scores: GraphScores | None, planner: str, curvature_weight: float, diameter_weight: float
+) -> np.ndarray:
     """(E,) per-edge cost of the GAT planners before length scaling."""
     if scores is None:
         raise PlanningError(f"planner '{planner}' needs model scores (scores=score_graph(model, graph, data))")
@@ -89,6 +91,7 @@ def _transition_cost_fn(scores: GraphScores):
         if q is None:
             raise ValueError(f"scores have no continuation probability for group {group}, edges {a} -> {b}")
         return -float(np.log(np.clip(q, _EPS, 1 - _EPS)))
+
     return cost
 
 
@@ -111,6 +114,7 @@ def _crossing_cost_fn(cc, penalty: float, rules: JunctionRules | None = None, tu
         if partner is None:
             return turn_weight * rules.turns(group)[(a, b)] if turn_weight and rules is not None else 0.0
         return 0.0 if partner.get(a) == b else penalty
+
     return cost
 
 
@@ -124,8 +128,9 @@ def _component_summary(sg: SearchGraph, labels: np.ndarray, node: int) -> str:
     return f"{len(pts)} px, x {c0}..{c1}, y {r0}..{r1}"
 
 
-def _assemble(sg: SearchGraph, steps: list[Step], rules: JunctionRules, scores: GraphScores | None,
-              planner: str) -> tuple[list[int], list[int], np.ndarray, list[dict]]:
+def _assemble(
+    sg: SearchGraph, steps: list[Step], rules: JunctionRules, scores: GraphScores | None, planner: str
+) -> tuple[list[int], list[int], np.ndarray, list[dict]]:
     """Nodes, edges, pixel path and junction decisions of a route given as directed pieces."""
     graph, routing = sg.routing.graph, sg.routing
     nodes, edges, chunks = [], [], []
@@ -153,26 +158,50 @@ def _assemble(sg: SearchGraph, steps: list[Step], rules: JunctionRules, scores: 
         e_in, e_out = sg.pieces[steps[i][0]].parent, sg.pieces[steps[j][0]].parent
         prob, crossing = None, rules.is_crossing(g)
         if scores is not None:
-            prob = scores.transition_prob.get((g, e_in, e_out)) if planner == "gat_transitions" \
+            prob = (
+                scores.transition_prob.get((g, e_in, e_out))
+                if planner == "gat_transitions"
                 else float(scores.edge_prob[e_out])
+            )
             pc_cross = scores.crossing_probability(routing.groups[g].nodes)
             crossing = crossing if pc_cross is None else pc_cross > 0.5
         rc = graph.node_rc[routing.groups[g].nodes].mean(0)
-        decisions.append(dict(group=g, rc=(float(rc[0]), float(rc[1])), edge_in=int(e_in), edge_out=int(e_out),
-                              probability=None if prob is None else float(prob), is_crossing_predicted=bool(crossing)))
+        decisions.append(
+            dict(
+                group=g,
+                rc=(float(rc[0]), float(rc[1])),
+                edge_in=int(e_in),
+                edge_out=int(e_out),
+                probability=None if prob is None else float(prob),
+                is_crossing_predicted=bool(crossing),
+            )
+        )
         i = j
     pixel_path = np.concatenate(chunks).astype(np.int64) if chunks else np.zeros((0, 2), dtype=np.int64)
     return nodes, edges, pixel_path, decisions
 
 
-def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
-               planner: str = "dijkstra", scores: GraphScores | None = None, snap_tolerance_px: float = 15.0,
-               length_weight: float = 1.0, angle_weight: float = 0.25, diameter_weight: float = 2.0,
-               straight_deg: float = 40.0, curvature_weight: float = 0.0, diameter_prior_weight: float = 0.0,
-               edge_weight: float = 1.0, smoothing_sigma_px: float = 2.0, crossing_penalty: float = 2.0,
-               pairing_straight_deg: float = CROSSING_CLUSTERS["straight_deg"],
-               band_min_length: float = CROSSING_CLUSTERS["band_min_length"],
-               turn_weight: float = 0.0, gap_cost_factor: float = 1.0) -> PlannedRoute:
+def plan_route(
+    graph: VesselGraph,
+    source_rc: tuple[float, float],
+    target_rc: tuple[float, float],
+    planner: str = "dijkstra",
+    scores: GraphScores | None = None,
+    snap_tolerance_px: float = 15.0,
+    length_weight: float = 1.0,
+    angle_weight: float = 0.25,
+    diameter_weight: float = 2.0,
+    straight_deg: float = 40.0,
+    curvature_weight: float = 0.0,
+    diameter_prior_weight: float = 0.0,
+    edge_weight: float = 1.0,
+    smoothing_sigma_px: float = 2.0,
+    crossing_penalty: float = 2.0,
+    pairing_straight_deg: float = CROSSING_CLUSTERS["straight_deg"],
+    band_min_length: float = CROSSING_CLUSTERS["band_min_length"],
+    turn_weight: float = 0.0,
+    gap_cost_factor: float = 1.0,
+) -> PlannedRoute:
     """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
@@ -210,8 +239,10 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     s, t = sg.point_nodes
     labels = sg.components()
     if labels[s] != labels[t]:
-        raise PlanningError(f"source and target lie on different vessel components: source on "
-                            f"({_component_summary(sg, labels, s)}), target on ({_component_summary(sg, labels, t)})")
+        raise PlanningError(
+            f"source and target lie on different vessel components: source on "
+            f"({_component_summary(sg, labels, s)}), target on ({_component_summary(sg, labels, t)})"
+        )
     rule_key = (angle_weight, diameter_weight if planner == "heuristic" else 0.0, straight_deg)
     if rule_key not in routing.rules_cache:
         routing.rules_cache[rule_key] = JunctionRules(graph, routing.groups, *rule_key)
@@ -222,8 +253,11 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
     gap_len = graph.edge_attrs.get("gap_length") if graph.edge_attrs else None
     if gap_len is not None and len(gap_len) != len(routing.edge_length):
         gap_len = None  # a rewired routing graph (crossing_aware) has its own edges: no gap surcharge there yet
-    extra = [0.0] * len(sg.pieces) if gap_len is None or gap_cost_factor == 1.0 else \
-        [(gap_cost_factor - 1.0) * frac[i] * float(gap_len[pc.parent]) for i, pc in enumerate(sg.pieces)]
+    extra = (
+        [0.0] * len(sg.pieces)
+        if gap_len is None or gap_cost_factor == 1.0
+        else [(gap_cost_factor - 1.0) * frac[i] * float(gap_len[pc.parent]) for i, pc in enumerate(sg.pieces)]
+    )
     norm_len = [(routing.piece_length(pc) + extra[i]) / routing.diag for i, pc in enumerate(sg.pieces)]
     if s == t:
         found = ([], 0.0)
@@ -235,17 +269,29 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
         ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_prior_weight)
         found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
     elif planner == "crossing_aware":
-        found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p],
-                                  _crossing_cost_fn(cc, crossing_penalty,
-                                                    JunctionRules(graph, routing.groups) if turn_weight else None,
-                                                    turn_weight))
+        found = transition_search(
+            sg,
+            s,
+            t,
+            lambda p: length_weight * norm_len[p],
+            _crossing_cost_fn(
+                cc, crossing_penalty, JunctionRules(graph, routing.groups) if turn_weight else None, turn_weight
+            ),
+        )
     else:
         ec = _edge_costs(graph, scores, planner, 0.0, 0.0)
-        found = transition_search(sg, s, t, lambda p: edge_weight * frac[p] * ec[sg.pieces[p].parent]
-                                  + length_weight * norm_len[p], _transition_cost_fn(scores))
+        found = transition_search(
+            sg,
+            s,
+            t,
+            lambda p: edge_weight * frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p],
+            _transition_cost_fn(scores),
+        )
     if found is None:
-        raise PlanningError(f"planner '{planner}' found no route from source (x={source_rc[1]:g}, y={source_rc[0]:g}) "
-                            f"to target (x={target_rc[1]:g}, y={target_rc[0]:g}) that its rules allow")
+        raise PlanningError(
+            f"planner '{planner}' found no route from source (x={source_rc[1]:g}, y={source_rc[0]:g}) "
+            f"to target (x={target_rc[1]:g}, y={target_rc[0]:g}) that its rules allow"
+        )
     steps, cost = found
     nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, scores if cc is None else None, planner)
     if cc is not None:
@@ -255,14 +301,29 @@ def plan_route(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tu
         pixel_path = np.array([src.rc], dtype=np.int64)
     metric = np.asarray(graph.spacing, dtype=np.float64)
     length = float(np.linalg.norm(np.diff(pixel_path, axis=0) * metric, axis=1).sum())
-    return PlannedRoute(planner=planner, cost=float(cost), nodes=nodes, edges=edges, pixel_path=pixel_path,
-                        smoothed_path=smooth_path(pixel_path, graph.mask, smoothing_sigma_px), length=length,
-                        decisions=decisions, source_snap_px=src.distance_px, target_snap_px=tgt.distance_px)
+    return PlannedRoute(
+        planner=planner,
+        cost=float(cost),
+        nodes=nodes,
+        edges=edges,
+        pixel_path=pixel_path,
+        smoothed_path=smooth_path(pixel_path, graph.mask, smoothing_sigma_px),
+        length=length,
+        decisions=decisions,
+        source_snap_px=src.distance_px,
+        target_snap_px=tgt.distance_px,
+    )
 
 
-def plan_with_pixel_costs(graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float],
-                          pixel_cost: list[np.ndarray], search: str = "node",
-                          snap_tolerance_px: float = 15.0, clusters: str = "graph") -> PlannedRoute:
+def plan_with_pixel_costs(
+    graph: VesselGraph,
+    source_rc: tuple[float, float],
+    target_rc: tuple[float, float],
+    pixel_cost: list[np.ndarray],
+    search: str = "node",
+    snap_tolerance_px: float = 15.0,
+    clusters: str = "graph",
+) -> PlannedRoute:
     """The cheapest route when every skeleton pixel has its own cost (uncapped, any value >= 0).
 
     A piece (an edge, or the part of a split edge) costs the sum of ``pixel_cost[e][i]`` over its pixels
@@ -305,6 +366,14 @@ def plan_with_pixel_costs(graph: VesselGraph, source_rc: tuple[float, float], ta
         pixel_path = np.array([src.rc], dtype=np.int64)
     metric = np.asarray(graph.spacing, dtype=np.float64)
     length = float(np.linalg.norm(np.diff(pixel_path, axis=0) * metric, axis=1).sum())
-    return PlannedRoute(planner=f"pixel-cost/{search}", cost=float(total), nodes=nodes, edges=edges,
-                        pixel_path=pixel_path, smoothed_path=pixel_path.astype(np.float64), length=length,
-                        source_snap_px=src.distance_px, target_snap_px=tgt.distance_px)
+    return PlannedRoute(
+        planner=f"pixel-cost/{search}",
+        cost=float(total),
+        nodes=nodes,
+        edges=edges,
+        pixel_path=pixel_path,
+        smoothed_path=pixel_path.astype(np.float64),
+        length=length,
+        source_snap_px=src.distance_px,
+        target_snap_px=tgt.distance_px,
+    )

@@ -4,6 +4,7 @@ A source or target rarely sits on a key node. It snaps to the nearest skeleton p
 pixel is inside the edge, the edge is split there into *pieces* and the point becomes a virtual node. Pieces
 ``0..E-1`` are the graph's own edges (a split edge keeps its id but leaves the adjacency); split pieces follow.
 """
+
 from __future__ import annotations
 
 import weakref
@@ -111,7 +112,8 @@ class RoutingGraph:
             r, c = point_rc
             raise PlanningError(
                 f"{name} (x={c:g}, y={r:g}) is {dist:.1f} px from the nearest vessel centreline "
-                f"(tolerance {tolerance_px:g} px)")
+                f"(tolerance {tolerance_px:g} px)"
+            )
         e, i = int(self._owner[k]), int(self._index[k])
         last = len(self.graph.edge_paths[e]) - 1
         node = None
@@ -124,7 +126,7 @@ class RoutingGraph:
 
     def pixels(self, piece: Piece, forward: bool) -> np.ndarray:
         """(K, 2) int skeleton pixels of ``piece``, from u to v when ``forward`` else from v to u."""
-        px = self.graph.edge_paths[piece.parent][piece.i0:piece.i1 + 1]
+        px = self.graph.edge_paths[piece.parent][piece.i0 : piece.i1 + 1]
         return px if forward else px[::-1]
 
     def piece_length(self, piece: Piece) -> float:
@@ -158,8 +160,9 @@ class SearchGraph:
     def __init__(self, routing: RoutingGraph, snaps: list[SnapPoint]) -> None:
         graph = routing.graph
         self.routing = routing
-        self.pieces = [Piece(int(u), int(v), e, 0, len(graph.edge_paths[e]) - 1)
-                       for e, (u, v) in enumerate(graph.edges)]
+        self.pieces = [
+            Piece(int(u), int(v), e, 0, len(graph.edge_paths[e]) - 1) for e, (u, v) in enumerate(graph.edges)
+        ]
         self.num_nodes = graph.num_nodes
         self.point_nodes: list[int] = []
         cuts: dict[int, dict[int, int]] = {}
@@ -193,8 +196,8 @@ class SearchGraph:
     def components(self) -> np.ndarray:
         """(num_nodes,) connected-component label of every node (a split point takes its edge's)."""
         labels = np.empty(self.num_nodes, dtype=np.int64)
-        labels[:len(self.routing.component)] = self.routing.component
-        for pc in self.pieces[self.routing.graph.num_edges:]:
+        labels[: len(self.routing.component)] = self.routing.component
+        for pc in self.pieces[self.routing.graph.num_edges :]:
             for n in (pc.u, pc.v):
                 if n >= len(self.routing.component):
                     labels[n] = self.routing.component[self.routing.graph.edges[pc.parent, 0]]

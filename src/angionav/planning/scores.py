@@ -1,4 +1,5 @@
 """Probabilities a reasoning model assigns to one vessel graph, in the form the planners consume."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -61,8 +62,9 @@ def score_graph(model: torch.nn.Module, graph, data, crossing_class: int = 2) ->
     node_prob = None
     if "node_type_logit" in out:
         node_prob = torch.softmax(out["node_type_logit"], dim=-1).double().cpu().numpy()
-    return GraphScores(edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_prob,
-                       crossing_class=crossing_class)
+    return GraphScores(
+        edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_prob, crossing_class=crossing_class
+    )
 
 
 def label_scores(labels, num_node_types: int = 4, confidence: float = 0.95, crossing_class: int = 2) -> GraphScores:
@@ -76,5 +78,6 @@ def label_scores(labels, num_node_types: int = 4, confidence: float = 0.95, cros
         trans[(g, a, b)] = trans[(g, b, a)] = q
     node_type = np.full((len(labels.node_type), num_node_types), low / max(num_node_types - 1, 1))
     node_type[np.arange(len(labels.node_type)), np.asarray(labels.node_type)] = confidence
-    return GraphScores(edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_type,
-                       crossing_class=crossing_class)
+    return GraphScores(
+        edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_type, crossing_class=crossing_class
+    )

@@ -9,6 +9,7 @@ Two searches share one Dijkstra:
   the group's bridges implicitly. A cost of ``inf`` forbids that continuation, so a route can pass a
   crossing straight on and never switch vessel there.
 """
+
 from __future__ import annotations
 
 import heapq
@@ -23,8 +24,11 @@ Step = tuple[int, int, int]
 """A directed piece (piece id, from node, to node)."""
 
 
-def dijkstra(starts: Iterable[tuple[Hashable, float]], neighbours: Callable[[Hashable], Iterable[tuple[Hashable, float]]],
-             is_goal: Callable[[Hashable], bool]) -> tuple[list[Hashable], float] | None:
+def dijkstra(
+    starts: Iterable[tuple[Hashable, float]],
+    neighbours: Callable[[Hashable], Iterable[tuple[Hashable, float]]],
+    is_goal: Callable[[Hashable], bool],
+) -> tuple[list[Hashable], float] | None:
     """Generic Dijkstra from several start states with start costs.
 
     Returns:
@@ -57,8 +61,9 @@ def dijkstra(starts: Iterable[tuple[Hashable, float]], neighbours: Callable[[Has
     return None
 
 
-def node_search(sg: SearchGraph, source: int, target: int,
-                piece_cost: Callable[[int], float]) -> tuple[list[Step], float] | None:
+def node_search(
+    sg: SearchGraph, source: int, target: int, piece_cost: Callable[[int], float]
+) -> tuple[list[Step], float] | None:
     """Cheapest node path from ``source`` to ``target`` with additive piece costs (all >= 0)."""
     costs = [piece_cost(p) for p in range(len(sg.pieces))]
 
@@ -94,8 +99,13 @@ def group_bridge_path(sg: SearchGraph, group: int, a: int, b: int) -> list[Step]
     return [(s[1], s[2], s[0]) for s in found[0][1:]]
 
 
-def transition_search(sg: SearchGraph, source: int, target: int, piece_cost: Callable[[int], float],
-                      transition_cost: Callable[[int, int, int], float]) -> tuple[list[Step], float] | None:
+def transition_search(
+    sg: SearchGraph,
+    source: int,
+    target: int,
+    piece_cost: Callable[[int], float],
+    transition_cost: Callable[[int, int, int], float],
+) -> tuple[list[Step], float] | None:
     """Cheapest route over (piece, node) states with costs on continuations through junction groups.
 
     ``transition_cost(group, edge_in, edge_out)`` takes original edge ids; a route that starts inside a
@@ -110,8 +120,9 @@ def transition_search(sg: SearchGraph, source: int, target: int, piece_cost: Cal
         if g not in external:
             grp = sg.routing.groups[g]
             internal = set(grp.internal_edges)
-            external[g] = [(p, n, other) for n in grp.nodes for p, other in sg.adjacency[n]
-                           if parent_of[p] not in internal]
+            external[g] = [
+                (p, n, other) for n in grp.nodes for p, other in sg.adjacency[n] if parent_of[p] not in internal
+            ]
         return external[g]
 
     def leave(group, p_in):

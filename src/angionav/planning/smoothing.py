@@ -1,4 +1,5 @@
 """The smoothing step every planner ends with: a continuous trajectory along the skeleton, inside the mask."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -15,8 +16,9 @@ def _inside(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return out
 
 
-def smooth_path(path_rc: np.ndarray, mask: np.ndarray | None = None, sigma_px: float = 2.0,
-                steps: int = 6) -> np.ndarray:
+def smooth_path(
+    path_rc: np.ndarray, mask: np.ndarray | None = None, sigma_px: float = 2.0, steps: int = 6
+) -> np.ndarray:
     """Gaussian-smooth a skeleton pixel path, keeping its ends fixed and every point inside the mask.
 
     The pixel path is resampled to unit arc-length spacing and each coordinate is filtered with a Gaussian of
@@ -48,10 +50,10 @@ def smooth_path(path_rc: np.ndarray, mask: np.ndarray | None = None, sigma_px: f
         return base
     # Odd (point-symmetric) extension about each end keeps the ends fixed and straight ends straight.
     pad = min(len(base) - 1, int(np.ceil(4 * sigma_px)))
-    head = 2 * base[0] - base[1:pad + 1][::-1]
-    tail = 2 * base[-1] - base[-pad - 1:-1][::-1]
+    head = 2 * base[0] - base[1 : pad + 1][::-1]
+    tail = 2 * base[-1] - base[-pad - 1 : -1][::-1]
     ext = np.concatenate([head, base, tail])
-    smooth = gaussian_filter1d(ext, sigma=sigma_px, axis=0, mode="nearest")[pad:pad + len(base)]
+    smooth = gaussian_filter1d(ext, sigma=sigma_px, axis=0, mode="nearest")[pad : pad + len(base)]
     smooth[0], smooth[-1] = base[0], base[-1]
     if mask is None:
         return smooth

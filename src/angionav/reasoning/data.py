@@ -1,4 +1,5 @@
 """Feature-group selection on the graph package's ``VesselData`` (see ``angionav.graph.graph_data``)."""
+
 from __future__ import annotations
 
 from angionav.graph.graph_data import feature_columns
@@ -14,12 +15,17 @@ def select_features(data, use_geometry: bool = True, use_patches: bool = True):
     if not (use_geometry or use_patches):
         raise ValueError("at least one feature group (geometry or patches) must be on")
     names = list(data.feature_names)
-    keep = sorted((feature_columns(names, "geometry") if use_geometry else [])
-                  + (feature_columns(names, "patches") if use_patches else []))
+    keep = sorted(
+        (feature_columns(names, "geometry") if use_geometry else [])
+        + (feature_columns(names, "patches") if use_patches else [])
+    )
     if not keep:
-        raise ValueError(f"no node features left with use_geometry={use_geometry}, use_patches={use_patches}; "
-                         f"the graphs carry {len(names)} columns, none of them patch embeddings"
-                         if use_patches else "no geometry columns in these graphs")
+        raise ValueError(
+            f"no node features left with use_geometry={use_geometry}, use_patches={use_patches}; "
+            f"the graphs carry {len(names)} columns, none of them patch embeddings"
+            if use_patches
+            else "no geometry columns in these graphs"
+        )
     if len(keep) == len(names):
         return data  # nothing to drop: no copy on the inference hot path
     out = data.clone()

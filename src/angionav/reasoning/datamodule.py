@@ -4,6 +4,7 @@ Phantom splits use disjoint seed ranges (train from 0, val from 50000, evaluatio
 trained on); ARCADE splits are its own train / val images. The ``features`` group keeps the geometric
 node features and/or the patch embeddings in ``x``.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -28,11 +29,22 @@ class GraphDataModule(L.LightningDataModule):
         phantom: PhantomConfig fields.
     """
 
-    def __init__(self, source: str = "phantom", cache_root: str = "data/cache", data_root: str | None = None,
-                 num_samples: Mapping | None = None, seed: int = 0, graph: Mapping | None = None,
-                 patch_encoder: str = "resnet18", patch_weights: str | None = None,
-                 features: Mapping | None = None, batch_size: int = 8, num_workers: int = 0,
-                 build_workers: int = 1, phantom: Mapping | None = None) -> None:
+    def __init__(
+        self,
+        source: str = "phantom",
+        cache_root: str = "data/cache",
+        data_root: str | None = None,
+        num_samples: Mapping | None = None,
+        seed: int = 0,
+        graph: Mapping | None = None,
+        patch_encoder: str = "resnet18",
+        patch_weights: str | None = None,
+        features: Mapping | None = None,
+        batch_size: int = 8,
+        num_workers: int = 0,
+        build_workers: int = 1,
+        phantom: Mapping | None = None,
+    ) -> None:
         super().__init__()
         self.source, self.cache_root, self.data_root = source, cache_root, data_root
         self.num_samples = dict(num_samples or {"train": 64, "val": 16})
@@ -46,10 +58,19 @@ class GraphDataModule(L.LightningDataModule):
     def _build(self, split: str) -> list:
         from angionav.graph.dataset import VesselGraphDataset
 
-        ds = VesselGraphDataset(root=self.cache_root, source=self.source, split=split,
-                                num_samples=self.num_samples.get(split), seed=self.seed, graph_cfg=self.graph,
-                                patch_encoder=self.patch_encoder, data_root=self.data_root,
-                                workers=self.build_workers, phantom_cfg=self.phantom, patch_weights=self.patch_weights)
+        ds = VesselGraphDataset(
+            root=self.cache_root,
+            source=self.source,
+            split=split,
+            num_samples=self.num_samples.get(split),
+            seed=self.seed,
+            graph_cfg=self.graph,
+            patch_encoder=self.patch_encoder,
+            data_root=self.data_root,
+            workers=self.build_workers,
+            phantom_cfg=self.phantom,
+            patch_weights=self.patch_weights,
+        )
         use_geometry = bool(self.features.get("use_geometry", True))
         use_patches = bool(self.features.get("use_patches", True))
         return [select_features(d, use_geometry, use_patches) for d in ds]
@@ -60,8 +81,9 @@ class GraphDataModule(L.LightningDataModule):
                 self.datasets[split] = self._build(split)
 
     def train_dataloader(self) -> DataLoader:
-        return DataLoader(self.datasets["train"], batch_size=self.batch_size, shuffle=True,
-                          num_workers=self.num_workers)
+        return DataLoader(
+            self.datasets["train"], batch_size=self.batch_size, shuffle=True, num_workers=self.num_workers
+        )
 
     def val_dataloader(self) -> DataLoader:
         return DataLoader(self.datasets["val"], batch_size=self.batch_size, num_workers=self.num_workers)

@@ -10,6 +10,7 @@ features, ``edge_index`` (2, 2E) both directions, ``edge_attr`` (2E, Fe), ``edge
 (E, 2), ``group_index`` (2, M) [node; group], ``transitions`` (T, 3) [group, edge_a, edge_b], ``pos`` (N, 2)
 (row, col) px, ``edge_feature_names``; an optional ``transition_attr`` (T, 2) replaces the pair features.
 """
+
 from __future__ import annotations
 
 import torch
@@ -43,8 +44,15 @@ def _names(data, key: str) -> list[str]:
     return list(names[0]) if names and isinstance(names[0], (list, tuple)) else list(names)
 
 
-def pair_features(data, far_a: torch.Tensor, far_b: torch.Tensor, centre: torch.Tensor, edge_a: torch.Tensor,
-                  edge_b: torch.Tensor, edge_attr_und: torch.Tensor) -> torch.Tensor:
+def pair_features(
+    data,
+    far_a: torch.Tensor,
+    far_b: torch.Tensor,
+    centre: torch.Tensor,
+    edge_a: torch.Tensor,
+    edge_b: torch.Tensor,
+    edge_attr_und: torch.Tensor,
+) -> torch.Tensor:
     """(T, 2) PAIR_FEATURES from node positions and the raw ``diameter`` edge feature (0 when absent)."""
     da = data.pos[far_a].float() - centre
     db = data.pos[far_b].float() - centre
@@ -74,8 +82,17 @@ class GATReasoner(nn.Module):
         data -> dict(edge_logit (E,), transition_logit (T,), node_type_logit (N, C), embedding (N, hidden)).
     """
 
-    def __init__(self, in_dim: int = -1, hidden: int = 64, heads: int = 4, layers: int = 2, dropout: float = 0.1,
-                 conv: str = "gat", negative_slope: float = 0.2, num_node_types: int = 4) -> None:
+    def __init__(
+        self,
+        in_dim: int = -1,
+        hidden: int = 64,
+        heads: int = 4,
+        layers: int = 2,
+        dropout: float = 0.1,
+        conv: str = "gat",
+        negative_slope: float = 0.2,
+        num_node_types: int = 4,
+    ) -> None:
         super().__init__()
         if conv not in CONVS:
             raise ValueError(f"unknown conv '{conv}'; valid convs: {', '.join(CONVS)}")
@@ -88,8 +105,9 @@ class GATReasoner(nn.Module):
         for k in range(layers):
             last = k == layers - 1
             if conv == "gat":
-                self.convs.append(GATConv(width, hidden, heads=heads, concat=not last, negative_slope=negative_slope,
-                                          dropout=dropout))
+                self.convs.append(
+                    GATConv(width, hidden, heads=heads, concat=not last, negative_slope=negative_slope, dropout=dropout)
+                )
                 width = hidden if last else hidden * heads
             else:
                 self.convs.append(GCNConv(width, hidden))
@@ -117,8 +135,12 @@ class GATReasoner(nn.Module):
             transition_logit = h.new_zeros(0)
         else:
             transition_logit = self._score_transitions(data, h, ends, trans.long())
-        return dict(edge_logit=edge_logit, transition_logit=transition_logit,
-                    node_type_logit=self.node_type_head(h), embedding=h)
+        return dict(
+            edge_logit=edge_logit,
+            transition_logit=transition_logit,
+            node_type_logit=self.node_type_head(h),
+            embedding=h,
+        )
 
     def _score_transitions(self, data, h: torch.Tensor, ends: torch.Tensor, trans: torch.Tensor) -> torch.Tensor:
         node, group = data.group_index.long()
@@ -142,6 +164,8 @@ class GATReasoner(nn.Module):
         pair = attr.float() if attr is not None else pair_features(data, far_a, far_b, centre[g], a, b, raw)
         e = self.edge_norm(raw) if len(raw) > 1 or not self.training else raw
         # Symmetric in (a, b): transitions are unordered pairs.
-        feats = torch.cat([h_group[g], h[far_a] + h[far_b], (h[far_a] - h[far_b]).abs(), e[a] + e[b],
-                           (e[a] - e[b]).abs(), pair], dim=-1)
+        feats = torch.cat(
+            [h_group[g], h[far_a] + h[far_b], (h[far_a] - h[far_b]).abs(), e[a] + e[b], (e[a] - e[b]).abs(), pair],
+            dim=-1,
+        )
         return self.transition_mlp(feats).squeeze(-1)

@@ -1,4 +1,5 @@
 """A trained reasoner rebuilt from its run, with the graph settings and feature pipeline it was trained on."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -56,14 +57,16 @@ class Reasoner:
                 raise ValueError("this reasoner uses patch embeddings: pass the image (and build it with patches)")
             patches = self.embedder.embed(image, graph.node_rc)
             names = patch_feature_names(self.patch_sizes, patches.shape[1] // len(self.patch_sizes))
-        return select_features(graph_to_data(graph, patch_features=patches, patch_names=names),
-                               self.use_geometry, self.use_patches).to(self.device)
+        return select_features(
+            graph_to_data(graph, patch_features=patches, patch_names=names), self.use_geometry, self.use_patches
+        ).to(self.device)
 
     graph_data = featurize
 
     @classmethod
-    def from_run(cls, path: str | Path, device: str | None = "cpu",
-                 patch_weights: str | Path | None = None) -> Reasoner:
+    def from_run(
+        cls, path: str | Path, device: str | None = "cpu", patch_weights: str | Path | None = None
+    ) -> Reasoner:
         """Rebuild from a reasoning run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``).
 
         ``patch_weights``: local ResNet-18 weights of the patch embedder (default: the run's own).
@@ -89,5 +92,12 @@ class Reasoner:
                 from angionav.errors import RunError, one_line
 
                 raise RunError(f"reasoning run {run.dir} is incomplete ({one_line(exc)})") from None
-        return cls(net=net, use_geometry=bool(features.get("use_geometry", True)), use_patches=use_patches,
-                   patch_sizes=sizes, embedder=embedder, graph_cfg=graph_cfg, run_id=run.id)
+        return cls(
+            net=net,
+            use_geometry=bool(features.get("use_geometry", True)),
+            use_patches=use_patches,
+            patch_sizes=sizes,
+            embedder=embedder,
+            graph_cfg=graph_cfg,
+            run_id=run.id,
+        )

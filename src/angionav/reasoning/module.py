@@ -5,6 +5,7 @@ Loss = ``edge_weight`` * BCE(edge_logit, edge_y) + ``transition_weight`` * BCE(t
 Logged: ``{train,val}/loss`` and the three parts, ``val/edge_auroc`` (NaN while the validation edges hold a
 single class), ``val/transition_acc``, ``val/node_type_acc``.
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -36,9 +37,16 @@ class GraphReasoningModule(L.LightningModule):
         num_node_types: classes of the node-type head (for the accuracy metric).
     """
 
-    def __init__(self, net: torch.nn.Module, optimizer: Callable, scheduler: Callable | None = None,
-                 edge_weight: float = 1.0, transition_weight: float = 1.0, node_type_weight: float = 0.5,
-                 num_node_types: int = 4) -> None:
+    def __init__(
+        self,
+        net: torch.nn.Module,
+        optimizer: Callable,
+        scheduler: Callable | None = None,
+        edge_weight: float = 1.0,
+        transition_weight: float = 1.0,
+        node_type_weight: float = 0.5,
+        num_node_types: int = 4,
+    ) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["net", "optimizer", "scheduler"])  # checkpoints stay weights-only loadable
         self.net = net
@@ -54,8 +62,10 @@ class GraphReasoningModule(L.LightningModule):
 
     def losses(self, out: dict[str, torch.Tensor], data) -> dict[str, torch.Tensor]:
         """The three loss terms and their weighted sum (``loss``)."""
-        parts = {"edge": _bce(out["edge_logit"], getattr(data, "edge_y", None)),
-                 "transition": _bce(out["transition_logit"], getattr(data, "transition_y", None))}
+        parts = {
+            "edge": _bce(out["edge_logit"], getattr(data, "edge_y", None)),
+            "transition": _bce(out["transition_logit"], getattr(data, "transition_y", None)),
+        }
         node_y = getattr(data, "node_y", None)
         if node_y is not None and (node_y >= 0).any():
             parts["node_type"] = F.cross_entropy(out["node_type_logit"], node_y.long(), ignore_index=-1)
@@ -69,8 +79,14 @@ class GraphReasoningModule(L.LightningModule):
         parts = self.losses(out, data)
         size = int(data.num_graphs) if hasattr(data, "num_graphs") else 1
         for k, v in parts.items():
-            self.log(f"{stage}/{k}" if k == "loss" else f"{stage}/{k}_loss", v, batch_size=size,
-                     prog_bar=(k == "loss"), on_epoch=True, on_step=False)
+            self.log(
+                f"{stage}/{k}" if k == "loss" else f"{stage}/{k}_loss",
+                v,
+                batch_size=size,
+                prog_bar=(k == "loss"),
+                on_epoch=True,
+                on_step=False,
+            )
         if stage == "val":
             self._update_metrics(out, data, size)
         return parts["loss"]

@@ -11,7 +11,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import segmentation_models_pytorch as smp
-import torch
 from monai.networks.nets import AttentionUnet
 from timm.models._manipulate import adapt_input_conv
 from torch import nn
@@ -61,8 +60,11 @@ def load_encoder_weights(encoder: nn.Module, path: str | Path) -> None:
 
     Raises ``FileNotFoundError`` with a clear message when ``path`` does not exist.
     """
-    state = read_local_state_dict(path, "encoder weights", "put a local state dict there, or leave "
-                                  "encoder_weights_path unset to train from scratch.")
+    state = read_local_state_dict(
+        path,
+        "encoder weights",
+        "put a local state dict there, or leave encoder_weights_path unset to train from scratch.",
+    )
     own = encoder.state_dict()
     for key, value in state.items():
         target = own.get(key)

@@ -1,4 +1,5 @@
 """Segmentation inference: a trained network with the threshold and input size of its run."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ from angionav.runs import open_run
 
 
 def resolve_device(device: str | None) -> torch.device:
-    """"auto" -> cuda when available else cpu; anything else is passed to ``torch.device``.
+    """ "auto" -> cuda when available else cpu; anything else is passed to ``torch.device``.
 
     Raises:
         ConfigError: not a device name, or CUDA asked for where there is none.
@@ -55,8 +56,9 @@ class Segmenter:
     tile_overlap: float = 0.25
 
     @classmethod
-    def from_run(cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None,
-                 tile_size: int | None = None) -> Segmenter:
+    def from_run(
+        cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None, tile_size: int | None = None
+    ) -> Segmenter:
         """Load from a segmentation run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``);
         ``threshold`` overrides the run's tau. Raises ``RunError`` for a reasoning run."""
         dev = resolve_device(device)
@@ -68,8 +70,15 @@ class Segmenter:
         multiple = 2**depth
         if tile_size is not None and (int(tile_size) <= 0 or int(tile_size) % multiple):
             raise ConfigError(f"tile_size={tile_size} must be a positive multiple of {multiple} for this model")
-        return cls(net, float(tau), None if size is None else int(size), multiple, dev, run.id,
-                   None if tile_size is None else int(tile_size))
+        return cls(
+            net,
+            float(tau),
+            None if size is None else int(size),
+            multiple,
+            dev,
+            run.id,
+            None if tile_size is None else int(tile_size),
+        )
 
     def _probs(self, x: torch.Tensor) -> torch.Tensor:
         out = self.net(x)
@@ -90,9 +99,15 @@ class Segmenter:
         from monai.inferers import sliding_window_inference
 
         x = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))[None, None].to(self.device)
-        probs = sliding_window_inference(x, (tile_size, tile_size), sw_batch_size=4, predictor=self._probs,
-                                         overlap=self.tile_overlap if overlap is None else overlap, mode="gaussian",
-                                         padding_mode="constant")
+        probs = sliding_window_inference(
+            x,
+            (tile_size, tile_size),
+            sw_batch_size=4,
+            predictor=self._probs,
+            overlap=self.tile_overlap if overlap is None else overlap,
+            mode="gaussian",
+            padding_mode="constant",
+        )
         return probs[0, 0].float().cpu().numpy()
 
     def predict_mask(self, image: np.ndarray) -> np.ndarray:
@@ -105,7 +120,6 @@ class Segmenter:
         probabilities are resized back (as the pipeline does)."""
         from angionav.data.resize import Resize, plan_resize
 
-        resize = plan_resize(image.shape, input_size if input_size is not None else self.input_size,
-                             self.size_multiple)
+        resize = plan_resize(image.shape, input_size if input_size is not None else self.input_size, self.size_multiple)
         probs = self.predict_probs(resize.image_to_model(image))
         return Resize(resize.model_shape, resize.original_shape).image_to_model(probs)

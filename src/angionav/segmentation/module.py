@@ -1,7 +1,8 @@
 """Lightning module that trains any segmentation network of ``conf/model`` with the hybrid loss."""
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import lightning as L
 import torch
@@ -24,17 +25,25 @@ class SegmentationModule(L.LightningModule):
     the split, of ``sigmoid(main) >= threshold`` against the mask, i.e. Dice = 2TP / (2TP + FP + FN).
     """
 
-    def __init__(self, net: nn.Module, loss: nn.Module, optimizer: Callable, scheduler: Callable | None = None,
-                 threshold: float = 0.5) -> None:
+    def __init__(
+        self,
+        net: nn.Module,
+        loss: nn.Module,
+        optimizer: Callable,
+        scheduler: Callable | None = None,
+        threshold: float = 0.5,
+    ) -> None:
         super().__init__()
         self.net, self.loss = net, loss
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.threshold = threshold
-        metrics = MetricCollection({
-            "dice": BinaryF1Score(threshold=threshold),
-            "precision": BinaryPrecision(threshold=threshold),
-            "recall": BinaryRecall(threshold=threshold),
-        })
+        metrics = MetricCollection(
+            {
+                "dice": BinaryF1Score(threshold=threshold),
+                "precision": BinaryPrecision(threshold=threshold),
+                "recall": BinaryRecall(threshold=threshold),
+            }
+        )
         self.val_metrics = metrics.clone(prefix="val/")
         self.test_metrics = metrics.clone(prefix="test/")
 
@@ -48,8 +57,13 @@ class SegmentationModule(L.LightningModule):
 
     def training_step(self, batch: dict, batch_idx: int) -> torch.Tensor:
         terms = self.loss(self.net(batch["image"]), batch["mask"])
-        self.log_dict({f"train/{k}": v for k, v in terms.items()}, on_step=True, on_epoch=True,
-                      batch_size=len(batch["image"]), prog_bar=False)
+        self.log_dict(
+            {f"train/{k}": v for k, v in terms.items()},
+            on_step=True,
+            on_epoch=True,
+            batch_size=len(batch["image"]),
+            prog_bar=False,
+        )
         self.log("train/loss_step", terms["loss"], prog_bar=True, on_step=True, on_epoch=False)
         return terms["loss"]
 

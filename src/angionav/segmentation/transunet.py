@@ -135,8 +135,12 @@ def load_timm_hybrid_state_dict(path: str | Path, model: TransUNet) -> dict[str,
     to the model's input channels (summed, as timm does). Keys already in TransUNet form pass through.
     The decoder is not part of a timm checkpoint and keeps its initialisation (load with ``strict=False``).
     """
-    state = read_local_state_dict(path, "TransUNet weights", "save a timm R50-ViT hybrid (or TransUNet) state "
-                                  "dict there, or leave weights_path unset to train from scratch.")
+    state = read_local_state_dict(
+        path,
+        "TransUNet weights",
+        "save a timm R50-ViT hybrid (or TransUNet) state "
+        "dict there, or leave weights_path unset to train from scratch.",
+    )
     mapped: dict[str, Tensor] = {}
     for key, value in state.items():
         if key.startswith("patch_embed.backbone."):
@@ -150,7 +154,9 @@ def load_timm_hybrid_state_dict(path: str | Path, model: TransUNet) -> dict[str,
     if pos is not None:
         old = int((pos.shape[1]) ** 0.5)
         prefix = pos.shape[1] - old * old
-        mapped["pos_embed"] = resample_abs_pos_embed(pos, [model.grid, model.grid], [old, old], num_prefix_tokens=prefix)
+        mapped["pos_embed"] = resample_abs_pos_embed(
+            pos, [model.grid, model.grid], [old, old], num_prefix_tokens=prefix
+        )
         if prefix:
             mapped["pos_embed"] = mapped["pos_embed"][:, prefix:]
     stem_key = "backbone.stem.conv.weight"

@@ -5,10 +5,12 @@ arguments; :func:`from_dict` turns each into its dataclass and a bad value (a ne
 key) into a :class:`SimConfigError` with a one-line message (exit status 2 from ``evaluate.py``).
 Angles are degrees, lengths millimetres unless a name says ``_px``, speeds per simulated second.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
-from typing import Any, Mapping, TypeVar
+from typing import Any, TypeVar
 
 from angionav.errors import ConfigError
 
@@ -53,7 +55,9 @@ class WireConfig:
         _check(0.0 < self.bend_deg < 90.0, f"sim.bend_deg must lie in (0, 90) degrees, got {self.bend_deg}")
         _check(self.lookahead_mm > 0, f"sim.lookahead_mm must be > 0, got {self.lookahead_mm}")
         _check(0.0 <= self.tip_slip < 1.0, f"sim.tip_slip must lie in [0, 1), got {self.tip_slip}")
-        _check(self.rotation_backlash_deg >= 0, f"sim.rotation_backlash_deg must be >= 0, got {self.rotation_backlash_deg}")
+        _check(
+            self.rotation_backlash_deg >= 0, f"sim.rotation_backlash_deg must be >= 0, got {self.rotation_backlash_deg}"
+        )
         _check(self.rotation_noise_deg >= 0, f"sim.rotation_noise_deg must be >= 0, got {self.rotation_noise_deg}")
         _check(self.start_mm >= 0, f"sim.start_mm must be >= 0, got {self.start_mm}")
         _check(self.radius_mm > 0, f"sim.radius_mm must be > 0, got {self.radius_mm}")
@@ -143,9 +147,20 @@ class ControllerConfig:
     rotate: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("advance_speed_mm_s", "approach_speed_mm_s", "retract_speed_mm_s", "max_rotation_deg_s",
-                     "align_tol_deg", "off_route_px", "arrive_px", "max_time_s", "junction_reach_px", "stall_px", "lost_mm",
-                     "max_retract_mm"):
+        for name in (
+            "advance_speed_mm_s",
+            "approach_speed_mm_s",
+            "retract_speed_mm_s",
+            "max_rotation_deg_s",
+            "align_tol_deg",
+            "off_route_px",
+            "arrive_px",
+            "max_time_s",
+            "junction_reach_px",
+            "stall_px",
+            "lost_mm",
+            "max_retract_mm",
+        ):
             _check(getattr(self, name) > 0, f"controller.{name} must be > 0, got {getattr(self, name)}")
         for name in ("kp", "ki", "kd", "approach_px", "pass_px", "straight_deg", "retract_margin_mm"):
             _check(getattr(self, name) >= 0, f"controller.{name} must be >= 0, got {getattr(self, name)}")

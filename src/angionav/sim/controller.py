@@ -24,6 +24,7 @@ Each control tick (one per frame) it gets the tracked tip and returns a command 
   target), or gave up (retries used up, or a retraction longer than ``max_retract_mm`` did not bring the tip
   back onto the route).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -111,9 +112,17 @@ class Controller:
     log: list[str] = field(default_factory=list)
 
     @classmethod
-    def create(cls, route_rc: np.ndarray, junction_rcs: list, target_rc, cfg: ControllerConfig | dict | None,
-               frame_rate_hz: float, bend_deg: float, initial_rotation_deg: float = 90.0,
-               start_rc=None) -> Controller:
+    def create(
+        cls,
+        route_rc: np.ndarray,
+        junction_rcs: list,
+        target_rc,
+        cfg: ControllerConfig | dict | None,
+        frame_rate_hz: float,
+        bend_deg: float,
+        initial_rotation_deg: float = 90.0,
+        start_rc=None,
+    ) -> Controller:
         """``start_rc``: where the wire starts (the catheter's end). A planner's route starts at the source snapped to
         its skeleton, which can lie a few px down the vessel: until the tip first reaches the route the controller
         only advances (acquiring it), with the wrong-entry check off."""
@@ -136,8 +145,16 @@ class Controller:
         for j in junctions:  # siblings leaving one point (the left main's split) are one junction
             if not unique or j.s_px - unique[-1].s_px > 2.0:
                 unique.append(j)
-        return cls(route, arc, unique, np.asarray(target_rc, dtype=np.float64), cfg, 1.0 / frame_rate_hz,
-                   float(bend_deg), float(initial_rotation_deg))
+        return cls(
+            route,
+            arc,
+            unique,
+            np.asarray(target_rc, dtype=np.float64),
+            cfg,
+            1.0 / frame_rate_hz,
+            float(bend_deg),
+            float(initial_rotation_deg),
+        )
 
     # --- observation -------------------------------------------------------------------------------------
     def _locate(self, tip_rc: np.ndarray, back_px: float = 25.0, ahead_px: float = 10.0) -> tuple[float, float]:
@@ -240,9 +257,8 @@ class Controller:
 
     def _stall_check(self, tip_rc: np.ndarray, speed: float, rotate: float, state: str) -> Command:
         c = self.cfg
-        self.recent = [*self.recent[-(c.stall_frames - 1):], tip_rc] if c.stall_frames > 1 else [tip_rc]
-        if len(self.recent) >= c.stall_frames and \
-                float(np.linalg.norm(self.recent[-1] - self.recent[0])) < c.stall_px:
+        self.recent = [*self.recent[-(c.stall_frames - 1) :], tip_rc] if c.stall_frames > 1 else [tip_rc]
+        if len(self.recent) >= c.stall_frames and float(np.linalg.norm(self.recent[-1] - self.recent[0])) < c.stall_px:
             self.state = "stalled"
             return Command(0.0, 0.0, self.state)
         return Command(speed * self.dt, rotate, state)

@@ -5,6 +5,7 @@ and Poisson-Gaussian noise as the phantom's angiogram, with the radio-opaque wir
 random stream, checked against its image in the tests) so that every frame gets the phantom's own noise model
 on top of the vessels (a contrast roadmap), the catheter and the wire.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -16,7 +17,13 @@ from PIL import Image
 from angionav.data.phantom.anatomy import sample_heart, sphere_dirs
 from angionav.data.phantom.config import PhantomConfig, as_config
 from angionav.data.phantom.generate import (
-    CATHETER_CONTRAST, CATHETER_RADIUS_MM, build_vessels, catheter_path, choose_tree, generate_phantom, sample_carm,
+    CATHETER_CONTRAST,
+    CATHETER_RADIUS_MM,
+    build_vessels,
+    catheter_path,
+    choose_tree,
+    generate_phantom,
+    sample_carm,
 )
 from angionav.data.phantom.projection import CArm
 from angionav.data.phantom.render import background, finish_image, tube_footprint
@@ -51,8 +58,15 @@ class Roadmap:
 
     def finish(self, intensity: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The phantom's detector model (vignetting, border, blur, noise) on ``intensity``."""
-        return finish_image(rng, intensity.astype(np.float32, copy=True), self.blur_px, self.vignetting,
-                            self.params["noise_poisson"], self.params["noise_gaussian"], self.border_px)
+        return finish_image(
+            rng,
+            intensity.astype(np.float32, copy=True),
+            self.blur_px,
+            self.vignetting,
+            self.params["noise_poisson"],
+            self.params["noise_gaussian"],
+            self.border_px,
+        )
 
 
 def phantom_config(render: RenderConfig | dict | None = None, extra: dict | None = None) -> PhantomConfig:
@@ -88,12 +102,26 @@ def phantom_roadmap(seed: int, config: PhantomConfig | dict | None = None) -> Ro
     scale = cfg.size / 512.0
     intensity = background(rng, cfg.size, params["background_texture"], outline_rc)
     intensity *= np.exp(-params["contrast_per_mm"] * path_mm)
-    return Roadmap(intensity.astype(np.float32), carm, params, cfg.vignetting, int(round(cfg.border_px * scale)),
-                   params["blur_sigma_px"] * scale, sample, rng.bit_generator.state)
+    return Roadmap(
+        intensity.astype(np.float32),
+        carm,
+        params,
+        cfg.vignetting,
+        int(round(cfg.border_px * scale)),
+        params["blur_sigma_px"] * scale,
+        sample,
+        rng.bit_generator.state,
+    )
 
 
-def synthetic_roadmap(vessels: list[Vessel], carm: CArm, level: float = 0.7, contrast_per_mm: float = 0.11,
-                      noise: tuple[float, float] = (6e-4, 0.012), blur_px: float = 0.4) -> Roadmap:
+def synthetic_roadmap(
+    vessels: list[Vessel],
+    carm: CArm,
+    level: float = 0.7,
+    contrast_per_mm: float = 0.11,
+    noise: tuple[float, float] = (6e-4, 0.012),
+    blur_px: float = 0.4,
+) -> Roadmap:
     """A flat-background roadmap of a synthetic tree (tests and the two-branch demo tree)."""
     shape = (carm.size, carm.size)
     path_mm = np.zeros(shape, np.float32)
@@ -114,8 +142,9 @@ class FrameRenderer:
     ``tip_marker_mm`` (the radio-opaque coil); then the phantom's detector blur and noise.
     """
 
-    def __init__(self, roadmap: Roadmap, render: RenderConfig | dict | None = None, wire_radius_mm: float = 0.18,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, roadmap: Roadmap, render: RenderConfig | dict | None = None, wire_radius_mm: float = 0.18, seed: int = 0
+    ) -> None:
         self.roadmap, self.cfg = roadmap, from_dict(RenderConfig, render, "render")
         self.wire_radius_mm = float(wire_radius_mm)
         self.rng = np.random.default_rng(seed)
@@ -166,8 +195,9 @@ def save_png_sequence(frames: list[np.ndarray], out_dir: str | Path, prefix: str
     return paths
 
 
-def save_gif(frames: list[np.ndarray], path: str | Path, frame_rate_hz: float, every: int = 1,
-             size: int | None = None) -> Path:
+def save_gif(
+    frames: list[np.ndarray], path: str | Path, frame_rate_hz: float, every: int = 1, size: int | None = None
+) -> Path:
     """An animated GIF of ``frames`` (grey or RGB uint8 / float in [0, 1]) at their real speed.
 
     ``every``: keep every n-th frame (the GIF's frame time grows to match); ``size``: resize to this side.
@@ -175,7 +205,7 @@ def save_gif(frames: list[np.ndarray], path: str | Path, frame_rate_hz: float, e
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     images = []
-    for f in frames[::max(1, every)]:
+    for f in frames[:: max(1, every)]:
         im = Image.fromarray(f if f.dtype == np.uint8 else to_uint8(f))
         if size is not None and im.size[0] != size:
             im = im.resize((size, size), Image.BILINEAR)

@@ -5,6 +5,7 @@ truth: success means the tip ended within ``success_mm`` (3D) of the target vess
 vessel the wire lies in on the true route. Wrong entries are counted from the truth too (each time the tip
 entered a vessel off the true route), retractions from the controller.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -55,8 +56,10 @@ def _annotate(frame: np.ndarray, tracked: np.ndarray, route: np.ndarray, target:
     for r, c in np.round(route[::2]).astype(int):
         if 0 <= r < h and 0 <= c < w:
             rgb[r, c] = (rgb[r, c] * 0.5 + np.array([40, 90, 255]) * 0.5).astype(np.uint8)
-    for (r, c), colour, arm in ((np.round(target).astype(int), (40, 220, 40), 2),
-                                (np.round(tracked).astype(int), (255, 40, 40), 3)):
+    for (r, c), colour, arm in (
+        (np.round(target).astype(int), (40, 220, 40), 2),
+        (np.round(tracked).astype(int), (255, 40, 40), 3),
+    ):
         for d in range(-arm, arm + 1):
             for rr, cc in ((r + d, c), (r, c + d)):
                 if 0 <= rr < h and 0 <= cc < w:
@@ -64,9 +67,18 @@ def _annotate(frame: np.ndarray, tracked: np.ndarray, route: np.ndarray, target:
     return rgb
 
 
-def run_episode(wire: Guidewire, controller: Controller, renderer: FrameRenderer | None, tracker,
-                true_vessels: set[int], target_3d: np.ndarray, frame_rate_hz: float, max_time_s: float,
-                keep_frames: bool = False, success_mm: float = SUCCESS_MM) -> Episode:
+def run_episode(
+    wire: Guidewire,
+    controller: Controller,
+    renderer: FrameRenderer | None,
+    tracker,
+    true_vessels: set[int],
+    target_3d: np.ndarray,
+    frame_rate_hz: float,
+    max_time_s: float,
+    keep_frames: bool = False,
+    success_mm: float = SUCCESS_MM,
+) -> Episode:
     """Run until the controller stops or ``max_time_s``; ``renderer=None`` skips rendering (truth tracker)."""
     dt = 1.0 / frame_rate_hz
     errors, kept = [], []
@@ -89,5 +101,15 @@ def run_episode(wire: Guidewire, controller: Controller, renderer: FrameRenderer
     wrong = sum(1 for e in wire.events if e.kind == "enter" and e.vessel not in true_vessels)
     tip_err = float(np.linalg.norm(wire.tip_3d() - np.asarray(target_3d)))
     success = tip_err <= success_mm and set(wire.chain) <= set(true_vessels)
-    return Episode(status, bool(success), tip_err, n_frames * dt, n_frames, wrong, controller.retractions,
-                   np.asarray(errors), list(wire.chain), kept)
+    return Episode(
+        status,
+        bool(success),
+        tip_err,
+        n_frames * dt,
+        n_frames,
+        wrong,
+        controller.retractions,
+        np.asarray(errors),
+        list(wire.chain),
+        kept,
+    )

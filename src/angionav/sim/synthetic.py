@@ -1,4 +1,5 @@
 """Small synthetic trees in an AP view (image columns = patient x, rows = -z) for tests and the loop demo."""
+
 from __future__ import annotations
 
 import numpy as np

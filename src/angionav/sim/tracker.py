@@ -11,6 +11,7 @@ Shipped as ``models/tip_tracker/`` (``model.pt``: fp16 state dict, ``config.yaml
 Training: ``python -m angionav.sim.train_tracker`` (frames rendered from phantom seeds
 ``TRACKER_TRAIN_SEED_START``..; errors reported on ``TRACKER_HELDOUT_SEED_START``..).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -80,22 +81,25 @@ class TipTracker:
         min_confidence: below this heatmap mass the window result is discarded for a full-frame search.
     """
 
-    def __init__(self, net: torch.nn.Module, roi_px: int = 64, min_confidence: float = 0.2,
-                 config: dict | None = None) -> None:
+    def __init__(
+        self, net: torch.nn.Module, roi_px: int = 64, min_confidence: float = 0.2, config: dict | None = None
+    ) -> None:
         self.net = net.eval().float()
         self.roi_px, self.min_confidence = int(roi_px), float(min_confidence)
         self.config = dict(config or {})
         self.prior: np.ndarray | None = None
 
     @classmethod
-    def load(cls, folder: str | Path = DEFAULT_MODEL, roi_px: int | None = None,
-             min_confidence: float | None = None) -> TipTracker:
+    def load(
+        cls, folder: str | Path = DEFAULT_MODEL, roi_px: int | None = None, min_confidence: float | None = None
+    ) -> TipTracker:
         """Load a shipped tracker folder (``model.pt`` fp16 state dict + ``config.yaml``)."""
         folder = Path(folder)
         weights, cfg_path = folder / "model.pt", folder / "config.yaml"
         if not weights.is_file() or not cfg_path.is_file():
-            raise RunError(f"tip tracker {folder} needs model.pt and config.yaml "
-                                  "(train one: python -m angionav.sim.train_tracker)")
+            raise RunError(
+                f"tip tracker {folder} needs model.pt and config.yaml (train one: python -m angionav.sim.train_tracker)"
+            )
         cfg = yaml.safe_load(cfg_path.read_text()) or {}
         net = build_net(**cfg.get("model", {}))
         state = load_weights_file(weights)  # weights_only=True; a crafted or damaged file is one line
@@ -105,8 +109,12 @@ class TipTracker:
         except Exception as exc:  # noqa: BLE001 (a state dict of another shape raises many types)
             raise RunError(f"tip tracker {weights} is corrupt or does not fit its config ({exc})") from None
         track = cfg.get("tracking", {})
-        return cls(net, track.get("roi_px", 64) if roi_px is None else roi_px,
-                   track.get("min_confidence", 0.2) if min_confidence is None else min_confidence, cfg)
+        return cls(
+            net,
+            track.get("roi_px", 64) if roi_px is None else roi_px,
+            track.get("min_confidence", 0.2) if min_confidence is None else min_confidence,
+            cfg,
+        )
 
     def save(self, folder: str | Path, extra: dict | None = None) -> Path:
         """Write ``model.pt`` (fp16 state dict) and ``config.yaml``."""
@@ -114,8 +122,11 @@ class TipTracker:
         folder.mkdir(parents=True, exist_ok=True)
         state = {k: (v.half() if v.is_floating_point() else v) for k, v in self.net.state_dict().items()}
         torch.save(state, folder / "model.pt")
-        cfg = {**self.config, "tracking": {"roi_px": self.roi_px, "min_confidence": self.min_confidence},
-               **dict(extra or {})}
+        cfg = {
+            **self.config,
+            "tracking": {"roi_px": self.roi_px, "min_confidence": self.min_confidence},
+            **dict(extra or {}),
+        }
         (folder / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
         return folder / "model.pt"
 
@@ -138,7 +149,7 @@ class TipTracker:
             half = self.roi_px // 2
             r0 = int(np.clip(round(prior[0]) - half, 0, h - self.roi_px))
             c0 = int(np.clip(round(prior[1]) - half, 0, w - self.roi_px))
-            rc, conf = self.detect(frame[r0:r0 + self.roi_px, c0:c0 + self.roi_px])
+            rc, conf = self.detect(frame[r0 : r0 + self.roi_px, c0 : c0 + self.roi_px])
             if conf >= self.min_confidence:
                 self.prior = rc + (r0, c0)
                 return Track(self.prior.copy(), conf, True)
@@ -164,10 +175,18 @@ class TruthTracker:
 
 def random_wire_state(tree: SimTree, rng: np.random.Generator, wire_cfg: dict | None = None) -> Guidewire:
     """A wire pushed to a random depth with random rotations on the way (so some states are wrong entries)."""
-    wire = Guidewire.create(tree, {**dict(wire_cfg or {}), "tip_slip": 0.0, "rotation_noise_deg": 0.0,
-                                   "rotation_backlash_deg": 0.0,
-                                   "initial_rotation_deg": float(rng.uniform(0, 360))},
-                            seed=int(rng.integers(1 << 31)), root=tree.roots[int(rng.integers(len(tree.roots)))])
+    wire = Guidewire.create(
+        tree,
+        {
+            **dict(wire_cfg or {}),
+            "tip_slip": 0.0,
+            "rotation_noise_deg": 0.0,
+            "rotation_backlash_deg": 0.0,
+            "initial_rotation_deg": float(rng.uniform(0, 360)),
+        },
+        seed=int(rng.integers(1 << 31)),
+        root=tree.roots[int(rng.integers(len(tree.roots)))],
+    )
     target = float(rng.uniform(1.0, 160.0))
     while wire.inserted_mm() < target and not wire.stalled:
         wire.rotate(float(rng.uniform(-120, 120)))

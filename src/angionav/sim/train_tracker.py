@@ -8,6 +8,7 @@ the network trains on ``crop_px`` crops that contain the tip (random position, r
 seeds ``TRACKER_HELDOUT_SEED_START``.., full frames and the ROI mode the loop uses (the previous tip a few px
 off), error in px against the exact projected tip: median, p95 and the miss rate (error > ``miss_px``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,13 +24,19 @@ import torch
 from angionav.sim.config import TRACKER_HELDOUT_SEED_START, TRACKER_TRAIN_SEED_START, RenderConfig, WireConfig
 from angionav.sim.frames import FrameRenderer, phantom_config, phantom_roadmap
 from angionav.sim.tracker import (
-    TipTracker, build_net, heatmap_target, normalise, random_wire_state, softmax_loss,
+    TipTracker,
+    build_net,
+    heatmap_target,
+    normalise,
+    random_wire_state,
+    softmax_loss,
 )
 from angionav.sim.wire import SimTree
 
 
-def render_examples(seeds: range, per_seed: int, render: RenderConfig, seed: int = 0
-                    ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def render_examples(
+    seeds: range, per_seed: int, render: RenderConfig, seed: int = 0
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """(frames, tips): ``per_seed`` random wire states of each phantom seed, full frames and exact tip (row, col)."""
     rng = np.random.default_rng(seed)
     wire_cfg = WireConfig()
@@ -56,7 +63,7 @@ def crop_batch(frames, tips, idx, crop: int, sigma: float, rng: np.random.Genera
         lo = np.clip(np.ceil(t - crop + 4), 0, h - crop).astype(int)
         hi = np.clip(np.floor(t - 4), 0, h - crop).astype(int)
         r0, c0 = (int(rng.integers(lo[k], max(hi[k], lo[k]) + 1)) for k in range(2))
-        x = f[r0:r0 + crop, c0:c0 + crop]
+        x = f[r0 : r0 + crop, c0 : c0 + crop]
         rc = t - (r0, c0)
         if rng.random() < 0.5:
             x, rc = x[:, ::-1], np.array([rc[0], crop - 1 - rc[1]])
@@ -78,20 +85,39 @@ def evaluate(tracker: TipTracker, frames, tips, miss_px: float, prior_jitter_px:
             prior = t + rng.normal(0, prior_jitter_px, 2) if mode == "roi" else None
             errors.append(float(np.linalg.norm(tracker.track(f, prior).rc - t)))
         e = np.array(errors)
-        out[mode] = {"frames": len(e), "median_px": float(np.median(e)), "p95_px": float(np.percentile(e, 95)),
-                     "mean_px": float(e.mean()), "miss_rate": float(np.mean(e > miss_px))}
+        out[mode] = {
+            "frames": len(e),
+            "median_px": float(np.median(e)),
+            "p95_px": float(np.percentile(e, 95)),
+            "mean_px": float(e.mean()),
+            "miss_rate": float(np.mean(e > miss_px)),
+        }
     return out
 
 
-def train(steps: int = 700, train_seeds: int = 64, per_seed: int = 14, heldout_seeds: int = 20, batch: int = 12,
-          lr: float = 3e-3, crop: int = 64, sigma: float = 1.5, base_width: int = 8, depth: int = 3,
-          render: RenderConfig | None = None, seed: int = 0, miss_px: float = 5.0, log=print):
+def train(
+    steps: int = 700,
+    train_seeds: int = 64,
+    per_seed: int = 14,
+    heldout_seeds: int = 20,
+    batch: int = 12,
+    lr: float = 3e-3,
+    crop: int = 64,
+    sigma: float = 1.5,
+    base_width: int = 8,
+    depth: int = 3,
+    render: RenderConfig | None = None,
+    seed: int = 0,
+    miss_px: float = 5.0,
+    log=print,
+):
     """Train and evaluate; returns (tracker, report dict)."""
     torch.manual_seed(seed)
     render = render or RenderConfig()
     t0 = time.time()
-    frames, tips = render_examples(range(TRACKER_TRAIN_SEED_START, TRACKER_TRAIN_SEED_START + train_seeds),
-                                   per_seed, render, seed)
+    frames, tips = render_examples(
+        range(TRACKER_TRAIN_SEED_START, TRACKER_TRAIN_SEED_START + train_seeds), per_seed, render, seed
+    )
     log(f"rendered {len(frames)} training frames in {time.time() - t0:.0f} s")
     net = build_net(base_width, depth)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
@@ -109,14 +135,25 @@ def train(steps: int = 700, train_seeds: int = 64, per_seed: int = 14, heldout_s
         if step % 100 == 0 or step == steps - 1:
             log(f"step {step}: loss {loss.item():.3f} ({time.time() - t1:.0f} s)")
     train_s = time.time() - t1
-    config = {"model": {"base_width": base_width, "depth": depth},
-              "training": {"steps": steps, "batch": batch, "lr": lr, "crop_px": crop, "sigma_px": sigma,
-                           "train_seeds": [TRACKER_TRAIN_SEED_START, TRACKER_TRAIN_SEED_START + train_seeds - 1],
-                           "frames": len(frames), "seed": seed, "train_s": round(train_s, 1),
-                           "render": vars(render)}}
+    config = {
+        "model": {"base_width": base_width, "depth": depth},
+        "training": {
+            "steps": steps,
+            "batch": batch,
+            "lr": lr,
+            "crop_px": crop,
+            "sigma_px": sigma,
+            "train_seeds": [TRACKER_TRAIN_SEED_START, TRACKER_TRAIN_SEED_START + train_seeds - 1],
+            "frames": len(frames),
+            "seed": seed,
+            "train_s": round(train_s, 1),
+            "render": vars(render),
+        },
+    }
     tracker = TipTracker(net, config=config)
-    hf, ht = render_examples(range(TRACKER_HELDOUT_SEED_START, TRACKER_HELDOUT_SEED_START + heldout_seeds),
-                             10, render, seed + 1)
+    hf, ht = render_examples(
+        range(TRACKER_HELDOUT_SEED_START, TRACKER_HELDOUT_SEED_START + heldout_seeds), 10, render, seed + 1
+    )
     report = evaluate(tracker, hf, ht, miss_px)
     report["heldout_seeds"] = [TRACKER_HELDOUT_SEED_START, TRACKER_HELDOUT_SEED_START + heldout_seeds - 1]
     report["miss_px"] = miss_px
@@ -159,24 +196,44 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
-    tracker, report = train(args.steps, args.train_seeds, args.per_seed, args.heldout_seeds, batch=args.batch,
-                            crop=args.crop)
+    tracker, report = train(
+        args.steps, args.train_seeds, args.per_seed, args.heldout_seeds, batch=args.batch, crop=args.crop
+    )
     out = Path(args.out)
     tracker.save(out, {"heldout": report})
     from angionav.evaluation.tables import git_commit
 
     t, r = tracker.config["training"], tracker.config["training"]["render"]
     card = CARD.format(
-        base_width=tracker.config["model"]["base_width"], depth=tracker.config["model"]["depth"],
-        params=sum(p.numel() for p in tracker.net.parameters()), train_lo=t["train_seeds"][0],
-        train_hi=t["train_seeds"][1], frames=t["frames"], size=r["size"], difficulty=r["difficulty"],
-        held_lo=report["heldout_seeds"][0], held_hi=report["heldout_seeds"][1],
+        base_width=tracker.config["model"]["base_width"],
+        depth=tracker.config["model"]["depth"],
+        params=sum(p.numel() for p in tracker.net.parameters()),
+        train_lo=t["train_seeds"][0],
+        train_hi=t["train_seeds"][1],
+        frames=t["frames"],
+        size=r["size"],
+        difficulty=r["difficulty"],
+        held_lo=report["heldout_seeds"][0],
+        held_hi=report["heldout_seeds"][1],
         command="python -m angionav.sim.train_tracker " + " ".join(argv if argv is not None else sys.argv[1:]),
-        steps=t["steps"], batch=t["batch"], lr=t["lr"], sigma=t["sigma_px"], crop=t["crop_px"], train_s=t["train_s"],
-        commit=git_commit("."), torch=torch.__version__, miss_px=report["miss_px"],
-        full_median=report["full"]["median_px"], full_p95=report["full"]["p95_px"], full_miss=report["full"]["miss_rate"],
-        full_n=report["full"]["frames"], roi=tracker.roi_px, roi_median=report["roi"]["median_px"],
-        roi_p95=report["roi"]["p95_px"], roi_miss=report["roi"]["miss_rate"])
+        steps=t["steps"],
+        batch=t["batch"],
+        lr=t["lr"],
+        sigma=t["sigma_px"],
+        crop=t["crop_px"],
+        train_s=t["train_s"],
+        commit=git_commit("."),
+        torch=torch.__version__,
+        miss_px=report["miss_px"],
+        full_median=report["full"]["median_px"],
+        full_p95=report["full"]["p95_px"],
+        full_miss=report["full"]["miss_rate"],
+        full_n=report["full"]["frames"],
+        roi=tracker.roi_px,
+        roi_median=report["roi"]["median_px"],
+        roi_p95=report["roi"]["p95_px"],
+        roi_miss=report["roi"]["miss_rate"],
+    )
     (out / "README.md").write_text(card)
     print(f"wrote {out}/model.pt, config.yaml, README.md ({platform.python_version()})")
     return 0

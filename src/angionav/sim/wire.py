@@ -21,6 +21,7 @@ Mechanics (deliberately simple, no finite elements):
 
 Deterministic under ``seed``: every random draw comes from one ``numpy`` generator.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -38,14 +39,30 @@ def carm_from_geometry(geometry: dict) -> CArm:
     return CArm(**{k: geometry[k] for k in keys})
 
 
-def make_vessel(vid: int, points_3d: np.ndarray, carm: CArm, parent: int | None = None, branch_index: int = -1,
-                radius_mm: float | np.ndarray = 1.5, name: str | None = None) -> Vessel:
+def make_vessel(
+    vid: int,
+    points_3d: np.ndarray,
+    carm: CArm,
+    parent: int | None = None,
+    branch_index: int = -1,
+    radius_mm: float | np.ndarray = 1.5,
+    name: str | None = None,
+) -> Vessel:
     """A :class:`Vessel` from 3D points (mm), projected by ``carm`` (for synthetic test trees)."""
     p = np.asarray(points_3d, dtype=np.float64)
     radius = np.broadcast_to(np.asarray(radius_mm, dtype=np.float64), (len(p),)).copy()
     rc, depth, px_per_mm = carm.project(p)
-    return Vessel(id=vid, name=name or f"V{vid}", parent=parent, branch_index=branch_index, points_3d=p,
-                  radius_mm=radius, points_rc=rc, radius_px=radius * px_per_mm, depth_mm=depth)
+    return Vessel(
+        id=vid,
+        name=name or f"V{vid}",
+        parent=parent,
+        branch_index=branch_index,
+        points_3d=p,
+        radius_mm=radius,
+        points_rc=rc,
+        radius_px=radius * px_per_mm,
+        depth_mm=depth,
+    )
 
 
 class SimTree:
@@ -59,8 +76,9 @@ class SimTree:
 
     def __init__(self, vessels: list[Vessel], carm: CArm) -> None:
         self.vessels, self.carm = vessels, carm
-        self.arc = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(v.points_3d, axis=0), axis=1))])
-                    for v in vessels]
+        self.arc = [
+            np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(v.points_3d, axis=0), axis=1))]) for v in vessels
+        ]
         self.children: dict[int, dict[int, list[int]]] = {v.id: {} for v in vessels}
         for v in vessels:
             if v.parent is not None:
@@ -127,8 +145,7 @@ class SimTree:
         d = np.cos(be) * t + np.sin(be) * (np.cos(th) * n + np.sin(th) * b)
         return d / np.linalg.norm(d)
 
-    def choose(self, vid: int, index: int, theta_deg: float, bend_deg: float, lookahead_mm: float
-               ) -> tuple[int, float]:
+    def choose(self, vid: int, index: int, theta_deg: float, bend_deg: float, lookahead_mm: float) -> tuple[int, float]:
         """The candidate the J-tip enters at junction ``index`` of ``vid`` (see module doc)."""
         options = self.candidates(vid, index)
         if len(options) == 1:
@@ -178,8 +195,9 @@ class Guidewire:
     stalled: bool = False
 
     @classmethod
-    def create(cls, tree: SimTree, cfg: WireConfig | dict | None = None, seed: int = 0, root: int | None = None
-               ) -> Guidewire:
+    def create(
+        cls, tree: SimTree, cfg: WireConfig | dict | None = None, seed: int = 0, root: int | None = None
+    ) -> Guidewire:
         cfg = from_dict(WireConfig, cfg, "sim")
         root = tree.roots[0] if root is None else root
         theta = float(cfg.initial_rotation_deg)

@@ -8,6 +8,7 @@ right ventricle. The atrioventricular groove is the ring ``theta = theta_groove`
 the grooves; side branches leave along surface great circles at a sampled branching angle. Every
 centreline is resampled at ``STEP_MM``; radii taper along a vessel and split by Murray's law.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -121,20 +122,27 @@ def wiggle(q: np.ndarray, rng: np.random.Generator, amplitude_mm: float, radius_
     return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
-def resample(points: np.ndarray, *extra: np.ndarray, length_mm: float | None = None,
-             step_mm: float = STEP_MM) -> list[np.ndarray]:
+def resample(
+    points: np.ndarray, *extra: np.ndarray, length_mm: float | None = None, step_mm: float = STEP_MM
+) -> list[np.ndarray]:
     """Resample a dense polyline (N, 3) and per-point arrays at uniform arc length, optionally truncated."""
     seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     total = s[-1] if length_mm is None else min(length_mm, s[-1])
     new_s = np.arange(0.0, total + 1e-9, step_mm)
-    return [np.stack([np.interp(new_s, s, arr[:, j]) for j in range(arr.shape[1])], axis=1)
-            for arr in (points, *extra)]
+    return [np.stack([np.interp(new_s, s, arr[:, j]) for j in range(arr.shape[1])], axis=1) for arr in (points, *extra)]
 
 
-def surface_vessel(heart: Heart, q_dense: np.ndarray, name: str, parent: int | None, branch_index: int,
-                   flow_fraction: float = 1.0, length_mm: float | None = None,
-                   start: np.ndarray | None = None) -> VesselShape:
+def surface_vessel(
+    heart: Heart,
+    q_dense: np.ndarray,
+    name: str,
+    parent: int | None,
+    branch_index: int,
+    flow_fraction: float = 1.0,
+    length_mm: float | None = None,
+    start: np.ndarray | None = None,
+) -> VesselShape:
     """A vessel lying on the surface along the dense directions ``q_dense`` (N, 3).
 
     ``start`` (3,), when given, is an off-surface heart-frame point joined to the first surface point by a
@@ -153,8 +161,15 @@ def surface_vessel(heart: Heart, q_dense: np.ndarray, name: str, parent: int | N
     return VesselShape(name, parent, branch_index, q, surf, normal, flow_fraction)
 
 
-def branch_dirs(q0: np.ndarray, parent_tangent: np.ndarray, angle_rad: float, towards: np.ndarray,
-                length_mm: float, bend: float = 0.0, n: int = 160) -> np.ndarray:
+def branch_dirs(
+    q0: np.ndarray,
+    parent_tangent: np.ndarray,
+    angle_rad: float,
+    towards: np.ndarray,
+    length_mm: float,
+    bend: float = 0.0,
+    n: int = 160,
+) -> np.ndarray:
     """Dense unit directions (n, 3) of a great circle leaving ``q0`` at ``angle_rad`` from the parent.
 
     The heading is the parent's tangent rotated about the surface normal by ``angle_rad``, to the side of
@@ -183,8 +198,7 @@ def tangent_at(shape: VesselShape, index: int) -> np.ndarray:
     return t / (np.linalg.norm(t) + 1e-12)
 
 
-def assign_radii(shapes: list[VesselShape], root_radius_mm: float,
-                 taper_length_mm: float = 300.0) -> list[np.ndarray]:
+def assign_radii(shapes: list[VesselShape], root_radius_mm: float, taper_length_mm: float = 300.0) -> list[np.ndarray]:
     """Radii (K,) per vessel in mm: exponential taper along each vessel, Murray split at every branch.
 
     At a side branch leaving at index b, ``r[b+1]^3 = r[b]^3 - r_child^3`` exactly; children that leave
@@ -200,7 +214,7 @@ def assign_radii(shapes: list[VesselShape], root_radius_mm: float,
         else:
             start = radii[shape.parent][shape.branch_index] * shape.flow_fraction ** (1.0 / 3.0)
         split = np.ones(k)
-        for child in shapes[i + 1:]:
+        for child in shapes[i + 1 :]:
             if child.parent == i and child.branch_index < k - 1:
                 split[child.branch_index + 1] *= (1.0 - child.flow_fraction) ** (1.0 / 3.0)
         factors = np.where(split < 1.0, split, taper)  # no taper across a split: Murray holds exactly

@@ -1,4 +1,5 @@
 """``angionav-phantom``: write a phantom dataset (images, masks, ground-truth JSON) to disk."""
+
 from __future__ import annotations
 
 import argparse

@@ -4,10 +4,12 @@ Hydra passes ``data.phantom`` as plain keyword arguments (lists arrive as lists)
 accepts a list where a tuple is the default and :meth:`PhantomConfig.from_dict` is lenient about it.
 Angles are degrees, distances millimetres, radii millimetres unless a name says ``_px``.
 """
+
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -89,13 +91,13 @@ class PhantomConfig:
                 # the default (left, right) probabilities with a single tree asked for: use that tree
                 probs = (1.0,)
             if len(probs) != len(self.trees) or min(probs) < 0 or sum(probs) <= 0:
-                raise ValueError(
-                    f"tree_probabilities {probs} must be non-negative, one per tree in {self.trees}")
+                raise ValueError(f"tree_probabilities {probs} must be non-negative, one per tree in {self.trees}")
             self.tree_probabilities = probs
         if isinstance(self.difficulty, str):
             if self.difficulty not in DIFFICULTIES:
-                raise ValueError(f"difficulty {self.difficulty!r}: give a number in [0, 1] or one of "
-                                 f"{sorted(DIFFICULTIES)}")
+                raise ValueError(
+                    f"difficulty {self.difficulty!r}: give a number in [0, 1] or one of {sorted(DIFFICULTIES)}"
+                )
             self.difficulty = DIFFICULTIES[self.difficulty]
         self.difficulty = float(self.difficulty)
         if not 0.0 <= self.difficulty <= 1.0:
@@ -106,7 +108,7 @@ class PhantomConfig:
             raise ValueError("need 0 < source_isocentre_mm < source_detector_mm")
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any] | None) -> "PhantomConfig":
+    def from_dict(cls, values: Mapping[str, Any] | None) -> PhantomConfig:
         """Build from plain kwargs (e.g. a Hydra ``DictConfig`` turned into a dict); unknown keys raise."""
         values = dict(values or {})
         known = {f.name for f in fields(cls)}
@@ -132,7 +134,7 @@ class PhantomConfig:
         return params
 
 
-def as_config(config: "PhantomConfig | Mapping[str, Any] | None") -> PhantomConfig:
+def as_config(config: PhantomConfig | Mapping[str, Any] | None) -> PhantomConfig:
     """Accept a config, a plain dict of kwargs, or None (defaults)."""
     if config is None:
         return PhantomConfig()

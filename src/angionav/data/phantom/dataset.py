@@ -1,7 +1,9 @@
 """Torch dataset of phantom angiograms generated on the fly (item i uses seed ``seed + i``)."""
+
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -25,8 +27,13 @@ class PhantomSegmentationDataset(Dataset):
     arrays, ``transform(image=HxW float32, mask=HxW uint8)``, before the conversion to tensors.
     """
 
-    def __init__(self, num_samples: int, seed: int = 0, config: PhantomConfig | Mapping[str, Any] | None = None,
-                 transform: Callable[..., dict] | None = None) -> None:
+    def __init__(
+        self,
+        num_samples: int,
+        seed: int = 0,
+        config: PhantomConfig | Mapping[str, Any] | None = None,
+        transform: Callable[..., dict] | None = None,
+    ) -> None:
         if num_samples < 0:
             raise ValueError(f"num_samples must be >= 0, got {num_samples}")
         self.num_samples = int(num_samples)
@@ -46,5 +53,8 @@ class PhantomSegmentationDataset(Dataset):
         if self.transform is not None:
             out = self.transform(image=image, mask=mask)
             image, mask = out["image"], out["mask"]
-        return {"image": _to_tensor(image), "mask": (_to_tensor(mask) > 0).float(),
-                "name": f"phantom_{self.seed + index}"}
+        return {
+            "image": _to_tensor(image),
+            "mask": (_to_tensor(mask) > 0).float(),
+            "name": f"phantom_{self.seed + index}",
+        }

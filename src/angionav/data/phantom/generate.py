@@ -1,12 +1,22 @@
 """``generate_phantom``: one seeded angiogram of a 3D coronary tree with its complete ground truth."""
+
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from angionav.data.phantom.anatomy import STEP_MM, SURFACE_GAP_MM, Heart, assign_radii, resample, sample_heart, sphere_dirs
+from angionav.data.phantom.anatomy import (
+    STEP_MM,
+    SURFACE_GAP_MM,
+    Heart,
+    assign_radii,
+    resample,
+    sample_heart,
+    sphere_dirs,
+)
 from angionav.data.phantom.config import PhantomConfig, as_config
 from angionav.data.phantom.projection import STANDARD_VIEWS, CArm
 from angionav.data.phantom.render import Footprint, background, finish_image, tube_footprint
@@ -36,13 +46,17 @@ def sample_carm(rng: np.random.Generator, tree: str, config: PhantomConfig) -> C
         primary, secondary = np.clip(primary + jitter[0], p_lo, p_hi), np.clip(secondary + jitter[1], s_lo, s_hi)
     else:
         primary, secondary = rng.uniform(p_lo, p_hi), rng.uniform(s_lo, s_hi)
-    return CArm(primary_deg=float(primary), secondary_deg=float(secondary),
-                source_detector_mm=config.source_detector_mm, source_isocentre_mm=config.source_isocentre_mm,
-                detector_pixel_mm=config.detector_size_mm / config.size, size=config.size)
+    return CArm(
+        primary_deg=float(primary),
+        secondary_deg=float(secondary),
+        source_detector_mm=config.source_detector_mm,
+        source_isocentre_mm=config.source_isocentre_mm,
+        detector_pixel_mm=config.detector_size_mm / config.size,
+        size=config.size,
+    )
 
 
-def build_vessels(heart: Heart, tree: str, rng: np.random.Generator, config: PhantomConfig,
-                  carm: CArm) -> list[Vessel]:
+def build_vessels(heart: Heart, tree: str, rng: np.random.Generator, config: PhantomConfig, carm: CArm) -> list[Vessel]:
     """3D tree of ``tree`` on ``heart`` (patient frame, mm), panned into view and projected by ``carm``.
 
     Panning moves the heart (``heart.centre_mm`` is updated) parallel to the detector so that the
@@ -68,19 +82,35 @@ def build_vessels(heart: Heart, tree: str, rng: np.random.Generator, config: Pha
     for vid, (shape, radius, p) in enumerate(zip(shapes, radii, points)):
         p = p + shift_mm
         rc, depth, px_per_mm = carm.project(p)
-        vessels.append(Vessel(id=vid, name=shape.name, parent=shape.parent, branch_index=shape.branch_index,
-                              points_3d=p, radius_mm=radius, points_rc=rc,
-                              radius_px=radius * px_per_mm, depth_mm=depth))
+        vessels.append(
+            Vessel(
+                id=vid,
+                name=shape.name,
+                parent=shape.parent,
+                branch_index=shape.branch_index,
+                points_3d=p,
+                radius_mm=radius,
+                points_rc=rc,
+                radius_px=radius * px_per_mm,
+                depth_mm=depth,
+            )
+        )
     return vessels
 
 
 def catheter_path(heart: Heart, ostium_mm: np.ndarray) -> np.ndarray:
     """(K, 3) patient-frame centreline of a guiding catheter: descending aorta, arch, ascending aorta, ostium."""
     root = heart.to_patient(heart.aortic_root()[None])[0]
-    control = np.stack([
-        root + [40.0, 45.0, -160.0], root + [40.0, 45.0, 35.0], root + [20.0, 25.0, 80.0],
-        root + [0.0, 0.0, 45.0], root, ostium_mm,
-    ])
+    control = np.stack(
+        [
+            root + [40.0, 45.0, -160.0],
+            root + [40.0, 45.0, 35.0],
+            root + [20.0, 25.0, 80.0],
+            root + [0.0, 0.0, 45.0],
+            root,
+            ostium_mm,
+        ]
+    )
     t = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(control, axis=0), axis=1))])
     spline = CubicSpline(t, control, bc_type="natural")
     return resample(spline(np.linspace(0.0, t[-1], 200)), step_mm=1.0)[0]
@@ -135,13 +165,33 @@ def generate_phantom(seed: int, config: PhantomConfig | Mapping[str, Any] | None
     scale = cfg.size / 512.0
     intensity = background(rng, cfg.size, params["background_texture"], outline_rc)
     intensity *= np.exp(-params["contrast_per_mm"] * path_mm)
-    image = finish_image(rng, intensity, params["blur_sigma_px"] * scale, cfg.vignetting,
-                         params["noise_poisson"], params["noise_gaussian"], int(round(cfg.border_px * scale)))
+    image = finish_image(
+        rng,
+        intensity,
+        params["blur_sigma_px"] * scale,
+        cfg.vignetting,
+        params["noise_poisson"],
+        params["noise_gaussian"],
+        int(round(cfg.border_px * scale)),
+    )
 
     crossings = find_crossings(vessels, footprints)
     spacing = carm.isocentre_spacing_mm
-    geometry: dict[str, Any] = {**carm.as_dict(), "seed": int(seed), "tree": tree,
-                                "difficulty": cfg.difficulty, "heart_centre_mm": heart.centre_mm.tolist()}
-    return PhantomSample(image=image, mask=mask, vessel_id=vessel_id, vessels=vessels,
-                         bifurcations=bifurcations(vessels), crossings=crossings,
-                         routes=true_routes(vessels, crossings), spacing=(spacing, spacing), geometry=geometry)
+    geometry: dict[str, Any] = {
+        **carm.as_dict(),
+        "seed": int(seed),
+        "tree": tree,
+        "difficulty": cfg.difficulty,
+        "heart_centre_mm": heart.centre_mm.tolist(),
+    }
+    return PhantomSample(
+        image=image,
+        mask=mask,
+        vessel_id=vessel_id,
+        vessels=vessels,
+        bifurcations=bifurcations(vessels),
+        crossings=crossings,
+        routes=true_routes(vessels, crossings),
+        spacing=(spacing, spacing),
+        geometry=geometry,
+    )

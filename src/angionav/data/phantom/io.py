@@ -8,12 +8,14 @@ Layout written by :func:`write_phantom_dataset`::
     <out>/vessel_ids/<name>.png 16-bit vessel-id map, stored as id + 1 (0 = background)
     <out>/gt/<name>.json        everything else in PhantomSample, arrays as nested lists
 """
+
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
@@ -38,21 +40,49 @@ def sample_to_dict(sample: PhantomSample, name: str = "") -> dict[str, Any]:
         "shape": list(sample.image.shape) if sample.image.size else list(sample.vessel_id.shape),
         "spacing": [float(s) for s in sample.spacing],
         "geometry": sample.geometry,
-        "vessels": [{"id": v.id, "name": v.name, "parent": v.parent, "branch_index": v.branch_index,
-                     **{k: _round(getattr(v, k)) for k in _VESSEL_ARRAYS}} for v in sample.vessels],
+        "vessels": [
+            {
+                "id": v.id,
+                "name": v.name,
+                "parent": v.parent,
+                "branch_index": v.branch_index,
+                **{k: _round(getattr(v, k)) for k in _VESSEL_ARRAYS},
+            }
+            for v in sample.vessels
+        ],
         "bifurcations": [{"rc": _round(b.rc), "parent": b.parent, "child": b.child} for b in sample.bifurcations],
-        "crossings": [{**{k: val for k, val in asdict(c).items() if k != "rc"}, "rc": _round(c.rc)}
-                      for c in sample.crossings],
-        "routes": [{"target": r.target, "vessels": list(r.vessels), "path_rc": _round(r.path_rc),
-                    "crossings": list(r.crossings)} for r in sample.routes],
+        "crossings": [
+            {**{k: val for k, val in asdict(c).items() if k != "rc"}, "rc": _round(c.rc)} for c in sample.crossings
+        ],
+        "routes": [
+            {
+                "target": r.target,
+                "vessels": list(r.vessels),
+                "path_rc": _round(r.path_rc),
+                "crossings": list(r.crossings),
+            }
+            for r in sample.routes
+        ],
     }
 
 
-def sample_from_dict(data: Mapping[str, Any], image: np.ndarray | None = None, mask: np.ndarray | None = None,
-                     vessel_id: np.ndarray | None = None) -> PhantomSample:
+def sample_from_dict(
+    data: Mapping[str, Any],
+    image: np.ndarray | None = None,
+    mask: np.ndarray | None = None,
+    vessel_id: np.ndarray | None = None,
+) -> PhantomSample:
     """Inverse of :func:`sample_to_dict`; missing pixel arrays become empty (0, 0) arrays."""
-    vessels = [Vessel(id=v["id"], name=v["name"], parent=v["parent"], branch_index=v["branch_index"],
-                      **{k: np.asarray(v[k], dtype=np.float64) for k in _VESSEL_ARRAYS}) for v in data["vessels"]]
+    vessels = [
+        Vessel(
+            id=v["id"],
+            name=v["name"],
+            parent=v["parent"],
+            branch_index=v["branch_index"],
+            **{k: np.asarray(v[k], dtype=np.float64) for k in _VESSEL_ARRAYS},
+        )
+        for v in data["vessels"]
+    ]
     for v in vessels:
         v.points_3d = v.points_3d.reshape(-1, 3)
         v.points_rc = v.points_rc.reshape(-1, 2)
@@ -62,12 +92,19 @@ def sample_from_dict(data: Mapping[str, Any], image: np.ndarray | None = None, m
         mask=empty.astype(bool) if mask is None else mask,
         vessel_id=empty.astype(np.int16) if vessel_id is None else vessel_id,
         vessels=vessels,
-        bifurcations=[Bifurcation(rc=np.asarray(b["rc"]), parent=b["parent"], child=b["child"])
-                      for b in data["bifurcations"]],
+        bifurcations=[
+            Bifurcation(rc=np.asarray(b["rc"]), parent=b["parent"], child=b["child"]) for b in data["bifurcations"]
+        ],
         crossings=[Crossing(**{**c, "rc": np.asarray(c["rc"])}) for c in data["crossings"]],
-        routes=[TrueRoute(target=r["target"], vessels=list(r["vessels"]),
-                          path_rc=np.asarray(r["path_rc"], dtype=np.float64).reshape(-1, 2),
-                          crossings=list(r["crossings"])) for r in data["routes"]],
+        routes=[
+            TrueRoute(
+                target=r["target"],
+                vessels=list(r["vessels"]),
+                path_rc=np.asarray(r["path_rc"], dtype=np.float64).reshape(-1, 2),
+                crossings=list(r["crossings"]),
+            )
+            for r in data["routes"]
+        ],
         spacing=tuple(data["spacing"]),
         geometry=dict(data["geometry"]),
     )
@@ -84,8 +121,9 @@ def write_sample(sample: PhantomSample, out_dir: str | Path, name: str) -> None:
     (out / "gt" / f"{name}.json").write_text(json.dumps(sample_to_dict(sample, name)))
 
 
-def write_phantom_dataset(out_dir: str | Path, num_samples: int, seed: int = 0,
-                          config: PhantomConfig | Mapping[str, Any] | None = None) -> Path:
+def write_phantom_dataset(
+    out_dir: str | Path, num_samples: int, seed: int = 0, config: PhantomConfig | Mapping[str, Any] | None = None
+) -> Path:
     """Generate ``num_samples`` phantoms with seeds seed .. seed + num_samples - 1 and write them to disk.
 
     Returns the dataset root (``out_dir``); sample i is named ``phantom_{seed + i}``.
@@ -98,12 +136,26 @@ def write_phantom_dataset(out_dir: str | Path, num_samples: int, seed: int = 0,
         name = f"phantom_{seed + i}"
         sample = generate_phantom(seed + i, cfg)
         write_sample(sample, out, name)
-        entries.append({"name": name, "seed": seed + i, "tree": sample.geometry["tree"],
-                        "image": f"images/{name}.png", "mask": f"masks/{name}.png",
-                        "vessel_ids": f"vessel_ids/{name}.png", "gt": f"gt/{name}.json",
-                        "num_crossings": len(sample.crossings), "num_bifurcations": len(sample.bifurcations)})
-    index = {"format_version": FORMAT_VERSION, "num_samples": num_samples, "seed": seed,
-             "config": asdict(cfg), "samples": entries}
+        entries.append(
+            {
+                "name": name,
+                "seed": seed + i,
+                "tree": sample.geometry["tree"],
+                "image": f"images/{name}.png",
+                "mask": f"masks/{name}.png",
+                "vessel_ids": f"vessel_ids/{name}.png",
+                "gt": f"gt/{name}.json",
+                "num_crossings": len(sample.crossings),
+                "num_bifurcations": len(sample.bifurcations),
+            }
+        )
+    index = {
+        "format_version": FORMAT_VERSION,
+        "num_samples": num_samples,
+        "seed": seed,
+        "config": asdict(cfg),
+        "samples": entries,
+    }
     (out / "index.json").write_text(json.dumps(index, indent=1))
     return out
 

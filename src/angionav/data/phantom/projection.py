@@ -5,12 +5,12 @@ In the AP view (both angles 0) the source is behind the patient and the detector
 columns run to the patient's left and image rows run towards the feet. LAO (+primary) swings the
 detector towards the patient's left, cranial (+secondary) tilts it towards the head.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-
 
 # (primary, secondary) in degrees: LAO +, RAO -, cranial +, caudal -
 STANDARD_VIEWS = {

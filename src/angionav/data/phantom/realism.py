@@ -4,6 +4,7 @@ All three are computed the same way on both: the vessel fraction of the mask, th
 pixels at skeleton pixels (twice the distance-transform value), and the relative contrast between the
 vessels and a ring of background around them.
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable

@@ -5,6 +5,7 @@ for each pixel of a bounding-box crop, the chord length of the ray through the t
 (2 sqrt(r^2 - d^2), d the distance to the centreline) and the index of the nearest centreline
 point. Beer-Lambert then gives I = I0 exp(-mu * sum of chords in mm).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -83,7 +84,11 @@ def tube_footprint(points_rc: np.ndarray, radius_px: np.ndarray, shape: tuple[in
     def foot(s: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a, ab = local[s], local[s + 1] - local[s]
         t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-        return np.linalg.norm(p - (a + t[:, None] * ab), axis=1), t, radius_px[s] + t * (radius_px[s + 1] - radius_px[s])
+        return (
+            np.linalg.norm(p - (a + t[:, None] * ab), axis=1),
+            t,
+            radius_px[s] + t * (radius_px[s + 1] - radius_px[s]),
+        )
 
     best_d, t, best_r = foot(seg, pr)
     best_i = seg + np.rint(t).astype(np.int64)
@@ -105,8 +110,7 @@ def tube_footprint(points_rc: np.ndarray, radius_px: np.ndarray, shape: tuple[in
     return Footprint(int(lo[0]), int(lo[1]), chord, covered, index)
 
 
-def render_tubes(tubes: list[tuple[np.ndarray, np.ndarray]], shape: tuple[int, int]
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def render_tubes(tubes: list[tuple[np.ndarray, np.ndarray]], shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Total chord length (H, W) float32 in pixels and the union mask (H, W) bool of several tubes.
 
     ``tubes`` is a list of (points_rc (K, 2), radius_px (K,)). Used for test geometry such as two crossing
@@ -148,7 +152,7 @@ def background(rng: np.random.Generator, size: int, texture: float, heart_rc: np
     for _ in range(int(rng.integers(2, 5))):  # ribs: faint curved bright bands
         y0, tilt, curve = rng.uniform(0, low), rng.uniform(-0.4, 0.4), rng.uniform(-0.01, 0.01)
         centre = y0 + tilt * cols + curve * (cols - low / 2) ** 2
-        base += rng.uniform(0.01, 0.03) * np.exp(-((rows - centre) / rng.uniform(1.0, 2.0)) ** 2)
+        base += rng.uniform(0.01, 0.03) * np.exp(-(((rows - centre) / rng.uniform(1.0, 2.0)) ** 2))
     for cells, weight in ((3, 0.6), (8, 0.25), (24, 0.08)):
         base += texture * weight * _smooth_field(rng, low, cells)
     image = cv2.resize(base, (size, size), interpolation=cv2.INTER_CUBIC)
@@ -175,8 +179,15 @@ def _radial(size: int) -> np.ndarray:
     return ((yy - c) ** 2 + (xx - c) ** 2) / (2 * c * c)
 
 
-def finish_image(rng: np.random.Generator, intensity: np.ndarray, blur_sigma_px: float, vignetting: float,
-                 noise_poisson: float, noise_gaussian: float, border_px: int) -> np.ndarray:
+def finish_image(
+    rng: np.random.Generator,
+    intensity: np.ndarray,
+    blur_sigma_px: float,
+    vignetting: float,
+    noise_poisson: float,
+    noise_gaussian: float,
+    border_px: int,
+) -> np.ndarray:
     """Vignetting, collimator border, detector blur and Poisson-Gaussian noise; returns float32 in [0, 1]."""
     size = intensity.shape[0]
     image = intensity * (1.0 - vignetting * _radial(size))

@@ -4,13 +4,14 @@
 
 writes ``phantom_crossings.csv`` (one row per image) and ``phantom_realism.csv`` (phantom vs ARCADE val).
 """
+
 from __future__ import annotations
 
 import argparse
 import csv
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import cv2
 import numpy as np
@@ -39,39 +40,54 @@ def crossing_rows(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any
     rows = []
     for seed in seeds:
         s = generate_phantom(seed, cfg)
-        rows.append({
-            "seed": seed, "tree": s.geometry["tree"], "primary_deg": round(s.geometry["primary_deg"], 1),
-            "secondary_deg": round(s.geometry["secondary_deg"], 1), "vessels": len(s.vessels),
-            "bifurcations": len(s.bifurcations), "crossings": len(s.crossings),
-            "crossing_sites": crossing_sites(np.array([c.rc for c in s.crossings]).reshape(-1, 2)),
-            "routes": len(s.routes), "routes_through_crossing": sum(bool(r.crossings) for r in s.routes),
-            "median_depth_separation_mm": float(np.median([c.depth_separation_mm for c in s.crossings]))
-            if s.crossings else float("nan"),
-            "vessel_fraction": float(s.mask.mean()),
-        })
+        rows.append(
+            {
+                "seed": seed,
+                "tree": s.geometry["tree"],
+                "primary_deg": round(s.geometry["primary_deg"], 1),
+                "secondary_deg": round(s.geometry["secondary_deg"], 1),
+                "vessels": len(s.vessels),
+                "bifurcations": len(s.bifurcations),
+                "crossings": len(s.crossings),
+                "crossing_sites": crossing_sites(np.array([c.rc for c in s.crossings]).reshape(-1, 2)),
+                "routes": len(s.routes),
+                "routes_through_crossing": sum(bool(r.crossings) for r in s.routes),
+                "median_depth_separation_mm": float(np.median([c.depth_separation_mm for c in s.crossings]))
+                if s.crossings
+                else float("nan"),
+                "vessel_fraction": float(s.mask.mean()),
+            }
+        )
     return rows
 
 
 def crossing_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
     """Mean / median crossings per image, share of images with one or more, share of routes through one."""
     crossings = np.array([r["crossings"] for r in rows])
-    out = {"images": len(rows), "crossings_mean": float(crossings.mean()),
-           "crossings_median": float(np.median(crossings)), "images_with_crossing": float((crossings > 0).mean()),
-           "crossing_sites_mean": float(np.mean([r["crossing_sites"] for r in rows])),
-           "routes_through_crossing": float(sum(r["routes_through_crossing"] for r in rows)
-                                            / max(sum(r["routes"] for r in rows), 1))}
+    out = {
+        "images": len(rows),
+        "crossings_mean": float(crossings.mean()),
+        "crossings_median": float(np.median(crossings)),
+        "images_with_crossing": float((crossings > 0).mean()),
+        "crossing_sites_mean": float(np.mean([r["crossing_sites"] for r in rows])),
+        "routes_through_crossing": float(
+            sum(r["routes_through_crossing"] for r in rows) / max(sum(r["routes"] for r in rows), 1)
+        ),
+    }
     for tree in ("left", "right"):
         sub = [r for r in rows if r["tree"] == tree]
         if sub:
             out[f"{tree}_images"] = len(sub)
             out[f"{tree}_crossings_mean"] = float(np.mean([r["crossings"] for r in sub]))
             out[f"{tree}_routes_through_crossing"] = float(
-                sum(r["routes_through_crossing"] for r in sub) / max(sum(r["routes"] for r in sub), 1))
+                sum(r["routes_through_crossing"] for r in sub) / max(sum(r["routes"] for r in sub), 1)
+            )
     return out
 
 
-def arcade_pairs(root: str | Path, split: str = "val", limit: int | None = None
-                 ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def arcade_pairs(
+    root: str | Path, split: str = "val", limit: int | None = None
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """ARCADE SYNTAX (image float32 [0, 1], union-of-polygon mask) pairs, one at a time; none if absent."""
     folder = Path(root) / "syntax" / split
     paths = sorted((folder / "images").glob("*.png"), key=lambda p: int(p.stem)) if folder.exists() else []
@@ -82,8 +98,9 @@ def arcade_pairs(root: str | Path, split: str = "val", limit: int | None = None
             yield image.astype(np.float32) / 255.0, yolo_polygon_mask(label, image.shape)
 
 
-def phantom_pairs(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any] | None = None
-                  ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def phantom_pairs(
+    seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any] | None = None
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """(image, mask) of phantoms with the given seeds, one at a time."""
     cfg = as_config(config)
     for seed in seeds:
@@ -91,8 +108,9 @@ def phantom_pairs(seeds: Iterable[int], config: PhantomConfig | Mapping[str, Any
         yield sample.image, sample.mask
 
 
-def realism_rows(num: int, arcade_root: str | Path | None, config: PhantomConfig | None = None,
-                 arcade_limit: int | None = None) -> list[dict]:
+def realism_rows(
+    num: int, arcade_root: str | Path | None, config: PhantomConfig | None = None, arcade_limit: int | None = None
+) -> list[dict]:
     """Vessel fraction, width percentiles and contrast for ``num`` phantoms and (if found) ARCADE val."""
     cfg = as_config(config)
     rows = [{"source": f"phantom (difficulty {cfg.difficulty:g})", **summarise(phantom_pairs(range(num), cfg))}]

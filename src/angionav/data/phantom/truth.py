@@ -1,4 +1,5 @@
 """Ground truth from the 3D tree and its projection: bifurcations, apparent crossings, true routes."""
+
 from __future__ import annotations
 
 import cv2
@@ -34,16 +35,26 @@ def centreline_graph(vessels: list[Vessel]) -> nx.Graph:
     for v in vessels:
         start = 0 if v.parent is None else 1
         for k in range(start, len(v.points_rc)):
-            graph.add_node((v.id, k), rc=v.points_rc[k], depth_mm=float(v.depth_mm[k]),
-                           radius_px=float(v.radius_px[k]), vessel=v.id)
+            graph.add_node(
+                (v.id, k),
+                rc=v.points_rc[k],
+                depth_mm=float(v.depth_mm[k]),
+                radius_px=float(v.radius_px[k]),
+                vessel=v.id,
+            )
         previous = [(v.id, k) for k in range(start, len(v.points_rc) - 1)]
         if v.parent is not None and len(v.points_rc) > 1:
             previous.insert(0, (v.parent, v.branch_index))
         for k, node in enumerate(previous):
             nxt = (v.id, start + k + (0 if v.parent is not None else 1))
             a, b = graph.nodes[node], graph.nodes[nxt]
-            graph.add_edge(node, nxt, vessel=v.id, depth_mm=(a["depth_mm"] + b["depth_mm"]) / 2,
-                           length_px=float(np.linalg.norm(a["rc"] - b["rc"])))
+            graph.add_edge(
+                node,
+                nxt,
+                vessel=v.id,
+                depth_mm=(a["depth_mm"] + b["depth_mm"]) / 2,
+                length_px=float(np.linalg.norm(a["rc"] - b["rc"])),
+            )
     return graph
 
 
@@ -92,14 +103,18 @@ def find_crossings(vessels: list[Vessel], footprints: list[Footprint | None]) ->
                     continue
                 k = int(np.argmin((rr - rr.mean()) ** 2 + (cc - cc.mean()) ** 2))
                 cos = abs(float(_direction_2d(va, int(ia[k])) @ _direction_2d(vb, int(ib[k]))))
-                out.append(Crossing(
-                    rc=np.array([rr[k] + r0, cc[k] + c0], dtype=np.float64),
-                    a=va.id, b=vb.id,
-                    depth_separation_mm=float(abs(va.depth_mm[ia[k]] - vb.depth_mm[ib[k]])),
-                    index_a=int(ia[k]), index_b=int(ib[k]),
-                    angle_deg=float(np.degrees(np.arccos(min(cos, 1.0)))),
-                    area_px=int(len(rr)),
-                ))
+                out.append(
+                    Crossing(
+                        rc=np.array([rr[k] + r0, cc[k] + c0], dtype=np.float64),
+                        a=va.id,
+                        b=vb.id,
+                        depth_separation_mm=float(abs(va.depth_mm[ia[k]] - vb.depth_mm[ib[k]])),
+                        index_a=int(ia[k]),
+                        index_b=int(ib[k]),
+                        angle_deg=float(np.degrees(np.arccos(min(cos, 1.0)))),
+                        area_px=int(len(rr)),
+                    )
+                )
     return out
 
 
@@ -112,8 +127,9 @@ def route_extent(vessels: list[Vessel], chain: list[int]) -> list[int]:
 def distal_ends(vessels: list[Vessel]) -> list[int]:
     """Ids of the vessels whose last point is a distal end (no child leaves there): every vessel except
     those that end in a split (left main, the RCA at the crux)."""
-    split_at_end = {v.parent for v in vessels
-                    if v.parent is not None and v.branch_index == len(vessels[v.parent].points_rc) - 1}
+    split_at_end = {
+        v.parent for v in vessels if v.parent is not None and v.branch_index == len(vessels[v.parent].points_rc) - 1
+    }
     return [v.id for v in vessels if v.id not in split_at_end]
 
 
@@ -130,9 +146,12 @@ def true_routes(vessels: list[Vessel], crossings: list[Crossing]) -> list[TrueRo
             chain.insert(0, vessels[chain[0]].parent)
         ends = route_extent(vessels, chain)
         parts = [vessels[chain[0]].points_rc[: ends[0] + 1]]
-        parts += [vessels[vid].points_rc[1: end + 1] for vid, end in zip(chain[1:], ends[1:])]
+        parts += [vessels[vid].points_rc[1 : end + 1] for vid, end in zip(chain[1:], ends[1:])]
         used = dict(zip(chain, ends))
-        passed = [n for n, c in enumerate(crossings)
-                  if (c.a in used and c.index_a <= used[c.a]) or (c.b in used and c.index_b <= used[c.b])]
+        passed = [
+            n
+            for n, c in enumerate(crossings)
+            if (c.a in used and c.index_a <= used[c.a]) or (c.b in used and c.index_b <= used[c.b])
+        ]
         routes.append(TrueRoute(target=leaf, vessels=chain, path_rc=np.concatenate(parts), crossings=passed))
     return routes

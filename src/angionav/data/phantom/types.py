@@ -3,6 +3,7 @@
 Pixel coordinates are (row, col); 3D points are millimetres in the patient frame; depth is the
 distance from the X-ray source along the ray (larger = farther from the source).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
