@@ -80,8 +80,9 @@ def test_phantom_seed_ranges_are_written_once() -> None:
         for n, line in enumerate(path.read_text().splitlines(), 1):
             code = line.split("#")[0]
             if re.search(r"[=:]\s*\(?(50_?000|100_?000)\b", code):  # an assignment, default or dict entry
-                hits.append(f"{path.relative_to(REPO)}:{n}")
-    assert hits == ["src/angionav/data/phantom/config.py:15"], hits
+                hits.append((str(path.relative_to(REPO)), line.strip()))
+    assert [f for f, _ in hits] == ["src/angionav/data/phantom/config.py"], hits
+    assert "PHANTOM_SEED_START" in hits[0][1], hits
     from angionav.data.datamodule import PHANTOM_SEED_OFFSETS
     from angionav.demo import TEST_SEED
     from angionav.graph.dataset import PHANTOM_SEED_BASE

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, make_dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
@@ -70,6 +70,16 @@ class PathsSchema:
     cache: Optional[str] = "data/cache"
 
 
+# The ``gaps:`` keys of plan.yaml: GapSettings' fields and defaults (GapSettings is frozen; a schema must not be).
+GapsSchema = make_dataclass(
+    "GapsSchema",
+    [
+        (f.name, {"bool": bool, "int": int, "float": float}[str(f.type)], field(default=f.default))
+        for f in fields(GapSettings)
+    ],
+)
+
+
 @dataclass
 class PlanSchema:
     """Every key of ``conf/plan.yaml`` with its type (see the comments there for their meaning)."""
@@ -94,7 +104,7 @@ class PlanSchema:
     uncertain_margin: float = 0.15
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     tile_size: Optional[int] = None
-    gaps: GapSettings = field(default_factory=GapSettings)
+    gaps: GapsSchema = field(default_factory=GapsSchema)
     planner: PlannerSchema = field(default_factory=PlannerSchema)
     graph: PlanGraphSchema = field(default_factory=PlanGraphSchema)
     paths: PathsSchema = field(default_factory=PathsSchema)
