@@ -22,7 +22,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("angionav.pipeline", "angionav.settings"),
     ("angionav.evaluation", "angionav.sim"),
     ("angionav.train",),
-    ("angionav.demo", "angionav.cli"),
+    ("angionav.demo", "angionav.cli", "angionav.plan_cli", "angionav.segment_cli"),
 ]
 
 

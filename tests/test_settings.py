@@ -77,7 +77,7 @@ def test_phantom_seed_ranges_are_written_once() -> None:
     assert PHANTOM_SEED_START == {"train": 0, "val": 50_000, "test": 100_000}
     hits = []
     for path in (REPO / "src").rglob("*.py"):
-        for n, line in enumerate(path.read_text().splitlines(), 1):
+        for line in path.read_text().splitlines():
             code = line.split("#")[0]
             if re.search(r"[=:]\s*\(?(50_?000|100_?000)\b", code):  # an assignment, default or dict entry
                 hits.append((str(path.relative_to(REPO)), line.strip()))
