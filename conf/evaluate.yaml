@@ -47,4 +47,5 @@ hydra:
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
   job:
+    name: evaluate  # the job's log file is evaluate.log, whichever script started it
     chdir: false

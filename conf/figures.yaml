@@ -45,4 +45,5 @@ hydra:
   run:
     dir: outputs/figures/${now:%Y-%m-%d_%H-%M-%S}
   job:
+    name: figures  # the job's log file is figures.log, whichever script started it
     chdir: false

@@ -53,4 +53,5 @@ hydra:
     dir: ${out_dir}
   output_subdir: .hydra
   job:
+    name: plan  # the job's log file is plan.log, whichever script started it
     chdir: false

@@ -23,4 +23,5 @@ hydra:
     dir: ${output}
   output_subdir: null
   job:
+    name: segment  # the job's log file is segment.log, whichever script started it
     chdir: false

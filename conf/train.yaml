@@ -34,4 +34,5 @@ hydra:
     dir: runs/multirun/${task}/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${run_name}-${config_hash:}/seed${seed}/${hydra:job.num}
   job:
+    name: train  # the job's log file is train.log, whichever script started it
     chdir: false
