@@ -14,19 +14,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from angionav.data.phantom.anatomy import sample_heart, sphere_dirs
 from angionav.data.phantom.config import PhantomConfig, as_config
-from angionav.data.phantom.generate import (
-    CATHETER_CONTRAST,
-    CATHETER_RADIUS_MM,
-    build_vessels,
-    catheter_path,
-    choose_tree,
-    generate_phantom,
-    sample_carm,
-)
+from angionav.data.phantom.generate import generate_phantom, phantom_scene
 from angionav.data.phantom.projection import CArm
-from angionav.data.phantom.render import background, finish_image, tube_footprint
+from angionav.data.phantom.render import finish_image, tube_footprint
 from angionav.data.phantom.types import PhantomSample, Vessel
 from angionav.sim.config import RenderConfig, from_dict
 
@@ -79,29 +70,8 @@ def phantom_roadmap(seed: int, config: PhantomConfig | dict | None = None) -> Ro
     """Rebuild phantom ``seed``'s noise-free intensity (same random stream as ``generate_phantom``)."""
     cfg = as_config(config)
     sample = generate_phantom(seed, cfg)
-    rng = np.random.default_rng(seed)
-    tree = choose_tree(rng, cfg)
-    heart = sample_heart(rng)
-    carm = sample_carm(rng, tree, cfg)
-    vessels = build_vessels(heart, tree, rng, cfg, carm)
-    shape = (cfg.size, cfg.size)
-    path_mm = np.zeros(shape, np.float32)
-    for v in vessels:
-        fp = tube_footprint(v.points_rc, v.radius_px, shape)
-        if fp is not None:
-            path_mm[fp.slices()] += fp.chord_px * float(np.mean(v.radius_mm / v.radius_px))
-    params = cfg.image_params()
-    if cfg.catheter:
-        cath_rc, _, cath_px_per_mm = carm.project(catheter_path(heart, vessels[0].points_3d[0]))
-        fp = tube_footprint(cath_rc, CATHETER_RADIUS_MM * cath_px_per_mm, shape)
-        if fp is not None:
-            path_mm[fp.slices()] += CATHETER_CONTRAST * fp.chord_px / float(np.mean(cath_px_per_mm))
-    grid = np.linspace(0.05, np.pi - 0.05, 12)
-    theta, phi = np.meshgrid(grid, np.linspace(-np.pi, np.pi, 16))
-    outline_rc = carm.project(heart.to_patient(heart.surface(sphere_dirs(theta.ravel(), phi.ravel()))[0]))[0]
-    scale = cfg.size / 512.0
-    intensity = background(rng, cfg.size, params["background_texture"], outline_rc)
-    intensity *= np.exp(-params["contrast_per_mm"] * path_mm)
+    sc = phantom_scene(seed, cfg)  # the phantom's own random stream, up to its detector model
+    rng, carm, params, scale, intensity = sc.rng, sc.carm, sc.params, sc.scale, sc.intensity
     return Roadmap(
         intensity.astype(np.float32),
         carm,

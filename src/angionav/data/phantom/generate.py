@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -116,16 +117,28 @@ def catheter_path(heart: Heart, ostium_mm: np.ndarray) -> np.ndarray:
     return resample(spline(np.linspace(0.0, t[-1], 200)), step_mm=1.0)[0]
 
 
-def generate_phantom(seed: int, config: PhantomConfig | Mapping[str, Any] | None = None) -> PhantomSample:
-    """Generate one phantom angiogram with its full ground truth; the same seed gives identical output.
+@dataclass
+class PhantomScene:
+    """What :func:`generate_phantom` draws before the detector model: the random stream (``rng``, positioned just
+    before ``finish_image``), anatomy, C-arm, projected vessels and footprints, mask and vessel-id maps, and the
+    noise-free ``intensity``. ``angionav.sim`` renders its frames from it."""
 
-    Args:
-        seed: random seed (any non-negative int).
-        config: a :class:`PhantomConfig`, a plain dict of its fields, or None for the defaults.
-    Returns:
-        PhantomSample with a (size, size) float32 image in [0, 1] (vessels dark), bool mask, int16
-        vessel-id map, the projected tree, bifurcations, apparent crossings and true routes.
-    """
+    rng: np.random.Generator
+    cfg: PhantomConfig
+    tree: str
+    heart: Any
+    carm: CArm
+    vessels: list[Vessel]
+    footprints: list[Footprint | None]
+    mask: np.ndarray
+    vessel_id: np.ndarray
+    intensity: np.ndarray
+    params: dict
+    scale: float
+
+
+def phantom_scene(seed: int, config: PhantomConfig | Mapping[str, Any] | None = None) -> PhantomScene:
+    """The noise-free part of phantom ``seed``: the same random stream as :func:`generate_phantom`."""
     cfg = as_config(config)
     rng = np.random.default_rng(seed)
     tree = choose_tree(rng, cfg)
@@ -165,6 +178,23 @@ def generate_phantom(seed: int, config: PhantomConfig | Mapping[str, Any] | None
     scale = cfg.size / 512.0
     intensity = background(rng, cfg.size, params["background_texture"], outline_rc)
     intensity *= np.exp(-params["contrast_per_mm"] * path_mm)
+    return PhantomScene(rng, cfg, tree, heart, carm, vessels, footprints, mask, vessel_id, intensity, params, scale)
+
+
+def generate_phantom(seed: int, config: PhantomConfig | Mapping[str, Any] | None = None) -> PhantomSample:
+    """Generate one phantom angiogram with its full ground truth; the same seed gives identical output.
+
+    Args:
+        seed: random seed (any non-negative int).
+        config: a :class:`PhantomConfig`, a plain dict of its fields, or None for the defaults.
+    Returns:
+        PhantomSample with a (size, size) float32 image in [0, 1] (vessels dark), bool mask, int16
+        vessel-id map, the projected tree, bifurcations, apparent crossings and true routes.
+    """
+    sc = phantom_scene(seed, config)
+    cfg, rng, carm, vessels, params, scale = sc.cfg, sc.rng, sc.carm, sc.vessels, sc.params, sc.scale
+    tree, heart, footprints, mask, vessel_id = sc.tree, sc.heart, sc.footprints, sc.mask, sc.vessel_id
+    intensity = sc.intensity
     image = finish_image(
         rng,
         intensity,
