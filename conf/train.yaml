@@ -19,6 +19,7 @@ defaults:
 seed: 0
 num_threads: null          # torch threads; null keeps torch's default
 ckpt_path: null            # "last" resumes this run directory's checkpoints/last.ckpt
+init_weights: null         # warm start: network weights of a run folder or a shipped model (models/arcade_scarunet)
 overwrite: false           # true: train again over a finished (done.yaml) or unfinished run in the same folder
 checkpoint_every_n_steps: 50
 ablations: {}              # filled by conf/ablation/*: component -> false when switched off

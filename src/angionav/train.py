@@ -17,12 +17,15 @@ from omegaconf import DictConfig, OmegaConf
 
 import angionav.config  # noqa: F401  (registers resolvers)
 from angionav.runs import (
+    KINDS,
     RunError,
+    _load_into,
     build_module,
     config_diff,
     config_hash,
     git_commit,
     load_weights_file,
+    open_run,
 )
 
 log = logging.getLogger(__name__)
@@ -208,6 +211,22 @@ def prepare_run_dir(cfg: DictConfig, run_dir: Path) -> str | None:
     return None
 
 
+def warm_start(module: L.LightningModule, cfg: DictConfig) -> None:
+    """Load the network weights of ``cfg.init_weights`` (a run folder, a ``.ckpt`` or a shipped ``models/<name>``).
+
+    Only the network: the optimizer, the schedule and the step count start afresh. The run given must be of this
+    task and build the same network (same ``model`` config), else a one-line :class:`RunError`.
+    """
+    source = open_run(cfg.init_weights, kind=KINDS.get(cfg.task, cfg.task), role="init_weights")
+    want = OmegaConf.to_container(cfg.model, resolve=True)
+    have = OmegaConf.to_container(source.config.model, resolve=True) if "model" in source.config else None
+    if have != want:
+        diff = config_diff({"model": have or {}}, {"model": want})
+        raise RunError(f"init_weights={cfg.init_weights} was trained with another model: {', '.join(diff[:5])}")
+    _load_into(module.net, source.state_dict(), source.weights)
+    log.info("warm start: network weights from %s (%s steps)", source.id, source.step())
+
+
 def run(cfg: DictConfig) -> dict[str, float]:
     """Fit ``cfg.module`` on ``cfg.data``; returns the final callback metrics (floats).
 
@@ -230,6 +249,8 @@ def run(cfg: DictConfig) -> dict[str, float]:
 
     datamodule = instantiate(cfg.data)
     module = build_module(cfg)
+    if cfg.get("init_weights") and ckpt_path is None:
+        warm_start(module, cfg)
     logger = build_logger(cfg, run_dir)
     if logger:  # the resolved config, as the logger's hyperparameters (hparams.yaml for the CSV logger)
         logger.log_hyperparams({**OmegaConf.to_container(cfg, resolve=True), "config_hash": chash})
