@@ -38,6 +38,7 @@ max_point_distance_px: 15.0 # source/target may lie at most this far from the ve
 uncertain_margin: 0.15      # in [0, 0.5]: flag a crossing whose probability is within this of 0.5
 max_image_pixels: 50000000  # largest width x height decoded (checked from the header first), image and mask
 tile_size: null             # null: whole-image segmentation; else Gaussian-blended tiles of this side (model grid)
+runtime: torch              # torch | onnxruntime (CPU, about 2x faster: the model folder's model.onnx; 'bench' extra)
 gaps:                       # routes over a broken mask (angionav.graph.gaps); lengths in image pixels
   enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
   extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px

@@ -13,6 +13,7 @@ device: cpu                 # cpu | cuda | auto
 threshold: null             # mask = prob >= threshold; null: the model's own
 input_size: null            # model grid side; null: the model's training size (native models: the image's own)
 tile_size: null             # null: whole-image inference; else Gaussian-blended tiles of this side
+runtime: torch              # torch | onnxruntime (CPU, about 2x faster: the model folder's model.onnx; 'bench' extra)
 frame: null                 # frame of multi-frame files; null picks the darkest
 save_prob: false            # also write the probability map
 prob_format: png            # png (16-bit, prob * 65535) | npy (float32)

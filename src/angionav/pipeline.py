@@ -298,7 +298,9 @@ class Pipeline:
         """Build from ``conf/plan.yaml``'s keys (segmentation_run, reasoning_run, planner, graph, ...)."""
         device = str(cfg.get("device") or "cpu")
         seg = (
-            Segmenter.from_run(cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size"))
+            Segmenter.from_run(
+                cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size"), cfg.get("runtime") or "torch"
+            )
             if cfg.get("segmentation_run")
             else None
         )

@@ -503,8 +503,10 @@ def export_run(
     checkpoint: str = "best",
     command: str | None = None,
     extra_card: str = "",
+    onnx: bool = False,
 ) -> Path:
-    """Write a shipped model folder: ``model.pt`` (fp16 network weights), ``config.yaml``, ``README.md``.
+    """Write a shipped model folder: ``model.pt`` (fp16 network weights), ``config.yaml``, ``README.md``, and with
+    ``onnx`` (segmentation) ``model.onnx``: the same fp16 weights as fp32 ONNX, for ``runtime=onnxruntime``.
 
     The card is filled with facts from the run (data, split, steps, commit, config hash, last val metrics of
     its metrics csv, the command from ``.hydra/overrides.yaml`` unless ``command`` is given); returns ``out_dir``.
@@ -517,7 +519,16 @@ def export_run(
     steps = run.step()
     cfg = OmegaConf.create(OmegaConf.to_container(run.config, resolve=True))
     cfg.steps, cfg.commit, cfg.source_run = steps, run.commit, run.id
+    if onnx and run.kind != "segmentation":
+        raise RunError(f"--onnx exports segmentation networks; {run.dir} is a {run.kind} run")
     OmegaConf.save(cfg, out / "config.yaml")
+    if onnx:  # from the shipped fp16 weights, so that both runtimes run the same numbers
+        from angionav.onnx_runtime import ONNX_FILE, export_onnx, weights_digest
+
+        size = int(OmegaConf.select(cfg, "data.image_size", default=None) or 512)
+        export_onnx(
+            open_run(out, kind="segmentation").network(), out / ONNX_FILE, size, weights_digest(out / MODEL_FILE)
+        )
     if command is None:
         overrides = [f"{k}={v}" if v else k for k, v in read_overrides(run.dir).items()]
         command = " ".join(["python train.py", *overrides])
@@ -557,7 +568,7 @@ def load_run(path: str | Path, checkpoint: str = "best", kind: str | None = None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m angionav.runs export RUN models/NAME [--checkpoint best] [--command "python train.py ..."]``."""
+    """``python -m angionav.runs export RUN models/NAME [--checkpoint best] [--command "..."] [--onnx]``."""
     import argparse
     import sys
 
@@ -568,9 +579,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     export.add_argument("out_dir")
     export.add_argument("--checkpoint", default="best")
     export.add_argument("--command", default=None)
+    export.add_argument("--onnx", action="store_true", help="segmentation: also write model.onnx (runtime=onnxruntime)")
     args = parser.parse_args(argv)
     try:
-        out = export_run(args.run, args.out_dir, checkpoint=args.checkpoint, command=args.command)
+        out = export_run(args.run, args.out_dir, checkpoint=args.checkpoint, command=args.command, onnx=args.onnx)
     except RunError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -88,7 +88,9 @@ def run(cfg: DictConfig) -> int:
             import torch
 
             torch.set_num_threads(int(cfg.num_threads))
-        segmenter = Segmenter.from_run(cfg.segmentation_run, str(cfg.device), cfg.threshold, cfg.tile_size)
+        segmenter = Segmenter.from_run(
+            cfg.segmentation_run, str(cfg.device), cfg.threshold, cfg.tile_size, cfg.get("runtime") or "torch"
+        )
     except AngionavError as err:
         fail(str(err))
     out = Path(str(cfg.output))

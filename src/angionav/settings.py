@@ -104,6 +104,7 @@ class PlanSchema:
     uncertain_margin: float = 0.15
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     tile_size: Optional[int] = None
+    runtime: str = "torch"
     gaps: GapsSchema = field(default_factory=GapsSchema)
     planner: PlannerSchema = field(default_factory=PlannerSchema)
     graph: PlanGraphSchema = field(default_factory=PlanGraphSchema)

@@ -46,7 +46,7 @@ class Segmenter:
         tile_overlap: fraction of a tile shared with its neighbour.
     """
 
-    net: torch.nn.Module
+    net: torch.nn.Module  # or an onnx_runtime.OnnxNet (called the same way)
     threshold: float = 0.5
     input_size: int | None = None
     size_multiple: int = 1
@@ -57,11 +57,25 @@ class Segmenter:
 
     @classmethod
     def from_run(
-        cls, path: str | Path, device: str | None = "cpu", threshold: float | None = None, tile_size: int | None = None
+        cls,
+        path: str | Path,
+        device: str | None = "cpu",
+        threshold: float | None = None,
+        tile_size: int | None = None,
+        runtime: str = "torch",
     ) -> Segmenter:
         """Load from a segmentation run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``);
-        ``threshold`` overrides the run's tau. Raises ``RunError`` for a reasoning run."""
+        ``threshold`` overrides the run's tau. ``runtime``: "torch", or "onnxruntime" (CPU only; the folder's
+        ``model.onnx``, else exported once in memory: ``angionav.onnx_runtime``). Raises ``RunError`` for a
+        reasoning run."""
+        from angionav.onnx_runtime import RUNTIMES, OnnxNet
+
+        runtime = str(runtime or "torch")
+        if runtime not in RUNTIMES:
+            raise ConfigError(f"runtime={runtime}: use one of {', '.join(RUNTIMES)}")
         dev = resolve_device(device)
+        if runtime == "onnxruntime" and dev.type != "cpu":
+            raise ConfigError(f"runtime=onnxruntime runs on the CPU only (device={device}): use runtime=torch")
         run = open_run(path, kind="segmentation", role="segmentation_run")
         net, cfg = run.network(dev), run.config
         tau = threshold if threshold is not None else OmegaConf.select(cfg, "module.threshold", default=0.5)
@@ -70,6 +84,8 @@ class Segmenter:
         multiple = 2**depth
         if tile_size is not None and (int(tile_size) <= 0 or int(tile_size) % multiple):
             raise ConfigError(f"tile_size={tile_size} must be a positive multiple of {multiple} for this model")
+        if runtime == "onnxruntime":
+            net = OnnxNet.for_run(net, run.dir, run.weights, int(size or 512), multiple)
         return cls(
             net,
             float(tau),
