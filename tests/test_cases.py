@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -152,3 +153,27 @@ def test_arcade_polygon_crossings_skip_parent_child_and_siblings(tmp_path):
     found = arcade_polygon_crossings(tmp_path / "a.txt", (100, 100))
     assert [tuple(SYNTAX_NAMES[s] for s in c["segments"]) for c in found] == [("6", "13")]
     assert found[0]["area_px"] >= 90 and abs(found[0]["rc"][0] - 45) < 1.5 and abs(found[0]["rc"][1] - 25) < 1.5
+
+
+def test_end_clearance_flags_a_point_on_another_vessel():
+    from types import SimpleNamespace
+
+    from angionav.planning.case_generation import AMBIGUOUS_END_PX, end_clearance_px
+
+    line = np.stack([np.full(50, 20.0), np.arange(50.0)], 1)  # a horizontal vessel, radius 3, at row 20
+    other = SimpleNamespace(id=1, points_rc=line, radius_px=np.full(50, 3.0))
+    own = SimpleNamespace(id=0, points_rc=line[:, ::-1], radius_px=np.full(50, 3.0))
+    sample = SimpleNamespace(vessels=[own, other])
+    assert end_clearance_px(sample, (21.0, 10.0), {0}) == pytest.approx(-2.0)  # inside the other lumen
+    assert end_clearance_px(sample, (30.0, 10.0), {0}) == pytest.approx(7.0)
+    assert end_clearance_px(sample, (21.0, 10.0), {0, 1}) == np.inf  # only the route's own vessels
+    assert end_clearance_px(sample, (24.5, 10.0), {0}) < AMBIGUOUS_END_PX < end_clearance_px(sample, (26.0, 10.0), {0})
+
+
+def test_committed_crossing_cases_carry_the_end_tags():
+    from angionav.planning.cases import read_cases
+
+    cases = read_cases(Path(__file__).resolve().parents[1] / "experiments/cases/phantom_crossings_test.jsonl")
+    flags = [c.meta["ambiguous_end"] for c in cases]
+    assert len(cases) == 301 and 0 < sum(flags) < len(cases)
+    assert all(len(c.meta["end_clearance_px"]) == 2 for c in cases)

@@ -147,6 +147,27 @@ def crossing_tags(sample) -> list[dict]:
     return tags
 
 
+AMBIGUOUS_END_PX = 2.0
+"""An end of a true route (source or target) closer than this (px) to the lumen of a vessel outside the route's
+chain (distance to that vessel's projected centreline minus its projected radius) lies on two vessels in 2D: a
+point given there does not say which of the two is meant (a distal end that ends on another vessel, a target
+inside a crossing). Such cases are tagged (``meta["ambiguous_end"]``), not dropped; Table III reports them apart."""
+
+
+def end_clearance_px(sample, point_rc, own: set[int]) -> float:
+    """Distance (px) from ``point_rc`` to the nearest lumen edge of a phantom vessel not in ``own`` (negative:
+    inside that lumen); inf when every vessel is in ``own``."""
+    pt = np.asarray(point_rc, dtype=np.float64)
+    best = np.inf
+    for v in sample.vessels:
+        if v.id in own:
+            continue
+        d = np.linalg.norm(v.points_rc - pt, axis=1)
+        j = int(np.argmin(d))
+        best = min(best, float(d[j] - v.radius_px[j]))
+    return best
+
+
 def route_self_overlap(sample, route) -> bool:
     """True when the true route overlaps itself in 2D: two of its centreline points whose tubes overlap
     (closer than r_i + r_j) though they are far apart along the route (more than 4 (r_i + r_j) + 10 px of arc:
@@ -179,8 +200,9 @@ def phantom_cases(
     """Cases from phantom seeds: every true route (or only those passing an apparent crossing).
 
     Each case's ``meta`` carries ``crossing_tags`` (:func:`crossing_tags`, in the order of ``crossings``),
-    ``self_overlap`` (:func:`route_self_overlap`) and ``genuine_types``: the types ("x", "side") of the genuine
-    crossings on the route that are not crossings of two of the route's own vessels. ``genuine_only``: keep
+    ``self_overlap`` (:func:`route_self_overlap`), ``genuine_types``: the types ("x", "side") of the genuine
+    crossings on the route that are not crossings of two of the route's own vessels, ``end_clearance_px``
+    (:func:`end_clearance_px` of the source and the target) and ``ambiguous_end`` (:data:`AMBIGUOUS_END_PX`). ``genuine_only``: keep
     only routes that do not overlap themselves and pass at least one genuine crossing (the crossing cases).
     Stops after the seed at which ``min_cases`` is reached, when given.
     """
@@ -204,6 +226,7 @@ def phantom_cases(
                 }
             )
             overlap = route_self_overlap(s, route)
+            clearance = [end_clearance_px(s, route.path_rc[k], own) for k in (0, -1)]
             if genuine_only and (overlap or not genuine):
                 continue
             crossings = [
@@ -232,6 +255,8 @@ def phantom_cases(
                         "crossing_tags": tags,
                         "self_overlap": overlap,
                         "genuine_types": genuine,
+                        "end_clearance_px": [round(min(c, 1e4), 2) for c in clearance],
+                        "ambiguous_end": bool(min(clearance) < AMBIGUOUS_END_PX),
                         **({"phantom_config": config} if config else {}),
                     },
                 )
