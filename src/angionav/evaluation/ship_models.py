@@ -1,6 +1,6 @@
 """Ship a trained segmentation run as ``models/<name>/`` (``angionav.runs.export_run``) with its model card facts.
 
-    python -m angionav.evaluation.ship_models <run dir> models/<name> [--native-json f.json] [--command "..."]
+    python -m angionav.evaluation.ship_models <run dir> models/<name> [--native-json f.json] [--command "..."] [--onnx]
 
 Besides ``model.pt``, ``config.yaml`` and ``README.md`` (written by ``export_run``), ``metrics.json`` holds the
 numbers of the card: ``val_check``, the per-image Dice of the first ``--check-images`` validation images computed
@@ -99,12 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command", default=None)
     parser.add_argument("--notes", default="")
     parser.add_argument("--check-images", type=int, default=4)
+    parser.add_argument("--onnx", action="store_true", help="also write model.onnx (plan.py runtime=onnxruntime)")
     args = parser.parse_args(argv)
     from omegaconf import OmegaConf
 
     from angionav.runs import export_run, load_config
 
-    out = export_run(args.run, args.out, command=args.command)
+    out = export_run(args.run, args.out, command=args.command, onnx=args.onnx)
     cfg = OmegaConf.load(out / "config.yaml")
     if cfg.get("ckpt_path") not in (None, "last"):  # a warm start's checkpoint path is this machine's, not the model's
         cfg.ckpt_path = "warm start (see the card)"
