@@ -1,14 +1,17 @@
 """The whole pipeline on real 512 x 512 angiograms, per stage, side by side with segmentation alone.
 
     python benchmarks/bench_pipeline_arcade.py [--model models/arcade_scarunet] [--cases 5] [--repeats 3] [--threads 2]
+        [--runtimes torch onnxruntime]
 
 Cases are the first ``--cases`` routes of distinct images of ``experiments/cases/arcade_val.jsonl`` (ARCADE val,
 512 x 512). Each repeat times, interleaved on the same image: the segmentation network alone
 (``Segmenter.predict_probs`` on the whole native image) and ``Pipeline.plan`` (load, segmentation, gaps, graph,
-planning with ``dijkstra``) with the plan.yaml gap settings. A case that fails to plan still times its stages up
-to the failure and is marked ``planned=False``. Writes ``experiments/benchmarks/pipeline_arcade512.csv``: one row
-per case (medians over repeats) and a median row; ``pipeline_over_segmentation`` is the ratio of the whole call
-to segmentation alone, measured in the same run.
+planning with ``dijkstra``) with the plan.yaml gap settings, once per segmentation runtime (``torch``, and
+``onnxruntime`` when installed: the same weights). A case that fails to plan still times its stages up to the
+failure and is marked ``planned=False``. Writes ``experiments/benchmarks/pipeline_arcade512.csv``: one row per case
+and runtime (medians over repeats) and a median row per runtime; ``pipeline_over_segmentation`` is the ratio of the
+whole call to segmentation alone and ``total_over_torch`` the ratio of the whole call to the torch runtime's on the
+same image, both measured in the same run.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--arcade-root", default=str(ROOT.parent / "shared" / "data" / "arcade"))
+    parser.add_argument("--runtimes", nargs="+", default=["torch", "onnxruntime"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     from omegaconf import OmegaConf
@@ -45,9 +49,9 @@ def main() -> None:
     from angionav.segmentation.inference import Segmenter
 
     cases_file = ROOT / "experiments" / "cases" / "arcade_val.jsonl"
-    seg = Segmenter.from_run(args.model, "cpu")
     gaps = OmegaConf.to_container(OmegaConf.load(ROOT / "conf" / "plan.yaml").gaps)
-    pipe = Pipeline(seg, planner="dijkstra", gaps=gaps)
+    segs = {rt: Segmenter.from_run(args.model, "cpu", runtime=rt) for rt in args.runtimes}
+    pipes = {rt: Pipeline(seg, planner="dijkstra", gaps=gaps) for rt, seg in segs.items()}
     chosen, seen = [], set()
     for case in read_cases(cases_file):
         if case.image not in seen and len(chosen) < args.cases:
@@ -57,45 +61,57 @@ def main() -> None:
     for case in chosen:
         inputs = load_inputs(case, cases_file.parent, args.arcade_root)
         image = inputs.image
-        seg.predict_probs(image)  # warm-up
-        alone, stages, planned = [], [], True
+        alone = {rt: [] for rt in segs}
+        stages = {rt: [] for rt in segs}
+        planned = {rt: True for rt in segs}
+        for seg in segs.values():
+            seg.predict_probs(image)  # warm-up
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            seg.predict_probs(image)
-            alone.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            try:
-                result = pipe.plan(image, case.source_rc[::-1], case.target_rc[::-1])
-                timing = dict(result.timings)
-            except AngionavError:
-                planned, timing = False, {}
-            timing["total"] = time.perf_counter() - t0
-            stages.append(timing)
-        row = {
-            "image": case.image,
-            "size": "x".join(map(str, image.shape)),
+            for rt, seg in segs.items():  # interleaved: every runtime sees the same load
+                t0 = time.perf_counter()
+                seg.predict_probs(image)
+                alone[rt].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                try:
+                    result = pipes[rt].plan(image, case.source_rc[::-1], case.target_rc[::-1])
+                    timing = dict(result.timings)
+                except AngionavError:
+                    planned[rt], timing = False, {}
+                timing["total"] = time.perf_counter() - t0
+                stages[rt].append(timing)
+        for rt in segs:
+            row = {
+                "image": case.image,
+                "runtime": rt,
+                "size": "x".join(map(str, image.shape)),
+                "threads": args.threads,
+                "load_avg_1min": round(os.getloadavg()[0], 2),
+                "planned": planned[rt],
+                "segmentation_alone_ms": round(1000 * float(np.median(alone[rt])), 1),
+            }
+            for s in STAGES:
+                vals = [t[s] for t in stages[rt] if s in t]
+                row[f"{s}_ms"] = round(1000 * float(np.median(vals)), 1) if vals else float("nan")
+            row["pipeline_over_segmentation"] = round(row["total_ms"] / row["segmentation_alone_ms"], 3)
+            rows.append(row)
+        first = rows[-len(segs)]
+        for row in rows[-len(segs) :]:
+            row["total_over_torch"] = round(row["total_ms"] / first["total_ms"], 3)
+            print(row)
+    for rt in segs:
+        mine = [r for r in rows if r["runtime"] == rt and r["image"] != "median"]
+        med = {
+            "image": "median",
+            "runtime": rt,
+            "size": mine[0]["size"],
             "threads": args.threads,
             "load_avg_1min": round(os.getloadavg()[0], 2),
-            "planned": planned,
-            "segmentation_alone_ms": round(1000 * float(np.median(alone)), 1),
+            "planned": sum(r["planned"] for r in mine),
         }
-        for s in STAGES:
-            vals = [t[s] for t in stages if s in t]
-            row[f"{s}_ms"] = round(1000 * float(np.median(vals)), 1) if vals else float("nan")
-        row["pipeline_over_segmentation"] = round(row["total_ms"] / row["segmentation_alone_ms"], 3)
-        rows.append(row)
-        print(row)
-    med = {
-        "image": "median",
-        "size": rows[0]["size"],
-        "threads": args.threads,
-        "load_avg_1min": round(os.getloadavg()[0], 2),
-        "planned": sum(r["planned"] for r in rows),
-    }
-    for key in rows[0]:
-        if key.endswith("_ms") or key == "pipeline_over_segmentation":
-            med[key] = round(float(np.nanmedian([r[key] for r in rows])), 3)
-    rows.append(med)
+        for key in mine[0]:
+            if key.endswith("_ms") or key in ("pipeline_over_segmentation", "total_over_torch"):
+                med[key] = round(float(np.nanmedian([r[key] for r in mine])), 3)
+        rows.append(med)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     with open(OUT, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
