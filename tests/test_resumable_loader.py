@@ -1,15 +1,25 @@
-"""The training loader resumes mid-epoch: its sampler's order is a function of (seed, epoch) and its state."""
+"""The training loader resumes mid-epoch: its order and every item's augmentation are functions of (seed, epoch,
+index), and its state is the place in the epoch the training loop has reached, with or without workers."""
 
 from __future__ import annotations
 
+import albumentations as A
+import numpy as np
+import pytest
 import torch
 from lightning.fabric.utilities.types import _Stateful
 
-from angionav.data.datamodule import ResumableDataLoader, ResumableRandomSampler, SegmentationDataModule
+from angionav.data.datamodule import (
+    Draw,
+    ResumableDataLoader,
+    ResumableRandomSampler,
+    SeededAugmentation,
+    SegmentationDataModule,
+)
 
 
 def loader(n: int = 10, seed: int = 3) -> ResumableDataLoader:
-    data = torch.arange(n)
+    data = SeededAugmentation(torch.arange(n), None)
     return ResumableDataLoader(data, batch_size=3, sampler=ResumableRandomSampler(n, seed))
 
 
@@ -17,15 +27,23 @@ def batches(dl) -> list[list[int]]:
     return [b.tolist() for b in dl]
 
 
-def test_order_is_a_permutation_fixed_by_seed_and_epoch():
+def indices(sampler) -> list[int]:
+    return [draw.index for draw in sampler]
+
+
+def test_order_and_seeds_are_fixed_by_seed_and_epoch():
     a, b, c = ResumableRandomSampler(10, 3), ResumableRandomSampler(10, 3), ResumableRandomSampler(10, 4)
     first = list(a)
-    assert sorted(first) == list(range(10)) and first == list(b) and first != list(c)
+    assert sorted(indices(first)) == list(range(10)) and first == list(b)
+    assert indices(first) != indices(c) and {d.seed for d in first}.isdisjoint({d.seed for d in c})
     a.set_epoch(1)
-    assert sorted(list(a)) == list(range(10)) and list(a) != first
-    state = torch.get_rng_state()
+    second = list(a)
+    assert sorted(indices(second)) == list(range(10)) and indices(second) != indices(first)
+    assert dict(second) != dict(first)  # item i's augmentation seed changes with the epoch
+    state = torch.get_rng_state(), np.random.get_state()[1].copy()  # noqa: NPY002
     list(ResumableRandomSampler(10, 3))
-    assert torch.equal(torch.get_rng_state(), state)  # the global torch RNG is not drawn
+    assert torch.equal(torch.get_rng_state(), state[0])  # the global generators are not drawn
+    assert np.array_equal(np.random.get_state()[1], state[1])  # noqa: NPY002
 
 
 def test_state_mid_epoch_resumes_the_remaining_batches():
@@ -48,6 +66,7 @@ def test_state_mid_epoch_resumes_the_remaining_batches():
 def test_a_finished_epoch_resumes_at_the_start_of_the_next():
     done = loader()
     batches(done)
+    assert done.state_dict() == {"epoch": 0, "yielded": 10}
     fresh = loader()
     fresh.load_state_dict(done.state_dict())
     fresh.sampler.set_epoch(1)
@@ -60,4 +79,79 @@ def test_the_datamodule_train_loader_is_stateful_for_lightning():
     dm = SegmentationDataModule(num_samples={"train": 4, "val": 2}, image_size=32, batch_size=2, seed=0)
     dm.setup("fit")
     assert isinstance(dm.train_dataloader(), _Stateful) and not isinstance(dm.val_dataloader(), _Stateful)
-    assert len(dm.train_dataloader()) == 2 and sorted(dm.train_dataloader().sampler) == [0, 1, 2, 3]
+    assert len(dm.train_dataloader()) == 2 and sorted(indices(dm.train_dataloader().sampler)) == [0, 1, 2, 3]
+
+
+class Corner(torch.utils.data.Dataset):
+    """A 4x4 image whose top-left value says which flips the transform applied (0: none, 3: h, 12: v, 15: both)."""
+
+    def __init__(self, transform) -> None:
+        self.transform = transform
+
+    def __len__(self) -> int:
+        return 64
+
+    def __getitem__(self, i: int) -> int:
+        return int(self.transform(image=np.arange(16, dtype=np.float32).reshape(4, 4))["image"][0, 0])
+
+
+def test_an_items_augmentation_depends_on_its_draw_alone_and_transforms_draw_independently():
+    """The same draw gives the same augmentation whatever came before; and the flips are not one coin: a Compose
+    built with ``seed=`` gives each of its transforms an identical generator (albumentations 2.0), so a
+    horizontal and a vertical flip of p=0.5 would always fire together. Reseeded per item, they share one
+    generator and draw in turn."""
+
+    def flips():
+        return A.Compose([A.HorizontalFlip(p=0.5), A.VerticalFlip(p=0.5)], seed=0)
+
+    seeded_alone = Corner(flips())
+    assert sorted({seeded_alone[0] for _ in range(64)}) == [0, 15]  # the seeded Compose on its own: one coin
+    transform = flips()
+    data = SeededAugmentation(Corner(transform), transform)
+    corners = [data[Draw(0, seed)] for seed in range(64)]
+    assert [data[Draw(0, seed)] for seed in reversed(range(64))] == corners[::-1]
+    assert set(corners) == {0, 3, 12, 15}
+
+
+def test_workers_give_the_same_batches_and_resume_exactly():
+    """num_workers=2 (which fetch batches ahead) gives num_workers=0's augmented batches, and its state after
+    one batch is one batch, so a loader resumed from it yields the remaining batches of the epoch."""
+
+    def train_loader(workers: int) -> ResumableDataLoader:
+        dm = SegmentationDataModule(
+            num_samples={"train": 6, "val": 2}, image_size=32, batch_size=2, seed=5, num_workers=workers
+        )
+        dm.setup("fit")
+        dl = dm.train_dataloader()
+        dl.sampler.set_epoch(1)
+        return dl
+
+    expected = [b["image"] for b in train_loader(0)]
+    with_workers = train_loader(2)
+    assert all(torch.equal(a, b["image"]) for a, b in zip(expected, with_workers, strict=True))
+    it = iter(with_workers)
+    first = next(it)["image"]
+    state = with_workers.state_dict()
+    assert state == {"epoch": 1, "yielded": 2}  # not the batches the workers have fetched ahead
+    del it
+    fresh = train_loader(2)
+    fresh.load_state_dict(state)
+    fresh.sampler.set_epoch(1)
+    rest = [b["image"] for b in fresh]
+    assert len(rest) == 2 and all(torch.equal(a, b) for a, b in zip(expected, [first, *rest], strict=True))
+    assert not torch.equal(expected[0], expected[1])
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_no_loader_draws_the_global_random_state(workers):
+    """Making an iterator draws a worker base seed; from the global torch RNG, a validation pass would move the
+    training process's dropout (with persistent workers on the first pass only: one draw more after a resume)."""
+    dm = SegmentationDataModule(
+        num_samples={"train": 4, "val": 2}, image_size=32, batch_size=2, seed=0, num_workers=workers
+    )
+    dm.setup("fit")
+    for loader_, n_batches in ((dm.val_dataloader(), 1), (dm.train_dataloader(), 2)):
+        for _ in range(2):  # the first pass starts persistent workers, the second reuses them
+            state = torch.get_rng_state()
+            assert len(list(loader_)) == n_batches
+            assert torch.equal(torch.get_rng_state(), state)

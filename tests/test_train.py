@@ -87,16 +87,12 @@ def _final(run_dir) -> tuple[dict[str, float], dict[str, torch.Tensor], int]:
 
 @pytest.mark.slow  # four tiny training processes
 @pytest.mark.integration
-@pytest.mark.xfail(
-    strict=True,
-    reason="known open defect: on main the resumed run's val metrics agree within 1e-5, but its BatchNorm running "
-    "means differ from the uninterrupted run's by up to 0.05 (passed on its own branch before the native-crop "
-    "datamodule was merged); resume is not yet exact",
-)
 def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
     """SIGKILL mid-epoch, resume with ckpt_path=last, SIGKILL again after an epoch-end checkpoint, resume to the
-    end: the same val metrics and weights as a run never interrupted. The checkpoints carry the torch, numpy,
-    Python and albumentations random states and the training loader's place in its epoch."""
+    end: the same val metrics and every tensor of the state dict (parameters and buffers, BatchNorm running
+    statistics included) as a run never interrupted. The checkpoints carry the global torch, numpy and Python
+    random states and the training loader's place in its epoch; the order and augmentation of every item are
+    functions of (seed, epoch, index). With the paper's augmentation on (the default data config)."""
     # 8 images, batches of 2: 4 steps an epoch; last.ckpt every 3 steps; validation after epochs 2, 4, 6
     overrides = [
         *TINY,
@@ -131,13 +127,14 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
 
     (m_whole, w_whole, step_whole), (m_killed, w_killed, step_killed) = _final(whole), _final(killed)
     assert step_whole == step_killed == 24
-    # 1e-5: CPU float reductions differ by ~1e-6 between processes (seen: val/loss 2.6153193 vs 2.6153207), while
-    # a resume that loses the random state moves val/loss by ~1e-4 (2.607417 vs 2.607499 before the fix).
+    # Before augmentation was reseeded per item, the nested training Compose's generators escaped the checkpoint:
+    # val metrics agreed within 1e-5 while BatchNorm running means differed by 0.053. Now the runs are equal.
     for key in ("val/loss", "val/dice"):
-        assert m_killed[key] == pytest.approx(m_whole[key], abs=1e-5), key
+        assert m_killed[key] == pytest.approx(m_whole[key], abs=1e-6, rel=0), key
     assert w_whole.keys() == w_killed.keys()
+    assert any("running_mean" in name for name in w_whole)  # the buffers are compared too
     for name, value in w_whole.items():
-        torch.testing.assert_close(w_killed[name], value, atol=1e-5, rtol=0, msg=name)
+        torch.testing.assert_close(w_killed[name], value, atol=1e-6, rtol=0, msg=name)
 
 
 def test_ckpt_path_last_refuses_another_configs_run_naming_the_keys(tmp_path):

@@ -38,49 +38,23 @@ def run_dir_of(cfg: DictConfig) -> Path:
     return Path(HydraConfig.get().runtime.output_dir)
 
 
-def _generator_state(gen: np.random.Generator) -> dict:
-    state = gen.bit_generator.state  # 128-bit ints: kept as text, so the checkpoint stays weights_only-loadable
-    return {
-        "bit_generator": state["bit_generator"],
-        "state": {k: str(v) for k, v in state["state"].items()},
-        "has_uint32": int(state["has_uint32"]),
-        "uinteger": int(state["uinteger"]),
-    }
-
-
-def _set_generator_state(gen: np.random.Generator, saved: dict) -> None:
-    gen.bit_generator.state = {**saved, "state": {k: int(v) for k, v in saved["state"].items()}}
-
-
-def _compose_of(trainer: L.Trainer):
-    """The training set's albumentations Compose (it draws from its own generators), or None."""
-    datasets = getattr(trainer.datamodule, "datasets", None) or {}
-    return getattr(datasets.get("train"), "transform", None)
-
-
-def _albumentations_generators(compose) -> list:
-    """Every (numpy Generator, random.Random) pair a Compose and its transforms draw from."""
-    if compose is None:
-        return []
-    nodes = [compose, *getattr(compose, "transforms", [])]
-    return [(n.random_generator, n.py_random) for n in nodes if hasattr(n, "random_generator")]
-
-
 class RNGState(L.Callback):
-    """Puts every random-number state of a run into its checkpoints and restores it on resume: torch (CPU and
-    CUDA), numpy's global state, Python's ``random`` and the albumentations generators of the training transform.
+    """Puts the global random-number states of a run into its checkpoints and restores them on resume: torch
+    (CPU and CUDA), numpy's legacy global state and Python's ``random``, the generators the model and the loop
+    draw from in the training process (dropout, for one).
 
-    With them, and the training loader's place in its epoch (``ResumableDataLoader`` in
-    ``angionav.data.datamodule``, which Lightning checkpoints too), a run resumed from any checkpoint, mid-epoch
-    or at an epoch's end, draws the same batches, augmentations and dropout as the uninterrupted run (with
-    ``data.num_workers=0``). Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
+    The data draw from nothing a checkpoint would have to carry: the training loader's order and every item's
+    augmentation are functions of ``(seed, epoch, index)`` (``ResumableRandomSampler`` and
+    ``SeededAugmentation`` in ``angionav.data.datamodule``), and its place in the epoch is the loader's own
+    state, which Lightning checkpoints too. So a run resumed from any checkpoint, mid-epoch or at an epoch's end,
+    draws the same batches, augmentations and dropout as the uninterrupted run, with any ``data.num_workers``.
+    Every value is a tensor, int, str or list, so ``weights_only=True`` loads it.
     """
 
     def __init__(self) -> None:
         self._pending: dict | None = None
 
     def state_dict(self) -> dict:
-        trainer = getattr(self, "_trainer", None)
         version, mt, gauss = random.getstate()[0], random.getstate()[1], random.getstate()[2]
         np_state = np.random.get_state()  # noqa: NPY002 (the legacy global generator is the state to keep)
         return {
@@ -94,18 +68,10 @@ class RNGState(L.Callback):
                 "cached": float(np_state[4]),
             },
             "python": {"version": version, "state": list(mt), "gauss": gauss},
-            "albumentations": [
-                {"numpy": _generator_state(g), "python": [random_state[0], list(random_state[1]), random_state[2]]}
-                for g, r in _albumentations_generators(_compose_of(trainer) if trainer else None)
-                for random_state in [r.getstate()]
-            ],
         }
 
     def load_state_dict(self, state_dict: dict) -> None:
         self._pending = state_dict
-
-    def setup(self, trainer: L.Trainer, pl_module: L.LightningModule, stage: str) -> None:
-        self._trainer = trainer
 
     def on_train_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         """Restore after everything that seeds (seed_everything, module and data setup) has run."""
@@ -119,9 +85,6 @@ class RNGState(L.Callback):
         np.random.set_state((n["name"], n["key"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["cached"]))  # noqa: NPY002
         p = state["python"]
         random.setstate((p["version"], tuple(p["state"]), p["gauss"]))
-        for (gen, py), saved in zip(_albumentations_generators(_compose_of(trainer)), state["albumentations"]):
-            _set_generator_state(gen, saved["numpy"])
-            py.setstate((saved["python"][0], tuple(saved["python"][1]), saved["python"][2]))
 
 
 def build_callbacks(cfg: DictConfig, run_dir: Path) -> list[L.Callback]:

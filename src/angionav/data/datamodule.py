@@ -9,9 +9,10 @@ crops of that size (validation and test always see whole images; the networks ar
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import lightning as L
@@ -122,17 +123,27 @@ def make_dataset(
     raise ValueError(f"unknown data source '{source}': choose phantom, arcade or cimat80")
 
 
-class ResumableRandomSampler(Sampler[int]):
-    """Shuffles ``n`` indices in an order fixed by ``(seed, epoch)`` and resumes mid-epoch from its state.
+class Draw(NamedTuple):
+    """One training item as the sampler hands it to the loader: the dataset index and the seed its augmentation
+    draws from."""
 
-    Lightning calls ``set_epoch`` before every epoch and saves the train loader's ``state_dict`` (see
-    :class:`ResumableDataLoader`) in each checkpoint; a run resumed from a checkpoint taken after k batches of an
-    epoch yields that epoch's remaining indices, so it sees the batches the uninterrupted run saw.
+    index: int
+    seed: int
+
+
+class ResumableRandomSampler(Sampler[Draw]):
+    """Shuffles ``n`` indices in an order fixed by ``(seed, epoch)`` and gives each a seed for its augmentation.
+
+    Everything random about an epoch is a function of ``(seed, epoch)``: the order and, for every index, the seed
+    of its augmentation (:class:`SeededAugmentation` reseeds the transform from it before loading the item). The
+    global torch, numpy and Python generators are not drawn, and no generator state outlives an item, so a
+    resumed run, and every DataLoader worker, draws what the uninterrupted run drew. Lightning calls
+    ``set_epoch`` before every epoch; :class:`ResumableDataLoader` keeps the place within the epoch.
     """
 
     def __init__(self, n: int, seed: int) -> None:
         self.n, self.seed, self.epoch = n, int(seed), 0
-        self._start = self._yielded = 0
+        self.start = 0  # where the next pass begins (set on resume, consumed by the next pass)
 
     def set_epoch(self, epoch: int) -> None:
         self.epoch = epoch
@@ -142,38 +153,76 @@ class ResumableRandomSampler(Sampler[int]):
         seed = int(np.random.SeedSequence([self.seed % 2**64, self.epoch]).generate_state(2, np.uint64)[0])
         return torch.randperm(self.n, generator=torch.Generator().manual_seed(seed)).tolist()
 
+    def item_seeds(self) -> np.ndarray:
+        """This epoch's augmentation seed of every index (a function of seed and epoch only)."""
+        return np.random.SeedSequence([self.seed % 2**64, self.epoch, 1]).generate_state(self.n, np.uint32)
+
     def __iter__(self):
-        start, self._start = self._start, 0
-        self._yielded = start
+        start, self.start = self.start, 0
+        seeds = self.item_seeds()
         for index in self.order()[start:]:
-            self._yielded += 1
-            yield index
+            yield Draw(index, int(seeds[index]))
 
     def __len__(self) -> int:
         return self.n
 
-    def state_dict(self) -> dict[str, int]:
-        return {"epoch": self.epoch, "yielded": self._yielded}
 
-    def load_state_dict(self, state: dict[str, int]) -> None:
-        """A finished epoch (all indices yielded) resumes at the start of the next one."""
-        self.epoch = int(state["epoch"])
-        self._start = self._yielded = int(state["yielded"]) if int(state["yielded"]) < self.n else 0
+class SeededAugmentation(Dataset):
+    """The training set indexed by :class:`Draw`: before loading item ``draw.index`` it reseeds ``transform``
+    (the albumentations Compose the dataset applies) from ``draw.seed``, one numpy and one Python generator
+    shared by every transform in it, nested Composes included.
+
+    So an item's augmentation depends on its draw alone: not on which items came before it, nor on which
+    worker process loads it, nor on generator state a checkpoint would have to carry.
+    """
+
+    def __init__(self, dataset: Dataset, transform: Any | None) -> None:
+        self.dataset, self.transform = dataset, transform
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, draw: Draw) -> dict[str, Any]:
+        index, seed = draw
+        if self.transform is not None:
+            self.transform.set_random_state(np.random.default_rng(seed), random.Random(seed))
+        return self.dataset[index]
 
 
 class ResumableDataLoader(DataLoader):
-    """A DataLoader that Lightning treats as stateful: its sampler's place in the epoch goes into checkpoints.
+    """A DataLoader that Lightning treats as stateful: its place in the epoch goes into checkpoints.
 
-    Exact for ``num_workers=0``; with workers the augmentation generators live in the worker processes, which
-    checkpoints do not reach. A sampler without state (e.g. Lightning's distributed wrapper) saves nothing.
+    The place is the number of items of this epoch the training loop has received (counted as batches leave
+    the loader), not what the sampler has handed out: worker processes fetch batches ahead, and those are
+    drawn again after a resume. Exact for any ``num_workers`` with a :class:`ResumableRandomSampler` over a
+    :class:`SeededAugmentation`; another sampler (e.g. Lightning's distributed wrapper) saves nothing.
     """
 
+    _pass_start = 0  # the sampler's start of the pass in progress
+    _received = 0  # batches of that pass the training loop has received
+
+    def __iter__(self):
+        sampler = self.sampler if isinstance(self.sampler, ResumableRandomSampler) else None
+        self._pass_start, self._received = (sampler.start if sampler else 0), 0
+        return self._counted(super().__iter__())
+
+    def _counted(self, batches):
+        for batch in batches:
+            self._received += 1
+            yield batch
+
     def state_dict(self) -> dict[str, int]:
-        return self.sampler.state_dict() if hasattr(self.sampler, "state_dict") else {}
+        if not isinstance(self.sampler, ResumableRandomSampler):
+            return {}
+        received = min(self.sampler.n, self._pass_start + self._received * self.batch_size)
+        return {"epoch": self.sampler.epoch, "yielded": received}
 
     def load_state_dict(self, state: dict[str, int]) -> None:
-        if state and hasattr(self.sampler, "load_state_dict"):
-            self.sampler.load_state_dict(state)
+        """A finished epoch (every item received) resumes at the start of the next one."""
+        if state and isinstance(self.sampler, ResumableRandomSampler):
+            self.sampler.epoch = int(state["epoch"])
+            self.sampler.start = int(state["yielded"]) if int(state["yielded"]) < self.sampler.n else 0
+            self._pass_start, self._received = self.sampler.start, 0
 
 
 class SegmentationDataModule(L.LightningDataModule):
@@ -207,6 +256,7 @@ class SegmentationDataModule(L.LightningDataModule):
         self.test_split = test_split
         self.seed = seed
         self.datasets: dict[str, Dataset] = {}
+        self.train_transform: Callable | None = None  # reseeded per item by SeededAugmentation
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
@@ -215,6 +265,8 @@ class SegmentationDataModule(L.LightningDataModule):
                 if split == "train"
                 else None
             )
+            if split == "train":
+                self.train_transform = transform
             self.datasets[split] = make_dataset(
                 self.source,
                 split,
@@ -236,13 +288,18 @@ class SegmentationDataModule(L.LightningDataModule):
             self.dataset(self.test_split)
 
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
-        if shuffle:  # resumable mid-epoch; its own generator, so making iterators leaves the global RNG alone
-            seed = self.seed if self.seed is not None else torch.initial_seed()
+        """Every loader has its own generator: making an iterator draws a worker base seed from the loader's
+        generator, else from the global torch RNG, and a validation pass that drew it would move the training
+        process's dropout (once per pass without workers, only on the first pass with persistent workers: a
+        resumed run would draw once more than the uninterrupted one)."""
+        seed = self.seed if self.seed is not None else torch.initial_seed()
+        generator = torch.Generator().manual_seed(seed % 2**63)
+        if shuffle:  # resumable mid-epoch
             return ResumableDataLoader(
-                dataset,
+                SeededAugmentation(dataset, self.train_transform),
                 batch_size=self.batch_size,
                 sampler=ResumableRandomSampler(len(dataset), seed),
-                generator=torch.Generator().manual_seed(seed % 2**63),
+                generator=generator,
                 num_workers=self.num_workers,
                 persistent_workers=self.num_workers > 0,
             )
@@ -250,6 +307,7 @@ class SegmentationDataModule(L.LightningDataModule):
             dataset,
             batch_size=self.batch_size,
             shuffle=False,
+            generator=generator,
             num_workers=self.num_workers,
             persistent_workers=self.num_workers > 0,
             drop_last=False,
