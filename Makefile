@@ -42,11 +42,20 @@ bench: setup
 # Regenerate environment.lock from pyproject.toml (core + all extras) and requirements.in (the target's exact
 # torch pins), then hash it for the target (tools/hash_lock.py: pip's own resolver reports the sha256 of each
 # file it would install here; pip-compile --generate-hashes would hash every platform's files, over an hour).
-# Same inputs, same index -> same lock (pip-compile keeps the pins already in the file).
-lock: setup
-	$(VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)" "pip-tools==$(PIP_TOOLS_VERSION)"
-	$(VENV)/bin/pip-compile --quiet --allow-unsafe --all-extras --strip-extras \
-	  --no-emit-index-url --no-emit-find-links --custom-compile-command "make lock" \
+# Same inputs, same index -> same lock (pip-compile keeps the pins already in the file). The tools (pip and
+# pip-tools, pinned) have their own small venv: locking needs neither the environment it describes nor a
+# working lock. pip-compile resolves for the Python it runs on, so that must be the target's (3.11).
+LOCK_VENV ?= .venv-lock
+
+$(LOCK_VENV)/.tools: Makefile
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11) and "make lock: environment.lock targets Python 3.11 (make lock PYTHON=python3.11)")'
+	$(LOCK_VENV)/bin/pip install --quiet "pip==$(PIP_VERSION)" "pip-tools==$(PIP_TOOLS_VERSION)"
+	touch $@
+
+lock: $(LOCK_VENV)/.tools
+	CUSTOM_COMPILE_COMMAND="make lock" $(LOCK_VENV)/bin/pip-compile --quiet --allow-unsafe --all-extras \
+	  --strip-extras --no-emit-index-url --no-emit-find-links \
 	  --output-file environment.lock pyproject.toml requirements.in
-	$(PY) tools/hash_lock.py environment.lock
+	$(LOCK_VENV)/bin/python tools/hash_lock.py environment.lock
 	cat .lock-header environment.lock > environment.lock.tmp && mv environment.lock.tmp environment.lock
