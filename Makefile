@@ -1,4 +1,4 @@
-# One entry for set-up, the main job and the tests. Every target creates .venv from environment.lock when missing.
+# Set-up, the main job and the tests. Every target but lock creates .venv from environment.lock when missing.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
