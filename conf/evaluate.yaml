@@ -2,8 +2,10 @@
 #   python evaluate.py table=table1 runs='runs/table1_cpu/*/*'
 #   python evaluate.py table=table2 runs='runs/table2_cpu/*/*'
 #   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
-#   python evaluate.py table=table3 table3.reasoning_run=RUN table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
-# Writes <out_dir>/<name or table>.csv and .tex (booktabs).
+#   python evaluate.py table=table3     (phantom crossing cases, ground-truth masks, the shipped phantom GAT)
+#   python evaluate.py table=table3 table3.masks=[ground_truth,predicted] table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
+# Writes <out_dir>/<name or table>.csv and .tex (booktabs); table3 also <name>_cases.csv (per case) and
+# <name>_config.yaml (the command and this resolved config).
 defaults:
   - paths: default         # data roots (conf/paths/)
   - graph: inherit         # graph options over each reasoning run's own (null: the run's value)
@@ -26,17 +28,20 @@ fps:
   rounds: 3                # interleaved rounds over all models; each model keeps its median round
   reference: unet          # run_name the FPS ratio is taken against
 table3:                    # table=table3: arguments of angionav.evaluation.table3.evaluate_table3
-  cases:                   # dataset name -> JSON Lines case file (angionav.planning.cases)
-    phantom: experiments/cases/phantom_test.jsonl
-  planners: [dijkstra, heuristic, gat, gat_transitions]
-  masks: [ground_truth, predicted]   # planning alone, and the whole pipeline
-  reasoning_run: null      # trained GAT run directory (the gat planners)
+  cases:                   # dataset name -> JSON Lines case file (angionav.planning.cases), or
+                           # phantom-seeds:FIRST:COUNT (the crossing cases of those seeds, e.g. training seeds 0:60)
+    phantom: experiments/cases/phantom_crossings_test.jsonl   # 301 held-out crossing cases (seeds 200000..)
+  planners: [dijkstra, heuristic, crossing_aware, gat, gat_transitions]
+  sanity: true             # rows true_route, straight_line, random_walk (the metric separates)
+  ceilings: true           # rows ceiling_node, ceiling_state, ceiling_crossing (uncapped, per graph representation)
+  masks: [ground_truth]    # ground_truth: planning alone; predicted: the whole pipeline (needs segmentation_run)
+  reasoning_run: models/phantom_gat   # trained GAT run or shipped model (the gat planners)
   segmentation_run: null   # trained segmentation run directory (masks=predicted), or one per dataset:
                            # 'table3.segmentation_run={phantom: RUN, arcade: RUN}'
   arcade_root: ${paths.arcade}
   max_cases: null          # only the first N cases of each file
   all_routes: false        # also rows over every case, apparent crossing or not (variant "all routes")
-  diagnostics: false       # also rows: gat planners on ground-truth labels, and the graph's ceiling (given masks)
+  diagnostics: false       # also rows: gat planners on ground-truth labels (given masks)
   compare: {}              # label -> another reasoning run, scored with the gat planners (e.g. {gcn: RUN})
   planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case

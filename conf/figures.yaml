@@ -36,7 +36,7 @@ routes:                    # the paper's Fig. 3(a): planners side by side on app
     arcade: experiments/cases/arcade_val.jsonl
   planners: [dijkstra, heuristic, gat, gat_transitions]
   planner_conf: conf/planner     # each planner's options, as Table III used them
-  reasoning_run: runs/graph/phantom/gat_final/seed0
+  reasoning_run: models/phantom_gat
   n_cases: 4
   scan_cases: 60           # crossing cases planned to choose from (null: all)
   select: disagree         # disagree: first cases where the planners' outcomes differ | first

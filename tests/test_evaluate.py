@@ -302,6 +302,9 @@ def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path
                 f"out_dir={tmp_path / 'results'}",
                 f"table3.cases={{phantom: {three_cases}}}",
                 "table3.planners=[dijkstra,heuristic]",
+                "table3.masks=[ground_truth,predicted]",
+                "table3.sanity=false",
+                "table3.ceilings=false",
                 f"table3.segmentation_run={unet_run}",
             ],
         )
@@ -345,6 +348,8 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
         ["dijkstra"],
         masks=["predicted"],
         segmentation_run={"phantom": unet_run, "other": scar_run, "again": unet_run},
+        sanity=False,
+        ceilings=False,
     )
     assert sorted(map(str, loaded)) == sorted([str(unet_run), str(scar_run)])
     unet, scar = open_run(unet_run), open_run(scar_run)
@@ -354,7 +359,9 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
         ("again", unet.id, unet.config_hash),
     ]
     for dataset, run in (("phantom", unet_run), ("other", scar_run)):
-        alone, _ = T.evaluate_table3({dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run)
+        alone, _ = T.evaluate_table3(
+            {dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run, sanity=False, ceilings=False
+        )
         mine = next(r for r in rows if r["dataset"] == dataset)
         assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == (
             mine["disambiguation_successes"],
@@ -379,6 +386,7 @@ def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(
             overrides=[
                 "table=table3",
                 "table3.planners=[dijkstra]",
+                "table3.masks=[ground_truth,predicted]",
                 f"table3.cases.phantom={three_cases}",
                 f"+table3.cases.other={three_cases}",
                 f"table3.segmentation_run={segmentation_run.replace('RUN', str(run))}",
@@ -393,8 +401,15 @@ def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(
 @pytest.mark.parametrize(
     "overrides, message",
     [
-        (["table3.masks=[ground_truth]"], "the gat planners need table3.reasoning_run"),
-        (["table3.planners=[dijkstra]"], "masks=predicted needs table3.segmentation_run"),
+        (["table3.masks=[ground_truth]", "table3.reasoning_run=null"], "the gat planners need table3.reasoning_run"),
+        (
+            ["table3.planners=[dijkstra]", "table3.masks=[ground_truth,predicted]"],
+            "masks=predicted needs table3.segmentation_run",
+        ),
+        (
+            ["table3.planners=[dijkstra]", "table3.cases={phantom: 'phantom-seeds:0'}"],
+            "a seed case set is phantom-seeds:FIRST:COUNT",
+        ),
         (
             ["table3.planners=[dijkstra]", "table3.masks=[ground_truth]", "table3.cases={phantom: nowhere.jsonl}"],
             "case file not found: nowhere.jsonl",

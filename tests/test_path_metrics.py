@@ -209,6 +209,8 @@ def test_table3_from_evaluate_writes_csv_latex_provenance_and_per_case_results(t
                 "table3.planners=[dijkstra,heuristic]",
                 "table3.masks=[ground_truth]",
                 "table3.planner_conf=null",
+                "table3.sanity=false",
+                "table3.ceilings=false",
                 "+table3.graph.min_spur_length=3.0",
             ],
         )

@@ -236,6 +236,9 @@ class Pipeline:
         input_size: square side of the model grid; None: the segmenter's, else the image's own size.
         gaps: ``angionav.graph.gaps.GapSettings`` keys (lengths in image pixels): gap edges over breaks of the
             mask and extensions of points off the mask within ``reach_px``; None: off.
+        graph_cache: a dict shared by pipelines that plan the same images (Table III runs every planner on
+            each case): a graph built from the same mask, image and settings is reused instead of rebuilt
+            (the last few kept); None: every call builds its graph.
     """
 
     def __init__(
@@ -250,6 +253,7 @@ class Pipeline:
         input_size: int | None = None,
         max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
         gaps: dict | None = None,
+        graph_cache: dict | None = None,
     ) -> None:
         if planner not in PLANNERS:
             raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
@@ -259,6 +263,7 @@ class Pipeline:
                 "or choose planner=dijkstra or planner=heuristic"
             )
         self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
+        self.graph_cache = graph_cache
         from angionav.graph.dataset import build_kwargs, graph_settings
 
         try:
@@ -402,6 +407,37 @@ class Pipeline:
             kinds = np.where(kinds > 0, kinds, ext_kinds)
         return painted, kinds, probs, len(bridges)
 
+    def _cached(self, key: tuple, arrays: tuple[np.ndarray, ...], make):
+        """``make()``, or its value from ``graph_cache`` when ``key`` and the bytes of ``arrays`` were seen
+        before (the last few kept)."""
+        if self.graph_cache is None:
+            return make()
+        import hashlib
+
+        digest = hashlib.sha1()
+        for arr in arrays:
+            arr = np.ascontiguousarray(arr)
+            digest.update(str((arr.shape, arr.dtype.str)).encode())
+            digest.update(arr.tobytes())
+        full = (*key, digest.hexdigest())
+        if full not in self.graph_cache:
+            while len(self.graph_cache) >= 8:
+                self.graph_cache.pop(next(iter(self.graph_cache)))
+            self.graph_cache[full] = make()
+        return self.graph_cache[full]
+
+    def _graph(self, mask_model: np.ndarray, spacing, img_model: np.ndarray, cache: bool = True) -> VesselGraph:
+        """The vessel graph of the model-grid mask (from ``graph_cache`` when the same mask, image and settings
+        were built before)."""
+
+        def make():
+            return build_vessel_graph(mask_model, spacing, image=img_model, **self._build_kwargs)
+
+        if not cache:
+            return make()
+        key = ("graph", tuple(float(s) for s in spacing), tuple(sorted(self._build_kwargs.items())))
+        return self._cached(key, (mask_model.astype(bool), img_model), make)
+
     def plan(
         self,
         image,
@@ -411,6 +447,7 @@ class Pipeline:
         frame: int | None = None,
         spacing: tuple[float, float] | None = None,
         scores_fn=None,
+        route_fn=None,
     ) -> PipelineResult:
         """Plan a route on one angiogram.
 
@@ -421,6 +458,9 @@ class Pipeline:
             frame: frame of a multi-frame file (None: the darkest frame).
             spacing: (s_row, s_col) mm per pixel; overrides the file's header.
             scores_fn: graph -> GraphScores replacing the reasoner's (Table III's ground-truth-label rows).
+            route_fn: ``(graph, source_rc, target_rc, snap_tolerance_px) -> PlannedRoute`` on the model grid,
+                replacing the planner's search (Table III's ceilings and random walk: routes of known edge
+                costs on the same graph); None: ``plan_route`` with this pipeline's planner.
         Raises:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
@@ -446,7 +486,11 @@ class Pipeline:
             )
         check_vessel_like(mask_model, source, "given mask" if mask is not None else "segmentation")
         f = resize.factor
-        far = ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1]))
+        far = self._cached(
+            ("far", tuple(f)),
+            (mask_model.astype(bool),),
+            lambda: ndimage.distance_transform_edt(~mask_model, sampling=(1.0 / f[0], 1.0 / f[1])),
+        )
         repair = self.gaps.enabled and (probs_model is not None or self.gaps.given_masks)
         limit = np.inf if repair else None  # the gap stage checks the distance itself
         src_rc = self._check_point("source", source_xy, img.shape, mask_image, limit)
@@ -464,7 +508,7 @@ class Pipeline:
         # Lengths are reported in mm (or image pixels); the graph's own units follow the model's training.
         spacing_model = resize.spacing_to_model(spacing)
         graph_spacing = spacing_model if self.graph_cfg["spacing"] == "sample" else (1.0, 1.0)
-        graph = build_vessel_graph(mask_model, graph_spacing, image=img_model, **self._build_kwargs)
+        graph = self._graph(mask_model, graph_spacing, img_model, cache=kind_map is None)
         if kind_map is not None:
             from angionav.graph.gaps import annotate_edges
 
@@ -480,21 +524,27 @@ class Pipeline:
             t["patches"] = time.perf_counter()
             scores = score_graph(self.reasoner.net, graph, data)
         t["gat"] = time.perf_counter()
-        radius = float(ndimage.distance_transform_edt(mask_model).max())
+        radius = self._cached(
+            ("radius",), (mask_model.astype(bool),), lambda: float(ndimage.distance_transform_edt(mask_model).max())
+        )
         options = dict(self.planner_options)
         if self.gaps.enabled:
             options.setdefault("gap_cost_factor", self.gaps.cost_factor)
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5
         src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
         try:
-            route = plan_route(
-                graph,
-                (float(src_m[0]), float(src_m[1])),
-                (float(tgt_m[0]), float(tgt_m[1])),
-                planner=self.planner,
-                scores=scores,
-                snap_tolerance_px=tolerance,
-                **options,
+            route = (
+                plan_route(
+                    graph,
+                    (float(src_m[0]), float(src_m[1])),
+                    (float(tgt_m[0]), float(tgt_m[1])),
+                    planner=self.planner,
+                    scores=scores,
+                    snap_tolerance_px=tolerance,
+                    **options,
+                )
+                if route_fn is None
+                else route_fn(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])), tolerance)
             )
         except PlanningError as err:
             if resize.is_identity:

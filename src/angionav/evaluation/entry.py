@@ -47,8 +47,36 @@ def _table3(cfg: DictConfig) -> tuple[Path, Path]:
     rows = [{**row, "commit": commit} for row in rows]
     name = cfg.get("name") or "table3"
     paths = write_table3(rows, name, cfg.out_dir)
-    pd.DataFrame(per_case).to_csv(Path(cfg.out_dir) / f"{name}_cases.csv", index=False)
+    pd.DataFrame([{**r, "commit": commit} for r in per_case]).to_csv(
+        Path(cfg.out_dir) / f"{name}_cases.csv", index=False
+    )
+    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit)
     return paths
+
+
+def command_line(cfg: DictConfig) -> str:
+    """``python evaluate.py <overrides>`` as given on the command line (Hydra's task overrides), or the
+    table alone when composed without Hydra's runtime."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = list(HydraConfig.get().overrides.task)
+    except (ImportError, ValueError):
+        overrides = [f"table={cfg.table}"]
+    quoted = [
+        o if all(ch not in o for ch in " {}[]'\"*?$,") else "'" + o.replace("'", "'\\''") + "'" for o in overrides
+    ]
+    return " ".join(["python evaluate.py", *quoted])
+
+
+def write_command(cfg: DictConfig, path: Path, commit: str) -> Path:
+    """``<name>_config.yaml`` beside a table: the command, the evaluating commit and the resolved config."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    text = OmegaConf.to_yaml(OmegaConf.create({"command": command_line(cfg), "commit": commit, "config": resolved}))
+    path.write_text(
+        "# Written by evaluate.py: rerun the command from the repository root to rebuild the table.\n" + text
+    )
+    return path
 
 
 def run(cfg: DictConfig) -> tuple[Path, Path]:

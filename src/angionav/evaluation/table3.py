@@ -5,15 +5,27 @@ or predicted, is planned by the same :class:`~angionav.pipeline.Pipeline` that `
 on the segmenter's grid, the graph is built there with the reasoning run's graph settings, scored, planned and
 mapped back to the image's pixels, where the metrics compare it with the case's true route.
 
+A row is one *method* (:data:`METHODS`): a planner of ``planning.PLANNERS`` (options from ``conf/planner``), a
+sanity row (:data:`SANITY`: ``true_route``, the case's own true route, 100 % by construction; ``straight_line``
+from source to target; ``random_walk``, the cheapest route on random edge weights seeded by the case) or an
+uncapped ceiling of the graph (:data:`CEILINGS`: the route of least off-route length,
+``route_metrics.off_route_pixel_costs``, over node states, over (node, incoming edge) states, and over those
+states on the crossing-aware clusters of ``graph.crossings``). Planned rows, the random walk and the ceilings
+come out of the pipeline (the last two replace its search by ``plan_with_pixel_costs`` on the same graph);
+graph routes are judged with their ends joined to the case's points through the lumen (``join_ends``).
+
 A row counts successes over the cases for every scorer of :data:`SCORERS` (name -> function of
-``(case, inputs, route_rc) -> bool``), with 95 % Wilson intervals. A new metric is one more entry there (and, to
-show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a :class:`Variant` of
-:func:`table3_variants`: which planners, which cases, which scores. Every row carries its provenance: the
-evaluating commit and the id and config hash of the segmentation and reasoning runs that produced it.
+``(case, inputs, route_rc) -> bool``), with 95 % Wilson intervals, and adds the topological success over the cases
+that pass a genuine X-type / side-by-side crossing (``meta.genuine_types``) and the per-junction transition
+accuracy per cluster kind (phantom truth: crossing-x, crossing-side, bifurcation, other). A new metric is one more
+entry in SCORERS (and, to show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a
+:class:`Variant` of ``evaluate_table3``: which methods, which cases, which scores. Every row carries its
+provenance: the evaluating commit and the id and config hash of the segmentation and reasoning runs.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -23,11 +35,23 @@ from typing import Any
 import numpy as np
 
 from angionav.errors import AngionavError
+from angionav.evaluation.route_metrics import join_ends, straight_line
 from angionav.evaluation.tables import rate_row, write_rate_table
 from angionav.pipeline import Pipeline
 from angionav.planning import PLANNERS, PlanningError
 from angionav.planning.cases import Case, CaseInputs, load_inputs
 from angionav.planning.metrics import disambiguation_success, route_coverage, target_arrival
+
+SANITY = ("true_route", "straight_line", "random_walk")
+"""Sanity rows: the perfect route, the trivial baseline and chance (a random skeleton walk)."""
+CEILINGS = ("ceiling_node", "ceiling_state", "ceiling_crossing")
+"""The exact (uncapped) ceilings of the graph representations: node states, (node, incoming edge) states, and
+those states on the crossing-aware clusters."""
+METHODS = (*PLANNERS, *SANITY, *CEILINGS)
+GIVEN_ROUTES = ("true_route", "straight_line")
+"""Methods whose route is given, not planned (the pipeline's graph only places the junction clusters)."""
+KINDS = ("crossing-x", "crossing-side", "bifurcation", "other")
+"""Junction cluster kinds of the per-junction transition accuracy."""
 
 PAPER_TABLE3 = {
     "dijkstra": {"disambiguation": (12, 20), "arrival": (11, 20)},
@@ -42,6 +66,12 @@ PLANNER_TITLES = {
     "gat": "GAT edge scores (-log p shortest path)",
     "gat_transitions": "GAT continuations (junction-state search)",
     "crossing_aware": "Crossing-aware clusters (arm pairing, junction-state search)",
+    "true_route": "True route (sanity: 100 %)",
+    "straight_line": "Straight line source -> target (sanity)",
+    "random_walk": "Random skeleton walk (Dijkstra on random edge weights)",
+    "ceiling_node": "Ceiling: node states (least off-route length, uncapped)",
+    "ceiling_state": "Ceiling: (node, incoming edge) states",
+    "ceiling_crossing": "Ceiling: states on crossing-aware clusters",
 }
 MASK_SOURCES = ("ground_truth", "predicted")
 
@@ -64,6 +94,22 @@ def arrival(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
 
 
 _TRUTH: dict[str, Any] = {}
+_SAMPLES: dict[tuple, Any] = {}
+
+
+def phantom_sample(case: Case):
+    """The PhantomSample of a phantom case (the last few kept: the cases of one image share it)."""
+    import json
+
+    from angionav.data.phantom.generate import generate_phantom
+
+    config = case.meta.get("phantom_config")
+    key = (case.image, json.dumps(config, sort_keys=True))
+    if key not in _SAMPLES:
+        while len(_SAMPLES) >= 4:
+            _SAMPLES.pop(next(iter(_SAMPLES)))
+        _SAMPLES[key] = generate_phantom(int(case.image.split(":", 1)[1]), config)
+    return _SAMPLES[key]
 
 
 def case_truth(case: Case, inputs: CaseInputs):
@@ -75,11 +121,9 @@ def case_truth(case: Case, inputs: CaseInputs):
         from angionav.evaluation.route_metrics import radius_along, truth_from_polyline
 
         if case.image.startswith("phantom:"):
-            from angionav.data.phantom.generate import generate_phantom
             from angionav.evaluation.route_metrics import phantom_truth
 
-            sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
-            _TRUTH[case.id] = phantom_truth(case, sample)
+            _TRUTH[case.id] = phantom_truth(case, phantom_sample(case))
         else:
             from angionav.planning.metrics import densify, path_labels
 
@@ -111,6 +155,8 @@ def arrival_two_sided(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> b
 
 
 Scorer = Callable[[Case, CaseInputs, np.ndarray], bool]
+MEASURED: dict[str, Scorer] = {"topological": topological, "arrival_two_sided": arrival_two_sided}
+"""Scorers that ``run_cases`` takes from one ``route_measures`` call per route (same definitions, computed once)."""
 SCORERS: dict[str, Scorer] = {
     "topological": topological,
     "arrival_two_sided": arrival_two_sided,
@@ -128,8 +174,9 @@ class PlanningRequestError(ValueError):
 
 @dataclass
 class Variant:
-    """One kind of row: ``planners`` on the crossing cases (or all, ``only_crossing=False``), scored by the
-    reasoner of the pipeline or by ``scores_fn(case, inputs, graph)``; ``name`` is appended to the method."""
+    """One kind of row: the methods ``planners`` (planners, sanity rows, ceilings: :data:`METHODS`) on the
+    crossing cases (or all, ``only_crossing=False``), scored by the reasoner of the pipeline or by
+    ``scores_fn(case, inputs, graph)``; ``name`` is appended to the method."""
 
     name: str = ""
     planners: Sequence[str] = PLANNERS
@@ -145,11 +192,9 @@ def oracle_scores(case: Case, inputs: CaseInputs, graph):
     from angionav.planning.scores import label_scores
 
     if case.image.startswith("phantom:"):
-        from angionav.data.phantom.generate import generate_phantom
         from angionav.graph.labels import label_phantom
 
-        sample = generate_phantom(int(case.image.split(":", 1)[1]), case.meta.get("phantom_config"))
-        return label_scores(label_phantom(graph, sample))
+        return label_scores(label_phantom(graph, phantom_sample(case)))
     if inputs.label_map is None:
         raise ValueError(f"case {case.id} has no label map: no ground-truth scores")
     from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT
@@ -158,27 +203,100 @@ def oracle_scores(case: Case, inputs: CaseInputs, graph):
     return label_scores(label_arcade(graph, inputs.label_map, SYNTAX_NAMES, SYNTAX_PARENT))
 
 
-def ceiling_scores(case: Case, inputs: CaseInputs, graph):
-    """Edge costs that know the answer, uncapped: each edge costs its number of pixels farther than r + 4 px
-    from the true route (``route_metrics.off_route_pixel_costs``; 1e-3 per pixel on it). Planned with ``gat``
-    (length weight 0) this is the route of least off-route length the graph allows: the ceiling of the graph
-    representation, not a method. (p = exp(-off) clipped at 1e-6 capped every edge at 13.8.)"""
-    from angionav.evaluation.route_metrics import off_route_pixel_costs
-    from angionav.planning.scores import GraphScores
-
-    cost = np.array([c.sum() for c in off_route_pixel_costs(graph.edge_paths, _graph_truth(case, inputs, graph))])
-    return GraphScores(edge_prob=np.full(graph.num_edges, 0.5), edge_cost=cost)
-
-
-def random_scores(case: Case, inputs: CaseInputs, graph):
-    """Random edge costs in [0, 1) seeded by the case id: planned with ``gat`` (length weight 0) this is the random
-    skeleton walk sanity row (Dijkstra on random edge weights)."""
+def _seed_of(case_id: str) -> int:
     import hashlib
 
-    from angionav.planning.scores import GraphScores
+    return int(hashlib.sha1(case_id.encode()).hexdigest()[:8], 16)
 
-    rng = np.random.default_rng(int(hashlib.sha1(case.id.encode()).hexdigest()[:8], 16))
-    return GraphScores(edge_prob=np.full(graph.num_edges, 0.5), edge_cost=rng.random(graph.num_edges))
+
+def pixel_cost_route(method: str, case: Case, inputs: CaseInputs) -> Callable:
+    """The pipeline's ``route_fn`` of a random walk or a ceiling: ``plan_with_pixel_costs`` on the pipeline's
+    graph with random edge weights (``random_walk``, seeded by the case id) or the uncapped off-route pixel costs
+    (the ceilings: 1 per skeleton pixel farther than r + 4 px from the true route, 1e-3 on it; a long, wholly wrong
+    edge costs more than a short one)."""
+    from angionav.evaluation.route_metrics import off_route_pixel_costs, random_pixel_costs
+    from angionav.planning.planners import plan_with_pixel_costs
+
+    if method not in ("random_walk", *CEILINGS):
+        raise ValueError(f"'{method}' is not a pixel-cost method")
+
+    def route(graph, source_rc, target_rc, snap_tolerance_px):
+        if method == "random_walk":
+            costs, search, clusters = random_pixel_costs(graph.edge_paths, _seed_of(case.id)), "node", "graph"
+        else:
+            costs = off_route_pixel_costs(graph.edge_paths, _graph_truth(case, inputs, graph))
+            search = "node" if method == "ceiling_node" else "transition"
+            clusters = "crossing" if method == "ceiling_crossing" else "graph"
+        return plan_with_pixel_costs(
+            graph, source_rc, target_rc, costs, search=search, snap_tolerance_px=snap_tolerance_px, clusters=clusters
+        )
+
+    return route
+
+
+def cluster_kinds(graph, sample, tags: list[dict] | None = None) -> dict[int, str]:
+    """group index -> "bifurcation", "crossing-x", "crossing-side" or "other" from the phantom's truth
+    (``graph.labels.label_phantom`` node types; a crossing group takes the type of the nearest crossing tag)."""
+    from angionav.graph.labels import BIFURCATION_TYPE, CROSSING_TYPE, label_phantom
+
+    lab = label_phantom(graph, sample)
+    out = {}
+    centres = np.array([c.rc for c in sample.crossings]).reshape(-1, 2)
+    for g, grp in enumerate(graph.groups):
+        t = int(lab.node_type[grp.nodes[0]])
+        if t == CROSSING_TYPE and len(centres):
+            rc = graph.node_rc[grp.nodes].mean(0)
+            near = int(np.argmin(np.linalg.norm(centres - rc, axis=1)))
+            kind = tags[near]["type"] if tags else "x"
+            out[g] = "crossing-x" if kind == "x" else "crossing-side"
+        elif t == BIFURCATION_TYPE:
+            out[g] = "bifurcation"
+        else:
+            out[g] = "other"
+    return out
+
+
+def _graph_scale(inputs: CaseInputs, graph) -> float:
+    return float((np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)).mean())
+
+
+def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, graph, kinds=None) -> dict:
+    """Topological success, two-sided arrival (reached, precision, recall) of a route (image pixels, ends already
+    joined) and its per-junction transitions at the clusters of ``graph`` that the true route passes
+    (``j_<kind>_n`` / ``j_<kind>_ok``; ``kinds``: group -> kind, default "other")."""
+    from angionav.evaluation.route_metrics import (
+        graph_clusters,
+        junction_transitions,
+        topological_success,
+        two_sided_arrival,
+    )
+
+    out: dict[str, Any] = {f"j_{k}_{x}": 0 for k in KINDS for x in ("n", "ok")}
+    if case.true_route_rc is None:
+        return {
+            **out,
+            "topological": False,
+            "arrival_two_sided": False,
+            "reached": False,
+            "precision": 0.0,
+            "recall": 0.0,
+        }
+    truth = case_truth(case, inputs)
+    arr = two_sided_arrival(route_rc, truth)
+    out.update(
+        topological=bool(topological_success(route_rc, truth).success),
+        arrival_two_sided=bool(arr["arrival"]),
+        reached=bool(arr["reached"]),
+        precision=round(float(arr["precision"]), 4),
+        recall=round(float(arr["recall"]), 4),
+    )
+    if graph is not None:
+        truth_g = _graph_truth(case, inputs, graph)
+        route_g = None if route_rc is None else np.asarray(route_rc, np.float64) * _graph_scale(inputs, graph)
+        for j in junction_transitions(route_g, truth_g, graph_clusters(graph, truth_g, kinds)):
+            out[f"j_{j['kind']}_n"] += 1
+            out[f"j_{j['kind']}_ok"] += int(j["correct"])
+    return out
 
 
 def _graph_truth(case: Case, inputs: CaseInputs, graph):
@@ -223,6 +341,23 @@ def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[
     return out
 
 
+def _put_rate(row: dict, name: str, k: int, n: int) -> None:
+    """``<name>_successes``, ``_n``, ``_rate``, ``_lo``, ``_hi`` and the formatted cell (``– / 0`` when n = 0)."""
+    from angionav.evaluation.tables import rate_cell, wilson_interval
+
+    lo, hi = wilson_interval(k, n) if n else (float("nan"), float("nan"))
+    row.update(
+        {
+            f"{name}_successes": int(k),
+            f"{name}_n": int(n),
+            f"{name}_rate": k / n if n else float("nan"),
+            f"{name}_lo": lo,
+            f"{name}_hi": hi,
+            name: rate_cell(k, n) if n else "– / 0",
+        }
+    )
+
+
 def run_cases(
     cases: Sequence[Case],
     variant: Variant,
@@ -237,17 +372,20 @@ def run_cases(
     graph_cfg: Mapping[str, Any] | None = None,
     gaps: Mapping[str, Any] | None = None,
 ) -> tuple[list[dict], list[dict]]:
-    """(rows, per_case) of one variant: every case with every planner through ``Pipeline``.
+    """(rows, per_case) of one variant: every case with every method through ``Pipeline``.
 
     ``masks="ground_truth"`` gives the case's mask to a pipeline without a segmenter (planning alone, on the
     image's own grid); ``"predicted"`` lets ``segmenter`` segment the image, on its grid (the whole pipeline).
     ``graph_cfg`` overrides the reasoning run's graph settings (as plan.py's ``graph``); ``gaps``: the pipeline's
     gap edges and point extensions (``angionav.graph.gaps.GapSettings`` keys, as plan.py's ``gaps``), None: off.
+    The pipelines of one variant share one graph per case (``Pipeline(graph_cache=...)``): every method is
+    judged on the same graph, as ``plan.py`` would build it.
     """
     scorers = dict(SCORERS if scorers is None else scorers)
-    unknown = [p for p in variant.planners if p not in PLANNERS]
+    methods = list(variant.planners)
+    unknown = [p for p in methods if p not in METHODS]
     if unknown:
-        raise PlanningRequestError(f"unknown planners {unknown}: choose from {', '.join(PLANNERS)}")
+        raise PlanningRequestError(f"unknown planners {unknown}: choose from {', '.join(METHODS)}")
     if masks not in MASK_SOURCES:
         raise PlanningRequestError(f"masks must be one of {', '.join(MASK_SOURCES)}, got '{masks}'")
     if masks == "predicted" and segmenter is None:
@@ -257,54 +395,93 @@ def run_cases(
         **(dict(reasoner.graph_cfg) if reasoner is not None else {}),
         **{k: v for k, v in dict(graph_cfg or {}).items() if v is not None},
     }  # null: the run's value
-    pipes = {}
-    for planner in variant.planners:
-        if planner.startswith("gat") and reasoner is None:
-            raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run)")
-        pipes[planner] = Pipeline(
+    cache: dict = {}
+
+    def pipeline(planner: str, options: dict | None) -> Pipeline:
+        return Pipeline(
             segmenter if masks == "predicted" else None,
             graph_cfg,
             reasoner if planner.startswith("gat") else None,
             planner=planner,
             max_point_distance_px=max_point_distance_px,
-            planner_options=(variant.planner_options or {}).get(planner),
+            planner_options=options,
             gaps=None if gaps is None else dict(gaps),
+            graph_cache=cache,
         )
+
+    pipes = {}
+    for method in methods:
+        if method.startswith("gat") and reasoner is None:
+            raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run)")
+        if method in PLANNERS:
+            pipes[method] = pipeline(method, (variant.planner_options or {}).get(method))
+        elif method not in GIVEN_ROUTES:  # random walk, ceilings: their own search on the pipeline's graph
+            pipes[method] = pipeline("dijkstra", None)
+    graph_pipe = pipes[next(iter(pipes))] if pipes else pipeline("dijkstra", None)
+    order = [m for m in methods if m not in GIVEN_ROUTES] + [m for m in methods if m in GIVEN_ROUTES]
     chosen = [c for c in cases if c.is_crossing_case or not variant.only_crossing]
     per_case: list[dict] = []
     inputs_key, inputs = None, None
     for case in chosen:
         if (case.image, case.mask) != inputs_key:  # cases on one image share its loading
             inputs, inputs_key = load_inputs(case, base_dir, arcade_root), (case.image, case.mask)
-        for planner, pipe in pipes.items():
+        plan_args = dict(mask=inputs.mask if masks == "ground_truth" else None, spacing=inputs.spacing)
+        src_xy, tgt_xy = case.source_rc[::-1], case.target_rc[::-1]
+        graph, lumen, kinds = None, None, None
+        for method in order:
             fn = None if variant.scores_fn is None else (lambda g, c=case, i=inputs: variant.scores_fn(c, i, g))
             t0 = time.perf_counter()
+            path, joined, error = None, None, ""
             try:
-                result = pipe.plan(
-                    inputs.image,
-                    case.source_rc[::-1],
-                    case.target_rc[::-1],
-                    mask=inputs.mask if masks == "ground_truth" else None,
-                    spacing=inputs.spacing,
-                    scores_fn=fn,
-                )
-                path, error = result.route_pixels_rc, ""
+                if method in GIVEN_ROUTES:
+                    if graph is None:  # the graph the planners would see (for the junction clusters)
+                        result = graph_pipe.plan(inputs.image, src_xy, tgt_xy, **plan_args)
+                        graph, lumen = result.graph, result.mask
+                    path = (
+                        case_truth(case, inputs).path_rc
+                        if method == "true_route"
+                        else straight_line(case.source_rc, case.target_rc)
+                    )
+                    joined = path
+                else:
+                    route_fn = None if method in PLANNERS else pixel_cost_route(method, case, inputs)
+                    result = pipes[method].plan(
+                        inputs.image,
+                        src_xy,
+                        tgt_xy,
+                        **plan_args,
+                        scores_fn=fn if method in PLANNERS else None,
+                        route_fn=route_fn,
+                    )
+                    path, graph, lumen = result.route_pixels_rc, result.graph, result.mask
+                    joined = join_ends(path, case.source_rc, case.target_rc, lumen)
             except (PlanningError, AngionavError) as err:
-                path, error = None, str(err)
+                path, joined, error = None, None, str(err)
             ms = 1000 * (time.perf_counter() - t0)
-            ok = {
-                name: (path is not None and case.true_route_rc is not None and bool(fn_(case, inputs, path)))
-                for name, fn_ in scorers.items()
-            }
+            if kinds is None and graph is not None:
+                kinds = (
+                    cluster_kinds(graph, phantom_sample(case), case.meta.get("crossing_tags"))
+                    if case.image.startswith("phantom:") and tuple(graph.shape) == tuple(inputs.image.shape)
+                    else {}
+                )  # on a segmenter's grid the phantom's labels do not apply: every cluster is "other"
+            measures = route_measures(case, inputs, joined, graph, kinds)
+            ok = {}
+            for name, fn_ in scorers.items():
+                if MEASURED.get(name) is fn_:
+                    ok[name] = bool(measures[name])
+                else:
+                    ok[name] = path is not None and case.true_route_rc is not None and bool(fn_(case, inputs, path))
             coverage = route_coverage(path, case.true_route_rc) if path is not None else 0.0
             per_case.append(
                 dict(
                     case=case.id,
                     dataset=dataset or case.dataset,
                     masks=masks,
-                    planner=planner,
+                    planner=method,
                     variant=variant.name,
+                    types="+".join(case.meta.get("genuine_types", [])),
                     **ok,
+                    **{k: v for k, v in measures.items() if k not in ok},
                     coverage=coverage,
                     ms=ms,
                     error=error,
@@ -312,21 +489,29 @@ def run_cases(
                 )
             )
     rows = []
-    for planner in variant.planners:
-        mine = [r for r in per_case if r["planner"] == planner]
+    for method in methods:
+        mine = [r for r in per_case if r["planner"] == method]
         if not mine:
             continue
-        title = PLANNER_TITLES[planner] + (f" [{variant.name}]" if variant.name else "")
+        title = PLANNER_TITLES[method] + (f" [{variant.name}]" if variant.name else "")
         row = rate_row(title, {name: sum(r[name] for r in mine) for name in scorers}, len(mine))
-        paper = {} if variant.name else PAPER_TABLE3.get(planner, {})
+        for t, label in (("x", "x_cases"), ("side", "side_cases")):
+            sub = [r for r in mine if t in r["types"].split("+")]
+            _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
+        for kind in (*KINDS, "all"):
+            keys = KINDS if kind == "all" else (kind,)
+            k = sum(r[f"j_{x}_ok"] for r in mine for x in keys)
+            _put_rate(row, f"transition_{kind}", k, sum(r[f"j_{x}_n"] for r in mine for x in keys))
+        paper = {} if variant.name else PAPER_TABLE3.get(method, {})
         row.update(
             dataset=dataset or mine[0]["dataset"],
             masks=masks,
-            planner=planner,
+            planner=method,
             variant=variant.name,
             paper_disambiguation="{} / {}".format(*paper["disambiguation"]) if paper else "",
             paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
             failures=sum(bool(r["error"]) for r in mine),
+            plan_ms_median=float(np.median([r["ms"] for r in mine])),
         )
         rows.append(row)
     return rows, per_case
@@ -369,6 +554,32 @@ def _load_reasoner(path):
     return rsn
 
 
+SEED_CASES = "phantom-seeds:"
+
+
+def read_case_set(spec: str | Path) -> list[Case]:
+    """The cases of a JSON Lines file, or of ``phantom-seeds:FIRST:COUNT`` (crossing cases of those seeds)."""
+    from angionav.planning.cases import read_cases
+
+    text = str(spec)
+    if not text.startswith(SEED_CASES):
+        return read_cases(text)
+    try:
+        first, count = (int(x) for x in text[len(SEED_CASES) :].split(":"))
+    except ValueError:
+        raise PlanningRequestError(f"a seed case set is phantom-seeds:FIRST:COUNT, got '{text}'") from None
+    from angionav.data.phantom.config import PHANTOM_SEED_START
+    from angionav.planning.case_generation import phantom_cases
+
+    if count < 1 or first < 0:
+        raise PlanningRequestError(f"phantom-seeds needs FIRST >= 0 and COUNT >= 1, got '{text}'")
+    split = max((s for s, start in PHANTOM_SEED_START.items() if first >= start), key=PHANTOM_SEED_START.get)
+    logging.getLogger(__name__).info(
+        f"table3: crossing cases of phantom seeds {first}..{first + count - 1} ({split} seed range)"
+    )
+    return phantom_cases(range(first, first + count), genuine_only=True)
+
+
 def evaluate_table3(
     cases: Mapping[str, str | Path],
     planners: Sequence[str],
@@ -384,26 +595,30 @@ def evaluate_table3(
     max_point_distance_px: float = 15.0,
     graph: Mapping[str, Any] | None = None,
     gaps: Mapping[str, Any] | None = None,
+    sanity: bool = True,
+    ceilings: bool = True,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
-    Row kinds: the planners on apparent-crossing cases; ``all_routes``: on every case; ``compare``
-    (``{label: reasoning run}``): the gat planners with other reasoners; ``diagnostics`` (ground-truth masks):
-    the gat planners on ground-truth labels and the graph's ceiling.
+    Row kinds: the sanity rows (``sanity``: true route, straight line, random skeleton walk), the planners and the
+    uncapped ceilings (``ceilings``) on apparent-crossing cases, all in one pass over the cases (one graph per
+    case); ``all_routes``: the planners on every case; ``compare`` (``{label: reasoning run}``): the gat planners
+    with other reasoners; ``diagnostics`` (ground-truth masks): the gat planners on ground-truth labels.
+    A case set is a JSON Lines file or ``phantom-seeds:FIRST:COUNT``: the crossing cases of those phantom seeds
+    (``planning.case_generation.phantom_cases(..., genuine_only=True)``; e.g. training seeds ``0:60`` to choose
+    planner options without touching the held-out cases).
     ``gaps``: gap edges and point extensions for every pipeline (as plan.py's ``gaps``), None: off.
     Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run`` and their config hashes.
     """
-    from angionav.planning.cases import read_cases
-
     if not cases:
         raise PlanningRequestError(
             "table3.cases is empty: give dataset=case-file pairs, "
             "e.g. +table3.cases.phantom=experiments/cases/phantom_test.jsonl"
         )
-    missing = [str(p) for p in cases.values() if not Path(p).is_file()]
+    missing = [str(p) for p in cases.values() if not str(p).startswith(SEED_CASES) and not Path(p).is_file()]
     if missing:
         raise PlanningRequestError(f"case file not found: {', '.join(missing)}")
-    unknown = [p for p in planners if p not in PLANNERS]
+    unknown = [p for p in planners if p not in METHODS]
     if unknown:
         raise PlanningRequestError(f"unknown planners {unknown}: choose from {', '.join(PLANNERS)}")
     bad = [m for m in masks if m not in MASK_SOURCES]
@@ -419,16 +634,23 @@ def evaluate_table3(
                 "masks=predicted needs table3.segmentation_run (a trained segmentation run, "
                 f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}"
             )
+    chosen_sets = {dataset: read_case_set(path)[: max_cases or None] for dataset, path in cases.items()}
     reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
     loaded = {run: _load_segmenter(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
     options = planner_options(planner_conf, PLANNERS)
     rows: list[dict[str, Any]] = []
     per_case: list[dict[str, Any]] = []
+    methods = [
+        *(SANITY if sanity else ()),
+        *dict.fromkeys(planners),
+        *(CEILINGS if ceilings else ()),
+    ]
     for dataset, path in cases.items():
-        chosen = read_cases(path)[: max_cases or None]
+        chosen = chosen_sets[dataset]
+        base_dir = "." if str(path).startswith(SEED_CASES) else Path(path).parent
         for source in masks:
             segmenter = loaded.get(seg_runs[dataset]) if source == "predicted" else None
-            variants = [Variant("", planners, True, None, options, reasoner)]
+            variants = [Variant("", list(dict.fromkeys(methods)), True, None, options, reasoner)]
             if all_routes and not all(c.is_crossing_case for c in chosen):
                 variants.append(Variant("all routes", planners, False, None, options, reasoner))
             gat = ["gat", "gat_transitions"]
@@ -436,43 +658,28 @@ def evaluate_table3(
                 variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
             if diagnostics and source == "ground_truth":
                 variants.append(Variant("ground-truth labels", gat, True, oracle_scores, options, reasoner))
-            if diagnostics:  # sanity rows and the graph's ceiling, through the same pipeline and metrics
-                variants.append(
-                    Variant(
-                        "graph ceiling (uncapped)",
-                        ["gat"],
-                        True,
-                        ceiling_scores,
-                        {"gat": {"length_weight": 0.0}},
-                        reasoner,
-                    )
-                )
-                variants.append(
-                    Variant(
-                        "random skeleton walk", ["gat"], True, random_scores, {"gat": {"length_weight": 0.0}}, reasoner
-                    )
-                )
             for variant in variants:
                 found, cases_rows = run_cases(
                     chosen,
                     variant,
                     segmenter,
                     source,
-                    Path(path).parent,
+                    base_dir,
                     arcade_root,
                     dataset,
                     max_point_distance_px=max_point_distance_px,
                     graph_cfg=graph,
                     gaps=gaps,
                 )
-                prov = {
-                    **_provenance(segmenter, "segmentation"),
-                    **_provenance(
-                        variant.reasoner if any(p.startswith("gat") for p in variant.planners) else None, "reasoning"
-                    ),
-                }
-                rows += [{**r, **prov} for r in found]
-                per_case += [{**r, **prov} for r in cases_rows]
+                seg = _provenance(segmenter, "segmentation")
+                rsn = _provenance(variant.reasoner, "reasoning")
+                none = _provenance(None, "reasoning")
+
+                def prov(r, seg=seg, rsn=rsn, none=none):  # the reasoning run only where it scored the graph
+                    return {**seg, **(rsn if r["planner"].startswith("gat") else none)}
+
+                rows += [{**r, **prov(r)} for r in found]
+                per_case += [{**r, **prov(r)} for r in cases_rows]
     return rows, per_case
 
 
@@ -480,7 +687,17 @@ def write_table3(
     rows: list[dict],
     name: str = "table3",
     out_dir: str | Path = "experiments/results",
-    metrics: Sequence[str] = ("topological", "arrival_two_sided", "disambiguation", "arrival"),
+    metrics: Sequence[str] = (
+        "topological",
+        "topological_x_cases",
+        "topological_side_cases",
+        "arrival_two_sided",
+        "transition_crossing-x",
+        "transition_crossing-side",
+        "transition_bifurcation",
+        "disambiguation",
+        "arrival",
+    ),
 ) -> tuple[Path, Path]:
     """Table III rows as CSV and LaTeX (the caption names the commit and the runs that produced them)."""
     return write_rate_table(
@@ -494,7 +711,12 @@ def write_table3(
             "dataset": "Data",
             "masks": "Masks",
             "topological": "Topological path success (k / n, rate, 95% CI)",
+            "topological_x_cases": "Topological, X-type crossing cases",
+            "topological_side_cases": "Topological, side-by-side crossing cases",
             "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
+            "transition_crossing-x": "Transitions at X-type crossings",
+            "transition_crossing-side": "Transitions at side-by-side crossings",
+            "transition_bifurcation": "Transitions at bifurcations",
             "disambiguation": "Disambiguation success (k / n, rate, 95% CI)",
             "arrival": "Target arrival (k / n, rate, 95% CI)",
             "paper_disambiguation": "Paper disamb.",
