@@ -153,3 +153,29 @@ def test_pixel_cost_routes_of_the_pipeline_know_the_answer():
     assert np.array_equal(again[0]["path"], by["random_walk"]["path"])
     with pytest.raises(ValueError, match="not a pixel-cost method"):
         pixel_cost_route("dijkstra", case, None)
+
+
+def _densify_loop(pts, step):
+    """The segment-by-segment definition of densify (the vectorised one must give the same numbers)."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(int(np.ceil(np.linalg.norm(b - a) / step)), 1)
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.concatenate(out)
+
+
+def test_vectorised_densify_equals_the_segment_loop():
+    from angionav.evaluation.route_metrics import densify as route_densify
+    from angionav.planning.metrics import densify
+
+    rng = np.random.default_rng(0)
+    for t in range(300):
+        k = int(rng.integers(2, 40))
+        pts = [rng.random((k, 2)) * 512, rng.integers(0, 512, (k, 2)), np.cumsum(rng.integers(-1, 2, (k, 2)), 0)][t % 3]
+        for step in (0.25, 0.5, 1.0, 2.0):
+            want = _densify_loop(pts, step)
+            assert np.array_equal(densify(pts, step), want)
+            assert np.array_equal(route_densify(pts, step), want)
+    assert len(densify(np.array([[3.0, 4.0], [3.0, 6.0]]), 0.5)) == 5  # 2 px at 0.5 px: 4 steps + the start
+    assert densify(np.zeros((1, 2)), 1.0).shape == (1, 2) and densify(np.zeros((0, 2)), 1.0).shape == (0, 2)

@@ -64,14 +64,12 @@ _WALK_STEP_PX = 2.0  # route points for the walk are at most this far apart
 
 def densify(polyline_rc: np.ndarray, step_px: float = 1.0) -> np.ndarray:
     """(M, 2) float points along a (K, 2) polyline at most ``step_px`` apart, vertices included."""
+    from angionav.planning.metrics import densify as _densify  # one implementation (vectorised)
+
     pts = np.asarray(polyline_rc, dtype=np.float64).reshape(-1, 2)
     if len(pts) < 2:
         return pts.copy()
-    out = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:]):
-        n = max(int(np.ceil(np.linalg.norm(b - a) / step_px)), 1)
-        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
-    return np.concatenate(out)
+    return _densify(pts, step_px)
 
 
 def resample(polyline_rc: np.ndarray, step_px: float) -> np.ndarray:

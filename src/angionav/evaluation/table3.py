@@ -422,7 +422,9 @@ def run_cases(
     chosen = [c for c in cases if c.is_crossing_case or not variant.only_crossing]
     per_case: list[dict] = []
     inputs_key, inputs = None, None
-    for case in chosen:
+    for n_done, case in enumerate(chosen):
+        if n_done and n_done % 10 == 0:
+            logging.getLogger(__name__).info("table3: %d / %d cases (%s masks)", n_done, len(chosen), masks)
         if (case.image, case.mask) != inputs_key:  # cases on one image share its loading
             inputs, inputs_key = load_inputs(case, base_dir, arcade_root), (case.image, case.mask)
         plan_args = dict(mask=inputs.mask if masks == "ground_truth" else None, spacing=inputs.spacing)

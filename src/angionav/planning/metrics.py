@@ -51,11 +51,15 @@ class CaseCrossing:
 def densify(polyline_rc: np.ndarray, step_px: float = 0.25) -> np.ndarray:
     """(M, 2) points along a (K, 2) polyline, at most ``step_px`` apart, vertices included."""
     pts = np.asarray(polyline_rc, dtype=np.float64).reshape(-1, 2)
-    out = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:]):
-        n = max(int(np.ceil(np.linalg.norm(b - a) / step_px)), 1)
-        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
-    return np.concatenate(out)
+    if len(pts) < 2:
+        return pts[:1].copy()
+    # Segment k (a -> b) gets n_k = max(ceil(|b - a| / step), 1) points a + (b - a) * i / n_k, i = 1..n_k: the
+    # same numbers as a loop over the segments, computed at once.
+    delta = pts[1:] - pts[:-1]
+    n = np.maximum(np.ceil(np.sqrt((delta * delta).sum(1)) / step_px).astype(np.int64), 1)
+    seg = np.repeat(np.arange(len(delta)), n)
+    i = np.arange(len(seg)) - np.repeat(np.cumsum(n) - n, n) + 1
+    return np.concatenate([pts[:1], pts[:-1][seg] + delta[seg] * (i / n[seg])[:, None]])
 
 
 def length_weights(path_rc: np.ndarray) -> np.ndarray:
