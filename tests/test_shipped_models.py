@@ -33,3 +33,29 @@ def test_phantom_segmenter_reproduces_its_card():
 
 def test_arcade_segmenter_reproduces_its_card():
     _check("arcade_scarunet", needs_arcade=True)
+
+
+def test_phantom_gat_is_small_loads_and_reproduces_committed_table3_rows():
+    """models/phantom_gat: under 20 MB, loads as a reasoning run, and re-plans the first committed Table III case
+    (gat_transitions, ground-truth mask) to the outcome that experiments/results/table3_cases.csv records."""
+    import pandas as pd
+
+    folder = REPO / "models" / "phantom_gat"
+    if not (folder / "model.pt").is_file():
+        pytest.skip("models/phantom_gat is not shipped in this checkout")
+    assert (folder / "model.pt").stat().st_size < 20 * 2**20
+    card = (folder / "README.md").read_text()
+    assert "task=graph" in card and "| steps | 480 |" in card
+    from angionav.evaluation.table3 import Variant, planner_options, run_cases
+    from angionav.planning import PLANNERS
+    from angionav.planning.cases import read_cases
+    from angionav.reasoning.loading import Reasoner
+
+    reasoner = Reasoner.from_run(folder)
+    committed = pd.read_csv(REPO / "experiments" / "results" / "table3_cases.csv")
+    case = read_cases(REPO / "experiments" / "cases" / "phantom_crossings_test.jsonl")[0]
+    options = planner_options(REPO / "conf" / "planner", PLANNERS)
+    _, per_case = run_cases([case], Variant("", ["gat_transitions"], True, None, options, reasoner))
+    want = committed[(committed["case"] == case.id) & (committed["planner"] == "gat_transitions")].iloc[0]
+    for key in ("topological", "arrival_two_sided", "j_crossing-x_n", "j_crossing-x_ok", "j_bifurcation_ok"):
+        assert per_case[0][key] == want[key], key
