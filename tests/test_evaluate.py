@@ -360,7 +360,12 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
     ]
     for dataset, run in (("phantom", unet_run), ("other", scar_run)):
         alone, _ = T.evaluate_table3(
-            {dataset: three_cases}, ["dijkstra"], masks=["predicted"], segmentation_run=run, sanity=False, ceilings=False
+            {dataset: three_cases},
+            ["dijkstra"],
+            masks=["predicted"],
+            segmentation_run=run,
+            sanity=False,
+            ceilings=False,
         )
         mine = next(r for r in rows if r["dataset"] == dataset)
         assert (alone[0]["disambiguation_successes"], alone[0]["arrival_successes"]) == (
