@@ -16,7 +16,9 @@ graph routes are judged with their ends joined to the case's points through the 
 
 A row counts successes over the cases for every scorer of :data:`SCORERS` (name -> function of
 ``(case, inputs, route_rc) -> bool``), with 95 % Wilson intervals, and adds the topological success over the cases
-that pass a genuine X-type / side-by-side crossing (``meta.genuine_types``) and the per-junction transition
+that pass a genuine X-type / side-by-side crossing (``meta.genuine_types``), over the cases whose source and target
+each lie on one vessel only and over those with an end on two vessels in 2D (``meta.ambiguous_end``: such a point does
+not say which vessel is meant), and the per-junction transition
 accuracy per cluster kind (phantom truth: crossing-x, crossing-side, bifurcation, other). A new metric is one more
 entry in SCORERS (and, to show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a
 :class:`Variant` of ``evaluate_table3``: which methods, which cases, which scores. Every row carries its
@@ -482,6 +484,7 @@ def run_cases(
                     planner=method,
                     variant=variant.name,
                     types="+".join(case.meta.get("genuine_types", [])),
+                    ambiguous_end=bool(case.meta.get("ambiguous_end", False)),
                     **ok,
                     **{k: v for k, v in measures.items() if k not in ok},
                     coverage=coverage,
@@ -499,6 +502,9 @@ def run_cases(
         row = rate_row(title, {name: sum(r[name] for r in mine) for name in scorers}, len(mine))
         for t, label in (("x", "x_cases"), ("side", "side_cases")):
             sub = [r for r in mine if t in r["types"].split("+")]
+            _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
+        for flag, label in ((False, "clear_ends"), (True, "ambiguous_ends")):  # case_generation.AMBIGUOUS_END_PX
+            sub = [r for r in mine if r["ambiguous_end"] is flag]
             _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
         for kind in (*KINDS, "all"):
             keys = KINDS if kind == "all" else (kind,)
@@ -693,6 +699,7 @@ def write_table3(
         "topological",
         "topological_x_cases",
         "topological_side_cases",
+        "topological_clear_ends",
         "arrival_two_sided",
         "transition_crossing-x",
         "transition_crossing-side",
@@ -715,6 +722,8 @@ def write_table3(
             "topological": "Topological path success (k / n, rate, 95% CI)",
             "topological_x_cases": "Topological, X-type crossing cases",
             "topological_side_cases": "Topological, side-by-side crossing cases",
+            "topological_clear_ends": "Topological, cases whose ends lie on one vessel only",
+            "topological_ambiguous_ends": "Topological, cases with an end on two vessels in 2D",
             "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
             "transition_crossing-x": "Transitions at X-type crossings",
             "transition_crossing-side": "Transitions at side-by-side crossings",
