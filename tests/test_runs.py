@@ -267,3 +267,17 @@ def test_export_command_line(tmp_path, capsys):
     assert open_run(tmp_path / "models" / "dark").state_dict()["bias"].item() == 20.0
     assert main(["export", str(tmp_path / "nothing"), str(tmp_path / "x")]) == 2
     assert capsys.readouterr().err.startswith("error: checkpoint not found")
+
+
+def test_export_keeps_values_beyond_fp16_range_in_fp32(tmp_path):
+    run = tiny_scarunet_run(tmp_path / "seg")
+    blob = torch.load(run / "checkpoints" / "best.ckpt", weights_only=True)
+    key = next(k for k in blob["state_dict"] if k.endswith("running_var"))
+    blob["state_dict"][key] = torch.full_like(blob["state_dict"][key], 1e5)  # > 65504: inf as fp16
+    torch.save(blob, run / "checkpoints" / "best.ckpt")
+    shipped = export_run(run, tmp_path / "models" / "big")
+    state = torch.load(shipped / "model.pt", weights_only=True)
+    name = key[len("net.") :]
+    assert state[name].dtype == torch.float32 and float(state[name].max()) == 1e5
+    assert all(v.dtype == torch.float16 for k, v in state.items() if v.is_floating_point() and k != name)
+    assert open_run(shipped).state_dict()[name].max() == 1e5  # loads (finite) where fp16 would be inf

@@ -496,6 +496,17 @@ def _val_metrics(run_dir: Path) -> dict[str, float]:
     return out
 
 
+_FP16_MAX = float(torch.finfo(torch.float16).max)
+
+
+def _compact(v: torch.Tensor) -> torch.Tensor:
+    """fp16 for a floating tensor whose values fit fp16's range, else as it is (a BatchNorm running variance can
+    exceed 65504 and would become inf)."""
+    if v.is_floating_point() and (v.numel() == 0 or float(v.abs().max()) < _FP16_MAX):
+        return v.half().contiguous()
+    return v.contiguous()
+
+
 def export_run(
     run_dir: str | Path,
     out_dir: str | Path,
@@ -505,7 +516,8 @@ def export_run(
     extra_card: str = "",
     onnx: bool = False,
 ) -> Path:
-    """Write a shipped model folder: ``model.pt`` (fp16 network weights), ``config.yaml``, ``README.md``, and with
+    """Write a shipped model folder: ``model.pt`` (fp16 network weights; a tensor beyond fp16's range stays fp32),
+    ``config.yaml``, ``README.md``, and with
     ``onnx`` (segmentation) ``model.onnx``: the same fp16 weights as fp32 ONNX, for ``runtime=onnxruntime``.
 
     The card is filled with facts from the run (data, split, steps, commit, config hash, last val metrics of
@@ -514,7 +526,7 @@ def export_run(
     run = open_run(run_dir, checkpoint=checkpoint)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    state = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in run.state_dict().items()}
+    state = {k: _compact(v) for k, v in run.state_dict().items()}
     torch.save(state, out / MODEL_FILE)
     steps = run.step()
     cfg = OmegaConf.create(OmegaConf.to_container(run.config, resolve=True))
