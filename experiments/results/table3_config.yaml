@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 table3.max_cases=80
-commit: 775a2aa+dirty
+commit: 56dbf40+dirty
 config:
   paths:
     arcade: ../shared/data/arcade

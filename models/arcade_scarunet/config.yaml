@@ -1,18 +1,34 @@
 seed: 0
 num_threads: 2
-ckpt_path: warm start (see the card)
+ckpt_path: last
+init_weights: models/arcade_scarunet
 overwrite: false
 checkpoint_every_n_steps: 100
 ablations: {}
 model_name: scarunet
-run_name: scarunet
+run_name: scarunet_warm
 run_dir: null
 callbacks: {}
+paths:
+  arcade: ../shared/data/arcade
+  cimat80: ../shared/data/cimat_angios80
+  cache: data/cache
+graph:
+  closing_shape: disk
+  closing_radius: 1
+  min_spur_length: 10.0
+  cluster_max_length: 12.0
+  patch_sizes:
+  - 32
+  - 64
+  - 96
+  encoder: resnet18
+  spacing: pixels
 scale:
   name: native
   image_size: null
   crop_size: 256
-  batch_size: 2
+  batch_size: 4
   unet_width: 16
   deeplab_encoder: resnet18
   transunet:
@@ -66,7 +82,7 @@ data:
   root: ../shared/data/arcade
   image_size: null
   crop_size: 256
-  batch_size: 2
+  batch_size: 4
   num_workers: 0
   train_repeats: 1
   seed: 0
@@ -132,11 +148,11 @@ trainer:
   accelerator: cpu
   devices: 1
   max_epochs: -1
-  max_steps: 620
+  max_steps: 1500
   precision: 32
   deterministic: true
   log_every_n_steps: 25
-  enable_progress_bar: false
+  enable_progress_bar: true
   enable_model_summary: false
   check_val_every_n_epoch: null
   num_sanity_val_steps: 0
@@ -144,10 +160,10 @@ trainer:
   limit_train_batches: null
   limit_val_batches: null
   gradient_clip_val: null
-  val_check_interval: 60
+  val_check_interval: 250
 logger:
   _target_: lightning.pytorch.loggers.CSVLogger
   name: csv
-steps: 540
-commit: dc2e973
-source_run: native_cpu/scarunet_b2d/seed0
+steps: 1500
+commit: 4ab825c
+source_run: native_cpu/scarunet_warm/seed0
