@@ -15,7 +15,14 @@ from conftest import REPO
 
 SRC = REPO / "src"
 LAYERS: list[tuple[str, ...]] = [
-    ("angionav", "angionav.errors", "angionav.config", "angionav.runs", "angionav.optim", "angionav.onnx_runtime"),  # "angionav": __init__
+    (
+        "angionav",
+        "angionav.errors",
+        "angionav.config",
+        "angionav.runs",
+        "angionav.optim",
+        "angionav.onnx_runtime",
+    ),  # "angionav": __init__
     ("angionav.data", "angionav.visualize"),
     ("angionav.graph", "angionav.segmentation"),
     ("angionav.planning", "angionav.reasoning"),
