@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
-command: python evaluate.py table=table3 table3.max_cases=80
-commit: 56dbf40+dirty
+command: python evaluate.py table=table3
+commit: 6914cb4
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -112,7 +112,7 @@ config:
     reasoning_run: models/phantom_gat
     segmentation_run: null
     arcade_root: ../shared/data/arcade
-    max_cases: 80
+    max_cases: null
     all_routes: false
     diagnostics: false
     compare: {}

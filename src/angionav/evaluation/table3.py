@@ -439,8 +439,11 @@ def run_cases(
             try:
                 if method in GIVEN_ROUTES:
                     if graph is None:  # the graph the planners would see (for the junction clusters)
-                        result = graph_pipe.plan(inputs.image, src_xy, tgt_xy, **plan_args)
-                        graph, lumen = result.graph, result.mask
+                        try:
+                            result = graph_pipe.plan(inputs.image, src_xy, tgt_xy, **plan_args)
+                            graph, lumen = result.graph, result.mask
+                        except (PlanningError, AngionavError):  # a given route is scored all the same, without
+                            pass  # junction clusters (the planners' rows record why the pipeline refused the case)
                     path = (
                         case_truth(case, inputs).path_rc
                         if method == "true_route"
