@@ -99,7 +99,6 @@ class OnnxNet:
         source = str(model) if isinstance(model, (str, Path)) else model
         self.session = ort.InferenceSession(source, options, providers=["CPUExecutionProvider"])
         self.multiple = int(multiple)
-        self.depth = 0
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         # The export traced an input whose sides are multiples of 2**depth (no padding branch): pad as the network
@@ -110,9 +109,6 @@ class OnnxNet:
             x = torch.nn.functional.pad(x, (0, pad_w, 0, pad_h), mode="reflect")
         (logits,) = self.session.run(["logits"], {"image": np.ascontiguousarray(x.detach().cpu().numpy(), np.float32)})
         return torch.from_numpy(logits)[..., :h, :w]
-
-    def eval(self) -> OnnxNet:
-        return self
 
     @property
     def weights_sha1(self) -> str:
