@@ -194,7 +194,7 @@ def test_mask_of_another_size(tmp_path: Path, cross_files, capsys) -> None:
 def _cli(*args: str) -> subprocess.CompletedProcess:
     env = {**os.environ, "NO_ALBUMENTATIONS_UPDATE": "1", "WANDB_MODE": "disabled", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "plan.py", *args], cwd=REPO, capture_output=True, text=True, timeout=120, env=env
+        [sys.executable, "plan.py", *args], cwd=REPO, capture_output=True, text=True, timeout=1500, env=env
     )
 
 

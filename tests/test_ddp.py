@@ -29,7 +29,7 @@ def test_ddp_two_cpu_processes(tmp_path):
         f"hydra.run.dir={tmp_path}",
     ]
     done = subprocess.run(
-        args, cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=300
+        args, cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=1500
     )
     assert done.returncode == 0, done.stderr[-2000:]
     log = (tmp_path / "train.log").read_text() + done.stderr

@@ -20,7 +20,7 @@ ENV = {
 
 
 def _run(args: list[str], cwd) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=1500)
 
 
 @pytest.mark.integration

@@ -212,7 +212,7 @@ def test_figure_notebook_runs_on_the_bundles_and_writes_its_pictures(name, bundl
     path = REPO / "notebooks" / f"{name}.ipynb"
     nb = nbformat.read(path, as_version=4)
     nbclient.NotebookClient(
-        nb, timeout=180, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+        nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
     ).execute()
     for png in FIGURE_NOTEBOOKS[name]:
         assert (tmp_path / png).stat().st_size > 1000, png

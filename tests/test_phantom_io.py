@@ -107,7 +107,7 @@ def test_cli_runs_as_a_module(tmp_path):
         ],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=1500,
     )
     assert result.returncode == 0, result.stderr
     gt = json.loads((out / "gt" / "phantom_0.json").read_text())

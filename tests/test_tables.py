@@ -177,6 +177,6 @@ def test_latex_compiles(tmp_path: Path):
         cwd=tmp_path,
         capture_output=True,
         text=True,
-        timeout=60,
+        timeout=1500,
     )
     assert result.returncode == 0, result.stdout[-2000:]

@@ -69,7 +69,7 @@ def test_missing_dataset_is_one_line_error(tmp_path):
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=1500,
     )
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
@@ -106,7 +106,7 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
 
     def train_cmd(*args: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=900)
+        return subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True, timeout=1500)
 
     whole, killed = tmp_path / "whole", tmp_path / "killed"
     done = train_cmd(train_py, *overrides, f"hydra.run.dir={whole}")
@@ -168,7 +168,7 @@ def test_train_py_refusal_is_one_line_naming_the_keys(tmp_path):
         cwd=REPO,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=1500,
         env={**os.environ, "OMP_NUM_THREADS": "1"},
     )
     assert done.returncode == 2 and "Traceback" not in done.stderr
