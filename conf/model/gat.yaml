@@ -12,3 +12,4 @@ model:
   conv: gat
   negative_slope: 0.2
   num_node_types: 4
+  pair_geometry: false   # true: the continuation head also reads the local junction geometry of each transition

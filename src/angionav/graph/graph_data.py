@@ -11,6 +11,8 @@ Layout of one graph (N nodes, E undirected edges, G junction groups, T transitio
     group_index (2, M): group membership pairs (node, group), so a model can pool a group's nodes with
         ``scatter(x[group_index[0]], group_index[1])``; num_groups: G
     transitions (T, 3): (group, edge_a, edge_b) as ``transition_pairs``
+    transition_geometry (T, K) float: local junction geometry of each transition
+        (``transition_features.TRANSITION_FEATURES``), read by a GATReasoner with ``pair_geometry=True``
     labels when given: edge_y (E,) edge_valid, node_y (N,) node type, transition_y (T,),
         edge_vessel (E,), edge_is_bridge (E,) bool
 All index tensors are shifted correctly when graphs are batched (see ``VesselData.__inc__``).
@@ -26,6 +28,7 @@ from torch_geometric.data import Data
 
 from angionav.graph.build import EDGE_FEATURE_NAMES, NODE_FEATURE_NAMES, transition_pairs
 from angionav.graph.labels import GraphLabels
+from angionav.graph.transition_features import transition_geometry
 from angionav.graph.types import VesselGraph
 
 PATCH_PREFIX = "patch"
@@ -113,6 +116,7 @@ def graph_to_data(
         group_index=torch.as_tensor(pairs, dtype=torch.long).reshape(-1, 2).T.contiguous(),
         num_groups=len(graph.groups),
         transitions=torch.as_tensor(transition_pairs(graph), dtype=torch.long).reshape(-1, 3),
+        transition_geometry=torch.as_tensor(transition_geometry(graph), dtype=torch.float32),
         num_nodes=n,
         feature_names=names,
         edge_feature_names=list(EDGE_FEATURE_NAMES),

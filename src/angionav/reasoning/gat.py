@@ -76,6 +76,9 @@ class GATReasoner(nn.Module):
         dropout: feature dropout and attention dropout. conv: "gat" or "gcn" (uniform neighbour weights, the
             comparison the paper argues against). negative_slope: LeakyReLU slope of the attention (paper 0.2).
         num_node_types: classes of the node-type head (endpoint, bifurcation, crossing, other).
+        pair_geometry: the continuation head also reads each transition's local junction geometry
+            (``data.transition_geometry``, ``graph.transition_features.TRANSITION_FEATURES``, batch-normalised);
+            False: the two chord-based ``PAIR_FEATURES`` only (the models trained before it).
     Node and edge features are standardised by batch-norm layers first (lengths in px, angles in rad and
     intensities in [0, 1] differ by orders of magnitude).
     Forward:
@@ -92,6 +95,7 @@ class GATReasoner(nn.Module):
         conv: str = "gat",
         negative_slope: float = 0.2,
         num_node_types: int = 4,
+        pair_geometry: bool = False,
     ) -> None:
         super().__init__()
         if conv not in CONVS:
@@ -116,6 +120,9 @@ class GATReasoner(nn.Module):
         self.edge_scorer = BilinearEdgeScorer(hidden)
         self.transition_mlp = nn.Sequential(nn.LazyLinear(hidden), nn.ReLU(), nn.Linear(hidden, 1))
         self.node_type_head = nn.Linear(hidden, num_node_types)
+        self.pair_geometry = bool(pair_geometry)
+        if self.pair_geometry:
+            self.pair_norm = nn.LazyBatchNorm1d()
 
     def embed(self, x: torch.Tensor, edge_index: torch.Tensor) -> torch.Tensor:
         """(N, F) standardised features -> (N, hidden) embeddings phi~ (ReLU after every convolution, as in
@@ -162,6 +169,12 @@ class GATReasoner(nn.Module):
         raw[data.edge_id] = data.edge_attr.float()
         attr = getattr(data, "transition_attr", None)
         pair = attr.float() if attr is not None else pair_features(data, far_a, far_b, centre[g], a, b, raw)
+        if self.pair_geometry:
+            geo = getattr(data, "transition_geometry", None)
+            if geo is None or len(geo) != len(trans):
+                raise ValueError("pair_geometry=True needs data.transition_geometry (T, K): rebuild the graph data")
+            geo = geo.float()
+            pair = torch.cat([pair, self.pair_norm(geo) if len(geo) > 1 or not self.training else geo], dim=-1)
         e = self.edge_norm(raw) if len(raw) > 1 or not self.training else raw
         # Symmetric in (a, b): transitions are unordered pairs.
         feats = torch.cat(
