@@ -28,7 +28,8 @@ out_dir: outputs/plan       # overlay PNGs and JSON records go here
 segmentation_run: models/arcade_scarunet   # shipped model folder, run directory or .ckpt: the ARCADE SCAR-UNet
                             # (native 512 px) for real angiograms; models/phantom_scarunet for phantom images;
                             # null: every case brings a mask
-reasoning_run: runs/demo/reasoning         # GAT run directory (or .ckpt); needed by the gat planners
+reasoning_run: models/phantom_gat         # the gat planners' GAT: shipped model folder, run directory or .ckpt;
+                            # the shipped one is trained on 512 px phantom graphs (no ARCADE GAT is shipped)
 patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
 device: cpu                 # cpu | cuda | auto
 threshold: null             # in (0, 1): mask = prob >= threshold; null: the segmentation run's own

@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 2c74a19+dirty
+commit: 50a698a+dirty
 config:
   paths:
     arcade: ../shared/data/arcade

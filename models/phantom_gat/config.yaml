@@ -70,7 +70,7 @@ data:
   cache_root: data/cache
   data_root: null
   num_samples:
-    train: 240
+    train: 4000
     val: 40
   seed: 0
   graph:
@@ -98,11 +98,12 @@ model:
   in_dim: -1
   hidden: 64
   heads: 4
-  layers: 2
+  layers: 3
   dropout: 0.1
   conv: gat
   negative_slope: 0.2
   num_node_types: 4
+  pair_geometry: true
 features:
   use_geometry: true
   use_patches: false
@@ -142,7 +143,7 @@ trainer:
   max_steps: -1
   precision: 32
   deterministic: true
-  log_every_n_steps: 10
+  log_every_n_steps: 50
   enable_progress_bar: false
   enable_model_summary: false
   check_val_every_n_epoch: 1
@@ -154,6 +155,6 @@ trainer:
 logger:
   _target_: lightning.pytorch.loggers.CSVLogger
   name: csv
-steps: 480
-commit: 4ab825c+dirty
-source_run: graph/phantom/gat-8d7c979f/seed0
+steps: 11500
+commit: f48e690+dirty
+source_run: graph/phantom/gat-4fe0bd8d/seed0
