@@ -68,8 +68,10 @@ def run(
     gaps: dict | None = None,
     max_cases: int | None = None,
     progress: bool = True,
+    reasoning_run: str | Path | None = None,
 ) -> dict:
-    """Arrival and failure counts of ``cases_file`` with gaps off and on (see the module docstring)."""
+    """Arrival and failure counts of ``cases_file`` with gaps off and on (see the module docstring);
+    ``reasoning_run``: the GAT of the gat planners (a shipped model folder or run)."""
     from omegaconf import OmegaConf
     from tqdm import tqdm
 
@@ -87,7 +89,13 @@ def run(
     seg = model if isinstance(model, Segmenter) else cached(Segmenter.from_run(model, "cpu"))
     cases = read_cases(cases_file)[: max_cases or None]
     settings = {"gaps_off": None, "gaps_on": dict(gaps, enabled=True)}
-    pipes = {name: Pipeline(seg, planner=planner, gaps=g) for name, g in settings.items()}
+    reasoner = None
+    if reasoning_run is not None:
+        from angionav.reasoning.loading import Reasoner
+
+        reasoner = Reasoner.from_run(reasoning_run)
+    graph_cfg = dict(reasoner.graph_cfg) if reasoner is not None else None
+    pipes = {name: Pipeline(seg, graph_cfg, reasoner, planner=planner, gaps=g) for name, g in settings.items()}
     per_case, inputs_key, inputs = [], None, None
     for case in tqdm(cases, disable=not progress, file=sys.stderr):
         if (case.image, case.mask) != inputs_key:
@@ -134,6 +142,7 @@ def run(
         "model": str(getattr(model, "run_id", model)),
         "cases_file": str(cases_file),
         "planner": planner,
+        "reasoning_run": None if reasoner is None else str(reasoning_run),
         "gaps": gaps,
         "summary": summary,
         "per_case": per_case,
@@ -146,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", default="experiments/cases/arcade_val.jsonl")
     parser.add_argument("--arcade-root", default="../shared/data/arcade")
     parser.add_argument("--planner", default="dijkstra")
+    parser.add_argument("--reasoning-run", default=None, help="the GAT of the gat planners (model folder or run)")
     parser.add_argument("--max-cases", type=int, default=None)
     parser.add_argument("--out", default="experiments/results/arcade_val_gaps.json")
     parser.add_argument(
@@ -168,7 +178,9 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.native_out).parent.mkdir(parents=True, exist_ok=True)
             Path(args.native_out).write_text(json.dumps(native, indent=1))
             print(json.dumps({k: v for k, v in native.items() if k != "per_image"}))
-        report = run(seg, args.cases, args.arcade_root, args.planner, max_cases=args.max_cases)
+        report = run(
+            seg, args.cases, args.arcade_root, args.planner, max_cases=args.max_cases, reasoning_run=args.reasoning_run
+        )
     except AngionavError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
