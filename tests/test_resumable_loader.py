@@ -4,6 +4,7 @@ index), and its state is the place in the epoch the training loop has reached, w
 from __future__ import annotations
 
 import albumentations as A
+import lightning as L
 import numpy as np
 import pytest
 import torch
@@ -64,12 +65,14 @@ def test_state_mid_epoch_resumes_the_remaining_batches():
 
 
 def test_a_finished_epoch_resumes_at_the_start_of_the_next():
+    """The next epoch's number comes from the state itself, not from a later ``set_epoch``: a multi-process
+    iterator draws its first indices as soon as it is made."""
     done = loader()
     batches(done)
     assert done.state_dict() == {"epoch": 0, "yielded": 10}
     fresh = loader()
     fresh.load_state_dict(done.state_dict())
-    fresh.sampler.set_epoch(1)
+    assert fresh.state_dict() == {"epoch": 1, "yielded": 0}
     reference = loader()
     reference.sampler.set_epoch(1)
     assert batches(fresh) == batches(reference)
@@ -140,6 +143,124 @@ def test_workers_give_the_same_batches_and_resume_exactly():
     rest = [b["image"] for b in fresh]
     assert len(rest) == 2 and all(torch.equal(a, b) for a, b in zip(expected, [first, *rest], strict=True))
     assert not torch.equal(expected[0], expected[1])
+
+
+def train_loader_of(workers: int, epoch: int | None = None) -> ResumableDataLoader:
+    dm = SegmentationDataModule(
+        num_samples={"train": 6, "val": 2}, image_size=32, batch_size=2, seed=5, num_workers=workers
+    )
+    dm.setup("fit")
+    dl = dm.train_dataloader()
+    if epoch is not None:
+        dl.sampler.set_epoch(epoch)
+    return dl
+
+
+def images(batches_) -> list[torch.Tensor]:
+    return [b["image"] for b in batches_]
+
+
+def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
+    return len(a) == len(b) and all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_a_pass_draws_the_epoch_set_after_its_iterator_is_made(workers):
+    """Lightning makes a run's first training iterator before it calls ``set_epoch``; worker processes are
+    handed indices as soon as a multi-process iterator exists. The pass begins at its first batch, so it draws
+    the epoch set in between (made eagerly, a run resumed at an epoch's end with workers drew the finished
+    epoch's order and augmentation again)."""
+    expected = images(train_loader_of(0, epoch=3))
+    dl = train_loader_of(workers)
+    it = iter(dl)
+    dl.sampler.set_epoch(3)
+    assert same(images(it), expected)
+    assert not same(images(train_loader_of(0, epoch=0)), expected)
+
+
+def test_the_datamodule_carries_the_place_to_a_loader_made_after_or_before_the_restore():
+    """Lightning drops a stateful loader's place when the loader was made before the checkpoint's loops were
+    restored (``estimated_stepping_batches`` in ``configure_optimizers`` with a ``max_epochs`` limit); the
+    datamodule's own state is restored first and puts the place into the loader it makes, or into the one it
+    made already."""
+    expected = images(train_loader_of(0, epoch=1))
+    dm = SegmentationDataModule(num_samples={"train": 6, "val": 2}, image_size=32, batch_size=2, seed=5)
+    dm.setup("fit")
+    dl = dm.train_dataloader()
+    dl.sampler.set_epoch(1)
+    it = iter(dl)
+    first = next(it)["image"]
+    state = dm.state_dict()
+    assert state == {"train_loader": {"epoch": 1, "yielded": 2}}
+    for made_before in (False, True):
+        resumed = SegmentationDataModule(num_samples={"train": 6, "val": 2}, image_size=32, batch_size=2, seed=5)
+        resumed.setup("fit")
+        early = resumed.train_dataloader() if made_before else None
+        resumed.load_state_dict(state)
+        assert resumed.state_dict() == state  # a pending place is saved again as it is
+        dl = early if made_before else resumed.train_dataloader()
+        assert same([first, *images(dl)], expected), made_before
+        assert same(images(resumed.train_dataloader()), images(train_loader_of(0, epoch=0)))  # used once
+    assert SegmentationDataModule().state_dict() == {}
+
+
+class Tiny(L.LightningModule):
+    """One convolution; records the names of the items of every training batch. Its schedule's length comes
+    from ``trainer.estimated_stepping_batches``, as the real modules' does."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.conv = torch.nn.Conv2d(1, 1, 3, padding=1)
+        self.seen: list[list[str]] = []
+
+    def training_step(self, batch, batch_idx):
+        self.seen.append(list(batch["name"]))
+        return self.conv(batch["image"]).mean()
+
+    def configure_optimizers(self):
+        from functools import partial
+
+        from angionav.optim import configure_optimizers, warmup_cosine
+
+        return configure_optimizers(self, partial(torch.optim.SGD, lr=0.1), warmup_cosine)
+
+
+class SaveAtStep(L.Callback):
+    def __init__(self, path, step: int) -> None:
+        self.path, self.step = path, step
+
+    def on_train_batch_end(self, trainer, *args) -> None:
+        if trainer.global_step == self.step:
+            trainer.save_checkpoint(self.path)
+
+
+@pytest.mark.parametrize("limit", ["max_epochs", "max_steps"])
+def test_lightning_resumes_mid_epoch_at_the_checkpoints_place(tmp_path, limit):
+    """A run resumed from a mid-epoch checkpoint is fed the batches the uninterrupted run was fed after it,
+    with the schedule's length read from ``estimated_stepping_batches`` and an epoch limit (Lightning issue
+    #20550: its own restore of the loader is skipped there) or a step limit."""
+
+    def fit(callbacks, ckpt_path=None) -> list[list[str]]:
+        dm = SegmentationDataModule(num_samples={"train": 8, "val": 2}, image_size=32, batch_size=2, seed=7)
+        module = Tiny()
+        stop = {"max_epochs": 3} if limit == "max_epochs" else {"max_steps": 12, "max_epochs": -1}
+        trainer = L.Trainer(
+            **stop,
+            limit_val_batches=0,
+            logger=False,
+            enable_checkpointing=False,
+            enable_progress_bar=False,
+            enable_model_summary=False,
+            callbacks=callbacks,
+            default_root_dir=tmp_path,
+        )
+        trainer.fit(module, datamodule=dm, ckpt_path=ckpt_path)
+        return module.seen
+
+    ckpt = tmp_path / "step5.ckpt"
+    whole = fit([SaveAtStep(ckpt, 5)])
+    assert len(whole) == 12
+    assert fit([], ckpt_path=str(ckpt)) == whole[5:]
 
 
 @pytest.mark.parametrize("workers", [0, 2])

@@ -85,20 +85,36 @@ def _final(run_dir) -> tuple[dict[str, float], dict[str, torch.Tensor], int]:
     return dict(OmegaConf.load(run_dir / "done.yaml").metrics), ckpt["state_dict"], ckpt["global_step"]
 
 
+STEP_LIMIT = ["trainer.max_steps=24", "trainer.max_epochs=-1"]
+
+
 @pytest.mark.slow  # four tiny training processes
 @pytest.mark.integration
-def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path):
+@pytest.mark.parametrize(
+    "setting",
+    [
+        pytest.param(STEP_LIMIT, id="whole-images"),
+        # random crops, and workers that fetch ahead: a pass made eagerly before Lightning's set_epoch drew the
+        # finished epoch again after the epoch-end resume (state dicts 0.016 apart)
+        pytest.param([*STEP_LIMIT, "scale.crop_size=32", "data.num_workers=2"], id="random-crops-2-workers"),
+        # an epoch limit, as the default trainer config: estimated_stepping_batches made the training loader
+        # before the restore and Lightning dropped its place (Lightning #20550), so the epoch began again
+        pytest.param(["trainer.max_epochs=6", "trainer.max_steps=-1", "scale.crop_size=32"], id="epoch-limit-crops"),
+    ],
+)
+def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path, setting):
     """SIGKILL mid-epoch, resume with ckpt_path=last, SIGKILL again after an epoch-end checkpoint, resume to the
     end: the same val metrics and every tensor of the state dict (parameters and buffers, BatchNorm running
     statistics included) as a run never interrupted. The checkpoints carry the global torch, numpy and Python
-    random states and the training loader's place in its epoch; the order and augmentation of every item are
-    functions of (seed, epoch, index). With the paper's augmentation on (the default data config)."""
-    # 8 images, batches of 2: 4 steps an epoch; last.ckpt every 3 steps; validation after epochs 2, 4, 6
+    random states and the training loader's place in its epoch (in the loop state and the datamodule's); the
+    order and augmentation of every item are functions of (seed, epoch, index). With the paper's augmentation
+    on (the default data config), whole images or random crops, with or without workers, a step or an epoch
+    limit."""
+    # 8 images, batches of 2: 4 steps an epoch, 24 steps; last.ckpt every 3 steps; validation after epochs 2, 4, 6
     overrides = [
         *TINY,
         "data.num_samples.train=8",
-        "trainer.max_steps=24",
-        "trainer.max_epochs=-1",
+        *setting,
         "checkpoint_every_n_steps=3",
         "trainer.check_val_every_n_epoch=2",
     ]

@@ -204,10 +204,14 @@ class ResumableDataLoader(DataLoader):
     def __iter__(self):
         sampler = self.sampler if isinstance(self.sampler, ResumableRandomSampler) else None
         self._pass_start, self._received = (sampler.start if sampler else 0), 0
-        return self._counted(super().__iter__())
+        return self._pass()
 
-    def _counted(self, batches):
-        for batch in batches:
+    def _pass(self):
+        """The batches of one pass, the DataLoader's iterator made at the first batch asked for, not when
+        ``iter()`` is called: Lightning makes a run's first iterator before it calls ``set_epoch``, and a
+        multi-process iterator hands its workers indices (so draws the sampler's order and seeds) as soon as it
+        is made. Made eagerly, a run resumed at an epoch's end with workers drew the finished epoch again."""
+        for batch in super().__iter__():
             self._received += 1
             yield batch
 
@@ -220,8 +224,10 @@ class ResumableDataLoader(DataLoader):
     def load_state_dict(self, state: dict[str, int]) -> None:
         """A finished epoch (every item received) resumes at the start of the next one."""
         if state and isinstance(self.sampler, ResumableRandomSampler):
-            self.sampler.epoch = int(state["epoch"])
-            self.sampler.start = int(state["yielded"]) if int(state["yielded"]) < self.sampler.n else 0
+            epoch, received = int(state["epoch"]), int(state["yielded"])
+            finished = received >= self.sampler.n
+            self.sampler.epoch = epoch + 1 if finished else epoch
+            self.sampler.start = 0 if finished else received
             self._pass_start, self._received = self.sampler.start, 0
 
 
@@ -257,6 +263,8 @@ class SegmentationDataModule(L.LightningDataModule):
         self.seed = seed
         self.datasets: dict[str, Dataset] = {}
         self.train_transform: Callable | None = None  # reseeded per item by SeededAugmentation
+        self._train_loader: ResumableDataLoader | None = None  # the last one made, whose place is saved
+        self._train_place: dict[str, int] = {}  # a checkpoint's place, for the next training loader made
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
@@ -317,7 +325,33 @@ class SegmentationDataModule(L.LightningDataModule):
         dataset = self.dataset("train")
         if self.train_repeats > 1:
             dataset = torch.utils.data.ConcatDataset([dataset] * self.train_repeats)
-        return self._loader(dataset, shuffle=True)
+        loader = self._loader(dataset, shuffle=True)
+        if self._train_place:  # resumed: the loader starts where the checkpoint's run left off
+            loader.load_state_dict(self._train_place)
+            self._train_place = {}
+        self._train_loader = loader
+        return loader
+
+    def state_dict(self) -> dict[str, dict[str, int]]:
+        """The training loader's place in its epoch, which the datamodule carries through checkpoints too.
+
+        Lightning restores a stateful loader only when the loader is made after the checkpoint's loop state
+        is loaded, and only if it counts the run as restarting. A training loader is made before that when
+        ``configure_optimizers`` reads ``trainer.estimated_stepping_batches`` with a ``max_epochs`` limit
+        (the per-step schedule's length; Lightning issue #20550), and Lightning then drops the place: a run
+        resumed mid-epoch began its epoch again. The datamodule's state is loaded before any loader is made,
+        so ``train_dataloader`` starts every loader at the checkpoint's place, whatever Lightning does (its
+        own restore, when it comes, loads the same place)."""
+        if self._train_loader is not None:
+            return {"train_loader": self._train_loader.state_dict()}
+        return {"train_loader": dict(self._train_place)} if self._train_place else {}
+
+    def load_state_dict(self, state: dict[str, dict[str, int]]) -> None:
+        place = dict(state.get("train_loader") or {})
+        if self._train_loader is not None:
+            self._train_loader.load_state_dict(place)
+        else:
+            self._train_place = place
 
     def val_dataloader(self) -> DataLoader:
         return self._loader(self.dataset("val"), shuffle=False)
