@@ -75,6 +75,36 @@ def test_phantom_graphs_are_labelled_and_keep_the_chosen_features(tmp_path):
     assert set(data.node_y.tolist()) <= {0, 1, 2, 3}
 
 
+def test_the_graph_training_loader_resumes_mid_epoch(tmp_path):
+    """The graph task's training loader is the resumable one (order from seed and epoch, its place in the
+    epoch in checkpoints, the datamodule's state included), batching PyG graphs."""
+    from lightning.fabric.utilities.types import _Stateful
+    from torch_geometric.data import Batch
+
+    def module() -> GraphDataModule:
+        dm = GraphDataModule(
+            cache_root=str(tmp_path),
+            num_samples={"train": 4, "val": 1},
+            batch_size=2,
+            features={"use_geometry": True, "use_patches": False},
+        )
+        dm.setup()
+        return dm
+
+    dm = module()
+    loader = dm.train_dataloader()
+    assert isinstance(loader, _Stateful) and not isinstance(dm.val_dataloader(), _Stateful)
+    loader.sampler.set_epoch(2)
+    whole = [b.name for b in loader]
+    assert len(whole) == 2 and sorted(sum(whole, [])) == [f"phantom_{i}" for i in range(4)]
+    it = iter(loader)
+    first = next(it)
+    assert isinstance(first, Batch) and first.num_graphs == 2
+    resumed = module()
+    resumed.load_state_dict(dm.state_dict())
+    assert [b.name for b in resumed.train_dataloader()] == whole[1:]
+
+
 def test_patch_only_features_without_patches_is_a_clear_error():
     from test_gat import tiny_data
 

@@ -100,6 +100,8 @@ STEP_LIMIT = ["trainer.max_steps=24", "trainer.max_epochs=-1"]
         # an epoch limit, as the default trainer config: estimated_stepping_batches made the training loader
         # before the restore and Lightning dropped its place (Lightning #20550), so the epoch began again
         pytest.param(["trainer.max_epochs=6", "trainer.max_steps=-1", "scale.crop_size=32"], id="epoch-limit-crops"),
+        # the GAT on phantom vessel graphs: was a plain shuffled PyG loader that restarted its epoch on a resume
+        pytest.param([*STEP_LIMIT, "task=graph", "data.batch_size=2"], id="graph"),
     ],
 )
 def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path, setting):
@@ -109,7 +111,7 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path, setting):
     random states and the training loader's place in its epoch (in the loop state and the datamodule's); the
     order and augmentation of every item are functions of (seed, epoch, index). With the paper's augmentation
     on (the default data config), whole images or random crops, with or without workers, a step or an epoch
-    limit."""
+    limit; and the graph task."""
     # 8 images, batches of 2: 4 steps an epoch, 24 steps; last.ckpt every 3 steps; validation after epochs 2, 4, 6
     overrides = [
         *TINY,
@@ -117,6 +119,7 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path, setting):
         *setting,
         "checkpoint_every_n_steps=3",
         "trainer.check_val_every_n_epoch=2",
+        f"paths.cache={tmp_path / 'cache'}",  # the graph case's labelled graphs
     ]
     train_py, killer = str(REPO / "train.py"), str(REPO / "tests" / "train_killed_at_step.py")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
@@ -145,7 +148,7 @@ def test_resume_after_sigkill_equals_the_uninterrupted_run(tmp_path, setting):
     assert step_whole == step_killed == 24
     # Before augmentation was reseeded per item, the nested training Compose's generators escaped the checkpoint:
     # val metrics agreed within 1e-5 while BatchNorm running means differed by 0.053. Now the runs are equal.
-    for key in ("val/loss", "val/dice"):
+    for key in ("val/loss", "val/transition_acc" if "task=graph" in setting else "val/dice"):
         assert m_killed[key] == pytest.approx(m_whole[key], abs=1e-6, rel=0), key
     assert w_whole.keys() == w_killed.keys()
     assert any("running_mean" in name for name in w_whole)  # the buffers are compared too

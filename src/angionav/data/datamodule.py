@@ -231,7 +231,79 @@ class ResumableDataLoader(DataLoader):
             self._pass_start, self._received = self.sampler.start, 0
 
 
-class SegmentationDataModule(L.LightningDataModule):
+def make_loader(
+    dataset: Dataset,
+    batch_size: int,
+    shuffle: bool,
+    seed: int | None,
+    num_workers: int = 0,
+    transform: Any | None = None,
+    collate_fn: Callable | None = None,
+) -> DataLoader:
+    """A training loader (``shuffle=True``: resumable mid-epoch, ``transform`` reseeded per item) or an
+    evaluation loader in dataset order. ``seed`` fixes the training order (None: the global torch seed).
+
+    Every loader has its own generator: making an iterator draws a worker base seed from the loader's
+    generator, else from the global torch RNG, and a validation pass that drew it would move the training
+    process's dropout (once per pass without workers, only on the first pass with persistent workers: a
+    resumed run would draw once more than the uninterrupted one)."""
+    seed = seed if seed is not None else torch.initial_seed()
+    generator = torch.Generator().manual_seed(seed % 2**63)
+    common = {"batch_size": batch_size, "num_workers": num_workers, "persistent_workers": num_workers > 0}
+    if collate_fn is not None:
+        common["collate_fn"] = collate_fn
+    if shuffle:
+        return ResumableDataLoader(
+            SeededAugmentation(dataset, transform),
+            sampler=ResumableRandomSampler(len(dataset), seed),
+            generator=generator,
+            **common,
+        )
+    return DataLoader(dataset, shuffle=False, generator=generator, drop_last=False, **common)
+
+
+class ResumableTrainingData(L.LightningDataModule):
+    """A datamodule whose training loader (:func:`make_loader`, ``shuffle=True``) resumes mid-epoch, and which
+    carries that loader's place in its epoch through checkpoints itself.
+
+    Lightning restores a stateful loader only when the loader is made after the checkpoint's loop state is
+    loaded, and only if it counts the run as restarting. With a ``max_epochs`` limit, ``configure_optimizers``
+    reading ``trainer.estimated_stepping_batches`` (the per-step schedule's length) makes the training loader
+    before that, and Lightning then drops the place (Lightning issue #20550): a run resumed mid-epoch began its
+    epoch again. A datamodule's state is loaded before any loader is made, so every training loader made through
+    :meth:`resumable` starts at the checkpoint's place, whatever Lightning does (its own restore, when it comes,
+    loads the same place). Subclasses call ``super().__init__()`` and return ``self.resumable(loader)`` from
+    ``train_dataloader``.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._train_loader: ResumableDataLoader | None = None  # the last one made, whose place is saved
+        self._train_place: dict[str, int] = {}  # a checkpoint's place, for the next training loader made
+
+    def resumable(self, loader: ResumableDataLoader) -> ResumableDataLoader:
+        """``loader``, put at a restored checkpoint's place (once), and remembered as the one whose place is
+        saved."""
+        if self._train_place:
+            loader.load_state_dict(self._train_place)
+            self._train_place = {}
+        self._train_loader = loader
+        return loader
+
+    def state_dict(self) -> dict[str, dict[str, int]]:
+        if self._train_loader is not None:
+            return {"train_loader": self._train_loader.state_dict()}
+        return {"train_loader": dict(self._train_place)} if self._train_place else {}
+
+    def load_state_dict(self, state: dict[str, dict[str, int]]) -> None:
+        place = dict(state.get("train_loader") or {})
+        if self._train_loader is not None:
+            self._train_loader.load_state_dict(place)
+        else:
+            self._train_place = place
+
+
+class SegmentationDataModule(ResumableTrainingData):
     """Train/val/test loaders for one source. ``augment`` holds the probabilities of ``build_augmentation``;
     ``train_repeats`` iterates the (augmented) training set several times per epoch (the paper: up to 6x).
     ``image_size=None`` keeps native resolution; ``crop_size`` trains on random crops of that side."""
@@ -263,8 +335,6 @@ class SegmentationDataModule(L.LightningDataModule):
         self.seed = seed
         self.datasets: dict[str, Dataset] = {}
         self.train_transform: Callable | None = None  # reseeded per item by SeededAugmentation
-        self._train_loader: ResumableDataLoader | None = None  # the last one made, whose place is saved
-        self._train_place: dict[str, int] = {}  # a checkpoint's place, for the next training loader made
 
     def dataset(self, split: str) -> Dataset:
         if split not in self.datasets:
@@ -296,62 +366,14 @@ class SegmentationDataModule(L.LightningDataModule):
             self.dataset(self.test_split)
 
     def _loader(self, dataset: Dataset, shuffle: bool) -> DataLoader:
-        """Every loader has its own generator: making an iterator draws a worker base seed from the loader's
-        generator, else from the global torch RNG, and a validation pass that drew it would move the training
-        process's dropout (once per pass without workers, only on the first pass with persistent workers: a
-        resumed run would draw once more than the uninterrupted one)."""
-        seed = self.seed if self.seed is not None else torch.initial_seed()
-        generator = torch.Generator().manual_seed(seed % 2**63)
-        if shuffle:  # resumable mid-epoch
-            return ResumableDataLoader(
-                SeededAugmentation(dataset, self.train_transform),
-                batch_size=self.batch_size,
-                sampler=ResumableRandomSampler(len(dataset), seed),
-                generator=generator,
-                num_workers=self.num_workers,
-                persistent_workers=self.num_workers > 0,
-            )
-        return DataLoader(
-            dataset,
-            batch_size=self.batch_size,
-            shuffle=False,
-            generator=generator,
-            num_workers=self.num_workers,
-            persistent_workers=self.num_workers > 0,
-            drop_last=False,
-        )
+        transform = self.train_transform if shuffle else None
+        return make_loader(dataset, self.batch_size, shuffle, self.seed, self.num_workers, transform)
 
     def train_dataloader(self) -> DataLoader:
         dataset = self.dataset("train")
         if self.train_repeats > 1:
             dataset = torch.utils.data.ConcatDataset([dataset] * self.train_repeats)
-        loader = self._loader(dataset, shuffle=True)
-        if self._train_place:  # resumed: the loader starts where the checkpoint's run left off
-            loader.load_state_dict(self._train_place)
-            self._train_place = {}
-        self._train_loader = loader
-        return loader
-
-    def state_dict(self) -> dict[str, dict[str, int]]:
-        """The training loader's place in its epoch, which the datamodule carries through checkpoints too.
-
-        Lightning restores a stateful loader only when the loader is made after the checkpoint's loop state
-        is loaded, and only if it counts the run as restarting. A training loader is made before that when
-        ``configure_optimizers`` reads ``trainer.estimated_stepping_batches`` with a ``max_epochs`` limit
-        (the per-step schedule's length; Lightning issue #20550), and Lightning then drops the place: a run
-        resumed mid-epoch began its epoch again. The datamodule's state is loaded before any loader is made,
-        so ``train_dataloader`` starts every loader at the checkpoint's place, whatever Lightning does (its
-        own restore, when it comes, loads the same place)."""
-        if self._train_loader is not None:
-            return {"train_loader": self._train_loader.state_dict()}
-        return {"train_loader": dict(self._train_place)} if self._train_place else {}
-
-    def load_state_dict(self, state: dict[str, dict[str, int]]) -> None:
-        place = dict(state.get("train_loader") or {})
-        if self._train_loader is not None:
-            self._train_loader.load_state_dict(place)
-        else:
-            self._train_place = place
+        return self.resumable(self._loader(dataset, shuffle=True))
 
     def val_dataloader(self) -> DataLoader:
         return self._loader(self.dataset("val"), shuffle=False)

@@ -9,14 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import lightning as L
-from torch_geometric.loader import DataLoader
+from torch.utils.data import DataLoader
+from torch_geometric.loader.dataloader import Collater
 
+from angionav.data.datamodule import ResumableTrainingData, make_loader
 from angionav.reasoning.data import select_features
 
 
-class GraphDataModule(L.LightningDataModule):
-    """Train / val loaders of labelled VesselData graphs.
+class GraphDataModule(ResumableTrainingData):
+    """Train / val loaders of labelled VesselData graphs (PyG batches).
+
+    The training loader resumes mid-epoch as the segmentation one does (``angionav.data.datamodule``): its
+    order is a function of the run's seed (the global torch seed ``seed_everything`` set) and the epoch, and
+    its place in the epoch is in checkpoints; every loader has its own generator, so none draws the global
+    random state that dropout draws from.
 
     Args:
         source: "phantom" or "arcade". cache_root: where the graph caches live. data_root: ARCADE root.
@@ -80,10 +86,12 @@ class GraphDataModule(L.LightningDataModule):
             if split not in self.datasets:
                 self.datasets[split] = self._build(split)
 
+    def _loader(self, split: str, shuffle: bool) -> DataLoader:
+        data = self.datasets[split]
+        return make_loader(data, self.batch_size, shuffle, None, self.num_workers, collate_fn=Collater(data))
+
     def train_dataloader(self) -> DataLoader:
-        return DataLoader(
-            self.datasets["train"], batch_size=self.batch_size, shuffle=True, num_workers=self.num_workers
-        )
+        return self.resumable(self._loader("train", shuffle=True))
 
     def val_dataloader(self) -> DataLoader:
-        return DataLoader(self.datasets["val"], batch_size=self.batch_size, num_workers=self.num_workers)
+        return self._loader("val", shuffle=False)
