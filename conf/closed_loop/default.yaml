@@ -5,8 +5,8 @@ seed_start: 300000         # closed-loop seeds (angionav.sim.config.CLOSED_LOOP_
 only_crossing: true
 planners: [dijkstra, heuristic, gat, gat_transitions]
 sanity: [ground_truth_route, never_rotate]   # the controller's ceiling and a trivial baseline
-reasoning_run: runs/demo/reasoning           # the gat planners' GAT (python -m angionav.demo trains it)
-planning_size: 128         # the pipeline's model grid (the demo GAT's graphs are 128 px)
+reasoning_run: models/phantom_gat            # the gat planners' GAT: the shipped model (or a trained reasoning run)
+planning_size: 512         # the pipeline's model grid: the shipped GAT was trained on 512 px phantom graphs
 planner_options: {}
 tracker: models/tip_tracker   # shipped tip tracker folder, or "truth" (exact tip: no tracking error)
 seed: 0                    # wire and frame noise (the same for every row of a case)
@@ -48,7 +48,7 @@ controller:                # angionav.sim.config.ControllerConfig
   off_route_px: 5.0
   confirm_frames: 3
   retract_margin_mm: 3.0
-  retry_aims: [side, straight, opposite]
+  retry_aims: [side, straight, opposite, back, 135, 45, 225, 315]   # names or rotations (deg)
   lost_mm: 10.0
   arrive_px: 2.0
   stall_frames: 45

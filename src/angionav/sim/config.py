@@ -23,6 +23,10 @@ CLOSED_LOOP_SEED_START = 300_000
 """Closed-loop benchmark cases (300000..): never seen by the tracker, the segmenter or the GAT."""
 
 
+RETRY_AIMS = ("side", "straight", "opposite", "back", "back_side", "back_opposite")
+"""Aims the controller retries a junction with (``angionav.sim.controller.Controller._aim``)."""
+
+
 class SimConfigError(ConfigError):
     """A closed-loop setting has an unusable value (one-line message)."""
 
@@ -112,7 +116,12 @@ class ControllerConfig:
         confirm_frames: ... for this many frames in a row is a wrong entry.
         retract_margin_mm: retract this much more than was pushed in since the junction came within reach.
         retry_aims: what to aim at after the 1st, 2nd, ... wrong entry at one junction ("side": the full bend
-            towards the route's turn, "straight", "opposite"); when they are used up the controller gives up.
+            towards the route's turn (theta 0 or 180), "straight" (90: bend along the ray), "opposite"; "back",
+            "back_side", "back_opposite": 270, and 270 -+ 45 towards the side / the opposite side, the bend
+            turned to the other side of the ray, which is a different tip direction where the shaft is
+            foreshortened); a number is a rotation in degrees. When a junction's aims are used up the
+            controller goes back to the junction before it (an earlier wrong entry may have run beside the
+            route unseen) and retries there; it gives up when the first junction's are used up.
         lost_mm: pushing this far in without progress along the route counts as a wrong entry.
         arrive_px: the tracked tip this close to the target stops the run (arrived).
         stall_frames, stall_px: the tracked tip moving less than ``stall_px`` over ``stall_frames`` advancing
@@ -137,7 +146,9 @@ class ControllerConfig:
     off_route_px: float = 5.0
     confirm_frames: int = 3
     retract_margin_mm: float = 3.0
-    retry_aims: list = field(default_factory=lambda: ["side", "straight", "opposite"])
+    retry_aims: list = field(
+        default_factory=lambda: ["side", "straight", "opposite", "back", 135.0, 45.0, 225.0, 315.0]
+    )
     lost_mm: float = 10.0
     arrive_px: float = 2.0
     stall_frames: int = 45
@@ -166,9 +177,10 @@ class ControllerConfig:
             _check(getattr(self, name) >= 0, f"controller.{name} must be >= 0, got {getattr(self, name)}")
         _check(int(self.confirm_frames) >= 1, f"controller.confirm_frames must be >= 1, got {self.confirm_frames}")
         _check(int(self.stall_frames) >= 1, f"controller.stall_frames must be >= 1, got {self.stall_frames}")
-        self.retry_aims = [str(v) for v in self.retry_aims]
-        bad = [a for a in self.retry_aims if a not in ("side", "straight", "opposite")]
-        _check(not bad, f"controller.retry_aims: unknown {bad}; use side, straight or opposite")
+        self.retry_aims = [v if isinstance(v, str) else float(v) for v in self.retry_aims]
+        bad = [a for a in self.retry_aims if isinstance(a, str) and a not in RETRY_AIMS]
+        _check(len(self.retry_aims) >= 1, "controller.retry_aims must name at least one aim")
+        _check(not bad, f"controller.retry_aims: unknown {bad}; use {', '.join(RETRY_AIMS)}")
 
 
 def _check(ok: bool, message: str) -> None:

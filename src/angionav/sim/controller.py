@@ -10,19 +10,26 @@ Each control tick (one per frame) it gets the tracked tip and returns a command 
   J-tip's projection model (``angionav.sim.wire``): the bend projects at ``atan(tan(bend) cos(theta))`` to the
   left of the shaft, so ``theta* = arccos(tan(phi) / tan(bend))`` (clipped; turns under ``straight_deg``
   aim straight on, theta* = 90).
+- **Branches not taken**: where the route's source knows them (the roadmap's vessels for the true route, the
+  graph's other edges at a planner's junction), the aim is instead the rotation whose projected bend best
+  separates the route's branch from them (:func:`aim_between_deg`): at a side branch that leaves at a small
+  angle, "straight on" (theta 90) sits on the boundary between the two, the full bend away from it does not.
 - **Aiming** (``approach_px`` before a junction): a PID on the rotation error ``theta* - theta_hat`` turns the
   wire (rate-limited) while it creeps forward at ``approach_speed_mm_s`` once aimed. ``theta_hat`` is the
   controller's estimate of the tip's rotation (the sum of its commands); backlash and twist make it wrong.
 - **Wrong entry**: the tracked tip farther than ``off_route_px`` from the route for ``confirm_frames`` frames.
   The controller retracts what it pushed in since it reached the junction it last passed on the route, plus
   ``retract_margin_mm``, until the tip is back on the route, then retries that junction with the next of
-  ``retry_aims`` (``side``: the full bend towards the route's side, ``straight``, ``opposite``); when they are
-  used up it gives up. Pushing in ``lost_mm`` without progress along the route also counts as a wrong entry
-  (a wrong branch that runs close to the route in 2D).
+  ``retry_aims`` (``side``: the full bend towards the route's side, ``straight``, ``opposite``, ``back``:
+  the bend on the other side of the ray, and plain rotations); when they are used up it goes back to the
+  junction before (a wrong entry there can run beside the route in 2D, unseen, past later junctions) and
+  retries there, giving the later ones their aims again; it gives up when the first junction's are used up.
+  Pushing in ``lost_mm`` without 1 px of progress along the route also counts as a wrong entry (a wrong
+  branch that runs close to the route in 2D, or a distal end).
 - **Stop**: tracked tip within ``arrive_px`` of the target (arrived), the tip moved less than ``stall_px`` over
-  the last ``stall_frames`` advancing frames (stalled: e.g. the wire reached a distal end that is not the
-  target), or gave up (retries used up, or a retraction longer than ``max_retract_mm`` did not bring the tip
-  back onto the route).
+  the last ``stall_frames`` advancing frames with no progress along the route (stalled: e.g. the wire reached
+  a distal end that is not the target), or gave up (retries used up, or a retraction longer than
+  ``max_retract_mm`` did not bring the tip back onto the route).
 """
 
 from __future__ import annotations
@@ -63,6 +70,25 @@ def wrap_deg(a: float) -> float:
     return float((a + 180.0) % 360.0 - 180.0)
 
 
+def projected_bend_deg(theta_deg: np.ndarray | float, bend_deg: float) -> np.ndarray:
+    """Where the controller's model puts the bent tip in 2D: ``atan(tan(bend) cos(theta))`` left of the shaft."""
+    return np.degrees(np.arctan(np.tan(np.radians(bend_deg)) * np.cos(np.radians(theta_deg))))
+
+
+def aim_between_deg(turn_deg: float, others_deg: list[float], bend_deg: float) -> float:
+    """theta* in [0, 180] that best separates the route's branch (``turn_deg``) from the branches not taken
+    (``others_deg``), all relative to the incoming direction: the rotation whose projected bend (the
+    controller's model, :func:`projected_bend_deg`) is closer to the route's branch than to any other by the
+    widest margin, i.e. the tip is aimed away from the wrong branches rather than only at the right one."""
+    theta = np.arange(0.0, 180.5, 1.0)
+    tip = np.radians(projected_bend_deg(theta, bend_deg))
+    own = np.cos(tip - np.radians(turn_deg))
+    rival = np.max([np.cos(tip - np.radians(o)) for o in others_deg], axis=0)
+    margin = own - rival
+    best = np.flatnonzero(margin >= margin.max() - 1e-9)
+    return float(theta[best[len(best) // 2]])  # the middle of a plateau (e.g. both full bends)
+
+
 @dataclass
 class Junction:
     """A junction on the route: arc position ``s_px``, pixel ``rc``, turn (deg, + left) and the aimed rotation."""
@@ -73,6 +99,7 @@ class Junction:
     theta_deg: float
     retries: int = 0
     insert_at: float | None = None  # the controller's commanded insertion when it reached this junction
+    others_deg: list[float] = field(default_factory=list)  # turns (deg, + left) of the branches not taken
 
 
 @dataclass
@@ -102,6 +129,7 @@ class Controller:
     retract_to: float = 0.0
     inserted: float = 0.0
     gain_at: float = 0.0
+    gain_progress: float = 0.0
     peak: float = 0.0
     retry_junction: int | None = None
     recent: list = field(default_factory=list)
@@ -122,29 +150,53 @@ class Controller:
         bend_deg: float,
         initial_rotation_deg: float = 90.0,
         start_rc=None,
+        junction_others: list | None = None,
     ) -> Controller:
         """``start_rc``: where the wire starts (the catheter's end). A planner's route starts at the source snapped to
         its skeleton, which can lie a few px down the vessel: until the tip first reaches the route the controller
-        only advances (acquiring it), with the wrong-entry check off."""
+        only advances (acquiring it), with the wrong-entry check off.
+
+        ``junction_others``: for each of ``junction_rcs``, the branches the route does not take there, each a
+        (K, 2) pixel polyline leaving the junction (the roadmap's vessels, or the planner graph's edges); with
+        them the aim separates the route's branch from these (:func:`aim_between_deg`), without them it
+        follows the route's turn alone (:func:`aim_rotation_deg`)."""
         cfg = from_dict(ControllerConfig, cfg, "controller")
         route = densify(np.asarray(route_rc, dtype=np.float64))
         arc = np.arange(len(route)) * 0.5
         junctions = []
-        for rc in junction_rcs:
+        others_all = list(junction_others) if junction_others is not None else [[] for _ in junction_rcs]
+        reach = int(round(cfg.junction_reach_px / 0.5))
+        for rc, others in zip(junction_rcs, others_all):
             rc = np.asarray(rc, dtype=np.float64)
             i = int(np.argmin(np.linalg.norm(route - rc, axis=1)))
-            reach = int(round(cfg.junction_reach_px / 0.5))
             a, b = route[max(i - reach, 0)], route[min(i + reach, len(route) - 1)]
             d_in, d_out = route[i] - a, b - route[i]
             if np.linalg.norm(d_in) < 1e-6 or np.linalg.norm(d_out) < 1e-6:
                 continue
-            turn = signed_turn_deg(d_in / np.linalg.norm(d_in), d_out / np.linalg.norm(d_out))
-            junctions.append(Junction(float(arc[i]), rc, turn, aim_rotation_deg(turn, bend_deg, cfg.straight_deg)))
+            d_in = d_in / np.linalg.norm(d_in)
+            turn = signed_turn_deg(d_in, d_out / np.linalg.norm(d_out))
+            other_turns = []
+            for poly in others:
+                poly = densify(np.asarray(poly, dtype=np.float64))
+                if len(poly) < 2:
+                    continue
+                d = poly[min(reach, len(poly) - 1)] - route[i]
+                if np.linalg.norm(d) > 1e-6:
+                    other_turns.append(signed_turn_deg(d_in, d / np.linalg.norm(d)))
+            junctions.append(Junction(float(arc[i]), rc, turn, 0.0, others_deg=other_turns))
         junctions.sort(key=lambda j: j.s_px)
         unique: list[Junction] = []
         for j in junctions:  # siblings leaving one point (the left main's split) are one junction
             if not unique or j.s_px - unique[-1].s_px > 2.0:
                 unique.append(j)
+            else:
+                unique[-1].others_deg += j.others_deg
+        for j in unique:
+            j.theta_deg = (
+                aim_between_deg(j.turn_deg, j.others_deg, bend_deg)
+                if j.others_deg
+                else aim_rotation_deg(j.turn_deg, bend_deg, cfg.straight_deg)
+            )
         return cls(
             route,
             arc,
@@ -214,7 +266,7 @@ class Controller:
                 self.state = "gave_up"
                 return Command(0.0, 0.0, self.state)
             if self.inserted <= self.retract_to and dist <= c.off_route_px:
-                self.progress = self.peak = s
+                self.progress = self.peak = self.gain_progress = s
                 self.gain_at = self.inserted
                 self.state = "advance"
                 self._reset_pid()
@@ -228,9 +280,9 @@ class Controller:
             self.state = "advance"
         if on_route:
             self.off_count = 0
-            if s > self.progress + 0.5:
-                self.gain_at = self.inserted
             self.progress = max(self.progress, s)
+            if self.progress >= self.gain_progress + 1.0:  # 1 px further along the route: progress
+                self.gain_at, self.gain_progress = self.inserted, self.progress
             self.peak = max(self.peak, self.progress)
         else:
             self.off_count += 1
@@ -257,8 +309,11 @@ class Controller:
 
     def _stall_check(self, tip_rc: np.ndarray, speed: float, rotate: float, state: str) -> Command:
         c = self.cfg
-        self.recent = [*self.recent[-(c.stall_frames - 1) :], tip_rc] if c.stall_frames > 1 else [tip_rc]
-        if len(self.recent) >= c.stall_frames and float(np.linalg.norm(self.recent[-1] - self.recent[0])) < c.stall_px:
+        entry = (tip_rc, self.progress)
+        self.recent = [*self.recent[-(c.stall_frames - 1) :], entry] if c.stall_frames > 1 else [entry]
+        (first, p0), (last, p1) = self.recent[0], self.recent[-1]
+        # a route coiling in 2D brings the tip back near where it was: only no progress along it is a stall
+        if len(self.recent) >= c.stall_frames and float(np.linalg.norm(last - first)) < c.stall_px and p1 - p0 < 1.0:
             self.state = "stalled"
             return Command(0.0, 0.0, self.state)
         return Command(speed * self.dt, rotate, state)
@@ -269,7 +324,17 @@ class Controller:
             return j.theta_deg
         aim = self.cfg.retry_aims[min(j.retries, len(self.cfg.retry_aims)) - 1]
         side = 0.0 if j.turn_deg >= 0 else 180.0
-        return {"side": side, "straight": 90.0, "opposite": 180.0 - side}[aim]
+        if not isinstance(aim, str):
+            return float(aim)
+        back_side = 315.0 if side == 0.0 else 225.0
+        return {
+            "side": side,
+            "straight": 90.0,
+            "opposite": 180.0 - side,
+            "back": 270.0,
+            "back_side": back_side,
+            "back_opposite": 540.0 - back_side,
+        }[aim]
 
     def _wrong_entry(self) -> Command:
         """Retract to before the junction the tip left the route after; next retry there, or give up."""
@@ -282,11 +347,18 @@ class Controller:
         else:  # left the route where no junction was listed: retry there as at a straight-on junction
             self.junctions.insert(0, Junction(0.0, self.route[0], 0.0, 90.0, insert_at=0.0))
             k = 0
-        j = self.junctions[k]
-        j.retries += 1
-        if j.retries > len(c.retry_aims):
+        # a junction whose retries are used up was perhaps not the culprit: an earlier wrong entry can run
+        # beside the route in 2D, undetected, past later junctions. Go back to the previous junction, retry
+        # there, and give the later ones their full set of aims again; give up when the first is used up.
+        while k >= 0 and self.junctions[k].retries >= len(c.retry_aims):
+            k -= 1
+        if k < 0:
             self.state = "gave_up"
             return Command(0.0, 0.0, self.state)
+        for later in self.junctions[k + 1 :]:
+            later.retries = 0
+        j = self.junctions[k]
+        j.retries += 1
         self.retractions += 1
         # pull back what was pushed in since the junction came within reach, plus a margin (commands, not the
         # image: a wrong branch can run close to the route in 2D), then check the tip is back on the route
