@@ -137,6 +137,141 @@ def true_junctions(sample, case: ClosedLoopCase) -> list[np.ndarray]:
     return out
 
 
+def true_junction_branches(sample, case: ClosedLoopCase) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+    """:func:`true_junctions` with, for each, the roadmap's branches the true route does not take there: (K, 2)
+    pixel polylines leaving the junction (a sibling vessel, or the parent's continuation past a side branch).
+    This is what the angiogram's vessel map shows a robot; the controller aims away from them."""
+    rcs, others = [], []
+    for i, vid in enumerate(case.chain):
+        parent = sample.vessels[vid]
+        nxt = case.chain[i + 1] if i + 1 < len(case.chain) else None
+        last = case.target_index if nxt is None else sample.vessels[nxt].branch_index
+        for v in sample.vessels:
+            if v.parent != vid or not 0 < v.branch_index <= last:
+                continue
+            k = v.branch_index
+            taken = nxt if (nxt is not None and k == last) else vid
+            branches = [
+                c.points_rc for c in sample.vessels if c.parent == vid and c.branch_index == k and c.id != taken
+            ]
+            if taken != vid and k < len(parent.points_rc) - 1:
+                branches.append(parent.points_rc[k:])
+            rcs.append(parent.points_rc[k])
+            others.append(branches)
+    return rcs, others
+
+
+def planner_junction_branches(result, radius_px: float = 8.0) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+    """The planner's junction decisions (image px) with, for each, the graph's branches the route does not take
+    there: edges at the junction nodes within ``radius_px`` (model grid) of the decision, other than the edges in
+    and out and the bridges inside the group, each oriented away from the junction (image px)."""
+    from angionav.graph.types import JUNCTION
+
+    g, resize = result.graph, result.resize
+    rcs, others = [], []
+    for d in result.route.decisions:
+        rc = np.asarray(d["rc"], dtype=np.float64)
+        near = {
+            int(n)
+            for n in np.flatnonzero(np.linalg.norm(g.node_rc - rc, axis=1) <= radius_px)
+            if g.node_kind[n] == JUNCTION
+        }
+        used = {int(d["edge_in"]), int(d["edge_out"])}
+        branches = []
+        for n in sorted(near):
+            for e in g.incident_edges(n):
+                u, v = (int(x) for x in g.edges[e])
+                if e in used or (u in near and v in near):
+                    continue
+                used.add(e)
+                path = np.asarray(g.edge_paths[e], dtype=np.float64)
+                branches.append(resize.rc_to_original(path if u == n else path[::-1]))
+        rcs.append(resize.rc_to_original(rc))
+        others.append(branches)
+    return rcs, others
+
+
+def departure(route_rc: np.ndarray, true_rc: np.ndarray, tol_px: float = 4.0, min_px: float = 3.0):
+    """Where ``route_rc`` leaves the true route: the last point within ``tol_px`` of it before the route
+    stays farther than that for ``min_px`` of its length; None when it never leaves."""
+    from angionav.sim.controller import densify
+
+    route, truth = densify(np.asarray(route_rc, np.float64)), densify(np.asarray(true_rc, np.float64))
+    if len(route) < 2 or len(truth) < 2:
+        return None
+    d = np.array([np.min(np.linalg.norm(truth - p, axis=1)) for p in route])
+    off = d > tol_px
+    run = int(round(min_px / 0.5))
+    for i in range(len(off) - run + 1):
+        if off[i : i + run].all():
+            return route[max(i - 1, 0)]
+    return None
+
+
+def unreachable_junctions(tree, case: ClosedLoopCase, bend_deg: float, lookahead_mm: float) -> int:
+    """Junctions of the true route where no rotation of the J-tip (every 5 deg) takes the route's branch under
+    the wire model (``SimTree.choose``): the target is out of the wire's reach whatever the controller does."""
+    thetas = np.arange(0.0, 360.0, 5.0)
+    n = 0
+    for i, vid in enumerate(case.chain):
+        nxt = case.chain[i + 1] if i + 1 < len(case.chain) else None
+        last = case.target_index if nxt is None else tree.vessels[nxt].branch_index
+        for k in tree.junctions(vid):
+            if not 0 < k <= last:
+                continue
+            want = nxt if (nxt is not None and k == last) else vid
+            if all(tree.choose(vid, k, t, bend_deg, lookahead_mm)[0] != want for t in thetas):
+                n += 1
+    return n
+
+
+FAILURES = (
+    "route_off_at_crossing",
+    "route_off_at_bifurcation",
+    "route_off_elsewhere",
+    "unreachable",
+    "tracking_miss",
+    "wrong_vessel",
+    "timeout",
+    "other",
+)
+"""Why an unsuccessful run failed, the first that applies (see :func:`failure_reason`)."""
+NEAR_PX = 8.0
+TRACKING_MISS_SHARE = 0.1
+
+
+def failure_reason(record: dict, true_vessels: set[int], crossing_rcs, bifurcation_rcs) -> str | None:
+    """One label per unsuccessful run (None on success), the first that applies:
+
+    - ``route_off_at_crossing`` / ``_at_bifurcation`` / ``_elsewhere``: the planned route itself leaves the true
+      route (``departure`` within ``NEAR_PX`` of an apparent crossing / of a 3D branch point / elsewhere, e.g.
+      a skeleton shortcut); the wire, which stays in its 3D vessel, cannot follow it.
+    - ``unreachable``: the true route has a junction no J-tip rotation takes (``unreachable_junctions``).
+    - ``tracking_miss``: the tracker was off by more than ``MISS_PX`` on over ``TRACKING_MISS_SHARE`` of frames.
+    - ``wrong_vessel``: the wire ended in a vessel off the true route (a wrong entry at a bifurcation that
+      the retries did not undo, or one that runs beside the route in 2D, seen as arrived).
+    - ``timeout``: the simulated time ran out in the true vessels; ``other``: stalled or gave up there.
+    """
+    if record["success"]:
+        return None
+    if record["status"] == "not_planned":
+        return "not_planned"
+    dep = record.get("departure_rc")
+    if dep is not None:
+        dep = np.asarray(dep, np.float64)
+        near = lambda pts: len(pts) and float(np.min(np.linalg.norm(np.asarray(pts) - dep, axis=1))) <= NEAR_PX  # noqa: E731
+        if near(crossing_rcs):
+            return "route_off_at_crossing"
+        return "route_off_at_bifurcation" if near(bifurcation_rcs) else "route_off_elsewhere"
+    if record.get("unreachable_junctions", 0) > 0:
+        return "unreachable"
+    if record.get("track_miss_rate", 0.0) > TRACKING_MISS_SHARE:
+        return "tracking_miss"
+    if not set(record.get("final_chain", [])) <= set(true_vessels):
+        return "wrong_vessel"
+    return "timeout" if record["status"] == "timeout" else "other"
+
+
 def wilson(k: int, n: int) -> tuple[float, float]:
     ci = binomtest(k, n).proportion_ci(method="wilson")
     return float(ci.low), float(ci.high)
@@ -149,10 +284,10 @@ def _planner_pipelines(planners, reasoning_run, planning_size: int | None, plann
     if any(str(p).startswith("gat") for p in planners):
         if not reasoning_run:
             raise ConfigError(
-                "the gat planners need closed_loop.reasoning_run (a trained reasoning run, e.g. "
-                "runs/demo/reasoning from python -m angionav.demo)"
+                "the gat planners need closed_loop.reasoning_run (the shipped models/phantom_gat or a trained "
+                "reasoning run)"
             )
-        from angionav.checkpoints import Reasoner
+        from angionav.reasoning.loading import Reasoner
 
         reasoner = Reasoner.from_run(reasoning_run)
     graph_cfg = reasoner.graph_cfg if reasoner is not None else None
@@ -175,8 +310,8 @@ def run_closed_loop(
     only_crossing: bool = True,
     planners=("dijkstra", "heuristic", "gat", "gat_transitions"),
     sanity=SANITY_ROWS,
-    reasoning_run: str | None = None,
-    planning_size: int | None = 128,
+    reasoning_run: str | None = "models/phantom_gat",
+    planning_size: int | None = 512,
     planner_options: Mapping | None = None,
     tracker: str = "models/tip_tracker",
     sim: Mapping | None = None,
@@ -232,20 +367,35 @@ def run_closed_loop(
         tree = SimTree.from_sample(sample)
         src_xy = (float(case.true_route_rc[0][1]), float(case.true_route_rc[0][0]))
         tgt_xy = (float(case.target_rc[1]), float(case.target_rc[0]))
+        crossing_rcs = [np.asarray(c.rc, np.float64) for c in sample.crossings]
+        bifurcation_rcs = [v.points_rc[0] for v in sample.vessels if v.parent is not None]
+        n_unreachable = unreachable_junctions(tree, case, wire_cfg.bend_deg, wire_cfg.lookahead_mm)
         done: list[tuple[np.ndarray, list, bool, dict]] = []  # same route, same seeds: the same run
         for row in rows_order:
-            record: dict[str, Any] = {"case": case.id, "seed": case.seed, "method": row, "crossings": case.crossings}
+            record: dict[str, Any] = {
+                "case": case.id,
+                "seed": case.seed,
+                "method": row,
+                "crossings": case.crossings,
+                "unreachable_junctions": n_unreachable,
+            }
             if row in SANITY_ROWS:
-                route_rc, junction_rcs = case.true_route_rc, true_junctions(sample, case)
+                route_rc = case.true_route_rc
+                junction_rcs, junction_others = true_junction_branches(sample, case)
+                record["departure_rc"] = None
             else:
                 try:
                     result = pipelines[row].plan(
                         sample.image, src_xy, tgt_xy, mask=sample.mask, spacing=tuple(sample.spacing)
                     )
                 except AngionavError as err:
-                    per_case.append({**record, "status": "not_planned", "success": False, "detail": str(err)})
+                    record.update(status="not_planned", success=False, detail=str(err))
+                    per_case.append({**record, "failure": failure_reason(record, set(), [], [])})
                     continue
-                route_rc, junction_rcs = result.route_rc, [c.rc for c in result.crossings]
+                route_rc = result.route_rc
+                junction_rcs, junction_others = planner_junction_branches(result)
+                dep = departure(route_rc, case.true_route_rc)
+                record["departure_rc"] = None if dep is None else [float(dep[0]), float(dep[1])]
             rotate = ctrl_cfg.rotate and row != "never_rotate"
             junction_rcs = [np.asarray(j, dtype=np.float64) for j in junction_rcs]
             same = [
@@ -258,7 +408,9 @@ def run_closed_loop(
                 and all(np.array_equal(a, b) for a, b in zip(d[1], junction_rcs))
             ]
             if same:
-                per_case.append({**same[0][3], **record, "same_run_as": same[0][3]["method"]})
+                per_case.append(
+                    {**same[0][3], **record, "failure": same[0][3]["failure"], "same_run_as": same[0][3]["method"]}
+                )
                 log(f"{case.id} {row:>18}: same route as {same[0][3]['method']}")
                 continue
             ctrl = Controller.create(
@@ -270,6 +422,7 @@ def run_closed_loop(
                 wire_cfg.bend_deg,
                 wire_cfg.initial_rotation_deg,
                 start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0],
+                junction_others=junction_others,
             )
             run_seed = int(seed) * 1_000_003 + case.seed
             wire = Guidewire.create(tree, wire_cfg, seed=run_seed, root=case.chain[0])
@@ -306,12 +459,15 @@ def run_closed_loop(
                 "track_median_px": float(np.median(errs)),
                 "track_p95_px": float(np.percentile(errs, 95)),
                 "track_miss_rate": float(np.mean(errs > MISS_PX)),
+                "final_chain": list(ep.final_chain),
                 "track_errors": errs,
             }
+            entry["failure"] = failure_reason(entry, set(case.chain), crossing_rcs, bifurcation_rcs)
             per_case.append(entry)
             done.append((np.array(route_rc, dtype=np.float64, copy=True), junction_rcs, rotate, entry))
             log(
-                f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} wrong={ep.wrong_entries} "
+                f"{case.id} {row:>18}: {ep.status:>8} success={ep.success} failure={entry['failure']} "
+                f"wrong={ep.wrong_entries} "
                 f"retract={ep.retractions} t={ep.time_s:.1f}s track median {np.median(errs):.2f}px"
             )
     rows = [summarise(row, [r for r in per_case if r["method"] == row]) for row in rows_order]
@@ -344,6 +500,7 @@ def summarise(method: str, records: list[dict[str, Any]]) -> dict[str, Any]:
         "track_p95_px": float(np.percentile(errs, 95)) if len(errs) else float("nan"),
         "track_miss_rate": float(np.mean(errs > MISS_PX)) if len(errs) else float("nan"),
         "frames": int(len(errs)),
+        **{f"fail_{f}": sum(r.get("failure") == f for r in records) for f in ("not_planned", *FAILURES)},
     }
 
 
@@ -355,7 +512,27 @@ HEADERS = {
     "time": "Time to target (s)",
     "tracking": "Tip error median / p95 (px)",
     "miss": "Tracker miss rate",
+    "failures": "Failures (route off at crossing / bifurcation / elsewhere; unreachable; tracking; wrong vessel; timeout; other)",
 }
+FAILURE_SHORT = {
+    "not_planned": "not planned",
+    "route_off_at_crossing": "route off at crossing",
+    "route_off_at_bifurcation": "route off at bifurcation",
+    "route_off_elsewhere": "route off elsewhere",
+    "unreachable": "unreachable",
+    "tracking_miss": "tracking",
+    "wrong_vessel": "wrong vessel",
+    "timeout": "timeout",
+    "other": "other",
+}
+
+
+def failure_summary(row: Mapping[str, Any]) -> str:
+    """ "route off at crossing 3, wrong vessel 1" from a row's ``fail_*`` counts ("–" when none failed)."""
+    parts = [
+        f"{short} {int(row.get('fail_' + key, 0))}" for key, short in FAILURE_SHORT.items() if row.get("fail_" + key)
+    ]
+    return ", ".join(parts) if parts else "–"
 
 
 def write_closed_loop_table(
@@ -381,10 +558,12 @@ def write_closed_loop_table(
         "time": lambda r: "–" if np.isnan(r["time_to_target_s"]) else f"{r['time_to_target_s']:.1f}",
         "tracking": lambda r: f"{r['track_median_px']:.2f} / {r['track_p95_px']:.2f}",
         "miss": lambda r: f"{100 * r['track_miss_rate']:.1f}%",
+        "failures": failure_summary,
     }
     caption = (
         "Closed loop on held-out phantom cases with apparent crossings: success, wrong entries, retractions, "
-        "median simulated time of the successes and the learned tracker's error; 95% Wilson intervals."
+        "median simulated time of the successes, the learned tracker's error and why the others failed; "
+        "95% Wilson intervals."
     )
     paths = write_table(rows, name, out_dir, columns=list(HEADERS), headers=HEADERS, caption=caption, formatters=fmt)
     pd.DataFrame(per_case).to_csv(Path(out_dir) / f"{name}_cases.csv", index=False)
