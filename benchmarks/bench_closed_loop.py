@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from angionav.evaluation.closed_loop import closed_loop_cases, true_junctions
+from angionav.evaluation.closed_loop import closed_loop_cases, true_junction_branches
 from angionav.sim.config import CLOSED_LOOP_SEED_START, ControllerConfig, RenderConfig, WireConfig
 from angionav.sim.controller import Controller
 from angionav.sim.frames import FrameRenderer, phantom_config, phantom_roadmap
@@ -61,14 +61,16 @@ def main() -> None:
         roadmap = phantom_roadmap(case.seed, phantom_config(render))
         tree = SimTree.from_sample(roadmap.sample)
         wire = Guidewire.create(tree, wire_cfg, seed=case.seed, root=case.chain[0])
+        junction_rcs, junction_others = true_junction_branches(roadmap.sample, case)
         ctrl = Controller.create(
             case.true_route_rc,
-            true_junctions(roadmap.sample, case),
+            junction_rcs,
             case.target_rc,
             ctrl_cfg,
             args.fps,
             wire_cfg.bend_deg,
             start_rc=wire.tip_rc(),
+            junction_others=junction_others,
         )
         renderer = FrameRenderer(roadmap, render, wire_cfg.radius_mm, seed=case.seed)
         tracker.reset()

@@ -135,6 +135,9 @@ def test_a_branch_no_rotation_enters_is_unreachable():
 def test_departure_and_failure_labels():
     truth = _straight()
     assert departure(truth + [1.0, 0.0], truth) is None  # a skeleton route 1 px off is the true route
+    beside = truth.copy()
+    beside[40:70, 0] += 6.0  # 6 px beside the centreline for a while (a merged mask), then back
+    assert departure(beside, truth) is None
     off = np.concatenate([truth[:61], np.stack([50.0 + np.arange(1, 40, dtype=float), np.full(39, 60.0)], 1)])
     dep = departure(off, truth)
     assert dep is not None and np.linalg.norm(dep - [53.0, 60.0]) < 2.0

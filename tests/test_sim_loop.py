@@ -84,3 +84,34 @@ def test_bad_config_is_a_one_line_error(overrides, words, capsys):
     assert _main(*overrides) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("evaluate.py: error:") and words in err, err
+
+
+@pytest.mark.slow
+def test_closed_loop_table_runs_with_the_shipped_models(tmp_path):
+    """``evaluate.py table=closed_loop`` with its defaults' models (the shipped GAT at 512 px, the shipped tracker):
+    nothing to train first. One short tuning-range case, a gat row and the true route."""
+    overrides = [
+        "closed_loop.cases=1",
+        "closed_loop.seed_start=350000",
+        "closed_loop.planners=[gat]",
+        "closed_loop.sanity=[ground_truth_route]",
+        "closed_loop.controller.max_time_s=15",
+        f"out_dir={tmp_path}",
+    ]
+    from angionav.evaluation.entry import main
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="evaluate", overrides=["table=closed_loop", *overrides])
+    assert cfg.closed_loop.reasoning_run == "models/phantom_gat" and cfg.closed_loop.planning_size == 512
+    try:
+        main(cfg)
+    except SystemExit as stop:
+        assert not stop.code, stop.code
+    import pandas as pd
+
+    rows = pd.read_csv(tmp_path / "closed_loop.csv")
+    assert list(rows["method"]) == ["gat", "ground_truth_route"] and (rows["cases"] == 1).all()
+    fails = rows[[c for c in rows.columns if c.startswith("fail_")]].sum(axis=1)
+    assert (fails == rows["cases"] - rows["successes"]).all()  # every failure has exactly one label
+    cases = pd.read_csv(tmp_path / "closed_loop_cases.csv")
+    assert {"failure", "unreachable_junctions", "departure_rc"} <= set(cases.columns)

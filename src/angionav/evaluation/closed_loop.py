@@ -191,19 +191,21 @@ def planner_junction_branches(result, radius_px: float = 8.0) -> tuple[list[np.n
     return rcs, others
 
 
-def departure(route_rc: np.ndarray, true_rc: np.ndarray, tol_px: float = 4.0, min_px: float = 3.0):
-    """Where ``route_rc`` leaves the true route: the last point within ``tol_px`` of it before the route
-    stays farther than that for ``min_px`` of its length; None when it never leaves."""
+def departure(route_rc: np.ndarray, true_rc: np.ndarray, tol_px: float = 4.0, far_px: float = 8.0, min_px: float = 3.0):
+    """Where ``route_rc`` leaves the true route: the last point within ``tol_px`` of it before a stretch (at
+    least ``min_px`` long) farther than that which reaches more than ``far_px`` from it (the route runs in
+    another vessel); None when it never does. A skeleton route a few px beside the centreline (where the mask
+    merges two vessels) does not leave it."""
     from angionav.sim.controller import densify
 
     route, truth = densify(np.asarray(route_rc, np.float64)), densify(np.asarray(true_rc, np.float64))
     if len(route) < 2 or len(truth) < 2:
         return None
     d = np.array([np.min(np.linalg.norm(truth - p, axis=1)) for p in route])
-    off = d > tol_px
-    run = int(round(min_px / 0.5))
-    for i in range(len(off) - run + 1):
-        if off[i : i + run].all():
+    off = np.concatenate([[False], d > tol_px, [False]])
+    starts, ends = np.flatnonzero(np.diff(off.astype(int)) == 1), np.flatnonzero(np.diff(off.astype(int)) == -1)
+    for i, j in zip(starts, ends):
+        if (j - i) * 0.5 >= min_px and d[i:j].max() > far_px:
             return route[max(i - 1, 0)]
     return None
 
@@ -244,8 +246,8 @@ def failure_reason(record: dict, true_vessels: set[int], crossing_rcs, bifurcati
     """One label per unsuccessful run (None on success), the first that applies:
 
     - ``route_off_at_crossing`` / ``_at_bifurcation`` / ``_elsewhere``: the planned route itself leaves the true
-      route (``departure`` within ``NEAR_PX`` of an apparent crossing / of a 3D branch point / elsewhere, e.g.
-      a skeleton shortcut); the wire, which stays in its 3D vessel, cannot follow it.
+      route (:func:`departure` within ``NEAR_PX`` of an apparent crossing / of a 3D branch point / elsewhere,
+      e.g. a skeleton shortcut); the wire, which stays in its 3D vessel, cannot follow it.
     - ``unreachable``: the true route has a junction no J-tip rotation takes (``unreachable_junctions``).
     - ``tracking_miss``: the tracker was off by more than ``MISS_PX`` on over ``TRACKING_MISS_SHARE`` of frames.
     - ``wrong_vessel``: the wire ended in a vessel off the true route (a wrong entry at a bifurcation that

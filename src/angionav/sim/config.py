@@ -21,6 +21,9 @@ TRACKER_HELDOUT_SEED_START = 250_000
 """Held-out seeds for the tip tracker's error report (250000..), never trained on."""
 CLOSED_LOOP_SEED_START = 300_000
 """Closed-loop benchmark cases (300000..): never seen by the tracker, the segmenter or the GAT."""
+CLOSED_LOOP_TUNE_SEED_START = 350_000
+"""Seeds the controller's mechanics were diagnosed and tuned on (350000.., ``closed_loop.seed_start=350000``):
+disjoint from the benchmark's held-out cases (a 40-case table uses seeds below 302000)."""
 
 
 RETRY_AIMS = ("side", "straight", "opposite", "back", "back_side", "back_opposite")
