@@ -1,6 +1,6 @@
 """The closed-loop benchmark: each planner's route followed by the simulated robot on held-out phantom cases.
 
-``python evaluate.py table=closed_loop [closed_loop.cases=40] [closed_loop.reasoning_run=runs/demo/reasoning]``
+``python evaluate.py table=closed_loop [closed_loop.cases=40] [closed_loop.reasoning_run=models/phantom_gat]``
 (settings: ``conf/closed_loop/default.yaml``). For every case (a phantom seed from ``CLOSED_LOOP_SEED_START``
 whose chosen true route passes an apparent crossing) and every row, the route comes from
 ``angionav.pipeline.Pipeline`` on the angiogram (the phantom's vessel mask given, as in Table III's planning-alone
@@ -13,7 +13,12 @@ deterministic, the result would be the same.
 
 Columns: success (tip within 2 mm of the target, in the true route's vessels, judged from the 3D truth) with a
 95 % Wilson interval, wrong entries and retractions per case, time to target (simulated s, median over successes),
-tip tracking error (median and p95 px over all frames) and the tracker's miss rate (error > 5 px).
+tip tracking error (median and p95 px over all frames) and the tracker's miss rate (error > 5 px), and one
+failure label per unsuccessful run (:func:`failure_reason`: the planned route leaves the true route at an apparent
+crossing / a bifurcation / elsewhere, the target is unreachable under the wire model, tracking, wrong vessel,
+timeout, other) counted per row in ``fail_*``. The controller is given, at each junction, the branches the route
+does not take there (:func:`true_junction_branches` from the roadmap, :func:`planner_junction_branches` from the
+planner's graph). The controller's mechanics were tuned on seeds ``CLOSED_LOOP_TUNE_SEED_START``.., never on these.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from scipy.stats import binomtest
 from angionav.errors import AngionavError, ConfigError
 from angionav.sim.config import (
     CLOSED_LOOP_SEED_START,
+    CLOSED_LOOP_TUNE_SEED_START,  # noqa: F401  (named in the module doc)
     ControllerConfig,
     RenderConfig,
     SimConfigError,
