@@ -32,6 +32,10 @@ def test_phantom_segmenter_reproduces_its_card():
     _check("phantom_scarunet", needs_arcade=False)
 
 
+def test_phantom_512_segmenter_reproduces_its_card():
+    _check("phantom_scarunet512", needs_arcade=False)
+
+
 def test_arcade_segmenter_reproduces_its_card():
     _check("arcade_scarunet", needs_arcade=True)
 
