@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
-  table3.segmentation_run=models/phantom_scarunet
-commit: 210f13e
+  table3.segmentation_run=models/phantom_scarunet512
+commit: 509dc42
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -116,7 +116,7 @@ config:
     masks:
     - predicted
     reasoning_run: models/phantom_gat
-    segmentation_run: models/phantom_scarunet
+    segmentation_run: models/phantom_scarunet512
     arcade_root: ../shared/data/arcade
     max_cases: null
     all_routes: false
