@@ -210,3 +210,31 @@ def test_dicom_cine_frame_and_spacing_give_lengths_in_mm(tmp_path: Path) -> None
     assert in_mm.frame == 1 and in_mm.spacing == (0.5, 0.5) and in_mm.length_unit == "mm"
     in_px = Pipeline(None, {}, planner="dijkstra").plan(image, (6, 32), (49, 6), mask=mask)
     assert in_px.length_unit == "px" and in_mm.length == pytest.approx(0.5 * in_px.length, rel=0.02)
+
+
+def test_pipelines_sharing_a_graph_cache_segment_each_image_once(tmp_path: Path) -> None:
+    """Table III's methods share one cache per variant: the image is segmented once, and every pipeline plans on
+    the same mask as it would alone."""
+    image, mask = cross_image(64)
+    seg = Segmenter.from_run(tiny_scarunet_run(tmp_path / "run") / "checkpoints" / "best.ckpt")
+    calls = []
+
+    def predict_probs(img):  # a "segmenter" that sees the vessels of cross_image
+        calls.append(img.copy())
+        return np.where(img < 0.5, 0.9, 0.1).astype(np.float32)
+
+    seg.predict_probs = predict_probs
+    cache: dict = {}
+    shared = [Pipeline(seg, {}, planner=p, graph_cache=cache) for p in ("dijkstra", "heuristic")]
+    routes = [p.plan(image, (6, 32), (49, 6)).route_pixels_rc for p in shared]
+    assert len(calls) == 1
+    alone = [
+        Pipeline(seg, {}, planner=p).plan(image, (6, 32), (49, 6)).route_pixels_rc for p in ("dijkstra", "heuristic")
+    ]
+    assert len(calls) == 3  # no cache: each pipeline segments
+    for a, b in zip(routes, alone):
+        np.testing.assert_array_equal(a, b)
+    other = image.copy()
+    other[0, 0] = 0.79  # other bytes: segmented again
+    shared[1].plan(other, (6, 32), (49, 6))
+    assert len(calls) == 4

@@ -359,10 +359,16 @@ class Pipeline:
             return mask_image, resize.mask_to_model(mask_image), None
         if self.segmenter is None:
             raise ConfigError("no segmentation model configured (segmentation_run=null): give mask=<file>")
-        probs = self.segmenter.predict_probs(img_model)
-        # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
-        back = Resize(resize.model_shape, resize.original_shape)
-        return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold, probs
+
+        def segment():
+            probs = self.segmenter.predict_probs(img_model)
+            # Probabilities, not the binary mask, are resized back: the outline stays smooth and in place.
+            back = Resize(resize.model_shape, resize.original_shape)
+            return back.image_to_model(probs) >= self.segmenter.threshold, probs >= self.segmenter.threshold, probs
+
+        # Pipelines sharing a graph_cache (one per Table III variant) segment each image once.
+        key = ("segmentation", id(self.segmenter), self.segmenter.threshold, tuple(resize.original_shape))
+        return self._cached(key, (img_model,), segment)
 
     def _repair(
         self,
