@@ -25,6 +25,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from angionav.graph.build import transition_pairs
+from angionav.graph.crossings import travel_turn
 from angionav.graph.features import branch_direction
 from angionav.graph.types import VesselGraph
 
@@ -42,10 +43,8 @@ TRANSITION_FEATURES = (
 
 
 def _turn(d_in: np.ndarray, d_out: np.ndarray) -> float:
-    """Turn (rad) arriving along an arm leaving its node in direction ``d_in`` and leaving along ``d_out``."""
-    if not d_in.any() or not d_out.any():
-        return np.pi / 2
-    return float(np.arccos(np.clip(-np.dot(d_in, d_out), -1.0, 1.0)))
+    """``crossings.travel_turn``, with a right angle where an arm is too short to have a direction."""
+    return travel_turn(d_in, d_out) if d_in.any() and d_out.any() else np.pi / 2
 
 
 def _best_pairing(arms: list[int], turn: dict[tuple[int, int], float]) -> tuple[dict[int, int], float]:
