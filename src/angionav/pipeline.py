@@ -550,6 +550,7 @@ class Pipeline:
                     scores=scores,
                     snap_tolerance_px=tolerance,
                     **options,
+                    **({"ranker": getattr(self.reasoner, "ranker", None)} if self.planner == "gat_ranked" else {}),
                 )
                 if route_fn is None
                 else route_fn(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])), tolerance)

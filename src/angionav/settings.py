@@ -261,14 +261,23 @@ def validate_plan(cfg: Any) -> DictConfig:
 
 
 def check_planner_options(name: str, options: dict) -> None:
-    """Planner options must be keyword arguments of ``plan_route``, with finite values."""
+    """Planner options must be keyword arguments of ``plan_routes`` (those of ``plan_route``), with finite values."""
     import inspect
 
-    from angionav.planning import PLANNERS, plan_route
+    from angionav.planning import PLANNERS
+    from angionav.planning.planners import plan_routes
 
     if name not in PLANNERS:
         raise ConfigError(f"unknown planner '{name}'; valid planners: {', '.join(PLANNERS)}")
-    valid = set(inspect.signature(plan_route).parameters) - {"graph", "source_rc", "target_rc", "planner", "scores"}
+    valid = set(inspect.signature(plan_routes).parameters) - {
+        "graph",
+        "source_rc",
+        "target_rc",
+        "planner",
+        "scores",
+        "k",
+        "ranker",
+    }
     for key, value in options.items():
         if key not in valid:
             raise ConfigError(f"unknown planner option planner.options.{key}; valid: {', '.join(sorted(valid))}")

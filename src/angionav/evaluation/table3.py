@@ -67,6 +67,7 @@ PLANNER_TITLES = {
     "heuristic": "Heuristic (topology features + rules)",
     "gat": "GAT edge scores (-log p shortest path)",
     "gat_transitions": "GAT continuations (junction-state search)",
+    "gat_ranked": "GAT continuations, best of k routes by the route ranker",
     "crossing_aware": "Crossing-aware clusters (arm pairing, junction-state search)",
     "true_route": "True route (sanity: 100 %)",
     "straight_line": "Straight line source -> target (sanity)",
@@ -664,7 +665,7 @@ def evaluate_table3(
             variants = [Variant("", list(dict.fromkeys(methods)), True, None, options, reasoner)]
             if all_routes and not all(c.is_crossing_case for c in chosen):
                 variants.append(Variant("all routes", planners, False, None, options, reasoner))
-            gat = ["gat", "gat_transitions"]
+            gat = ["gat", "gat_transitions"]  # the comparisons' runs need no ranker
             for label, run in (compare or {}).items():
                 variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
             if diagnostics and source == "ground_truth":

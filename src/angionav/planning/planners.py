@@ -10,6 +10,9 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
   ``diameter_prior_weight * |log(d_ij / median d)|``, and ``length_weight`` * normalised length.
 * ``gat_transitions``: search over (junction, incoming edge) states paying ``-log q(group, a, b)`` per
   continuation, plus ``edge_weight * -log p_ij`` and ``length_weight`` * normalised length.
+* ``gat_ranked``: the ``ranker.k`` cheapest ``gat_transitions`` routes, and of those the one a route ranker
+  (``planning.ranking.RouteRanker``, fitted to the GAT's scores) scores highest: route-level evidence (widths
+  along the route, turns across bands, junctions passed twice) that no single continuation score sees.
 * ``crossing_aware``: search over (junction, incoming edge) states on the crossing-aware clusters of
   ``graph.crossings`` (long bridges of shallow crossings and merged bands joined into one cluster, arms paired
   into through-paths by a maximum-weight matching). At a cluster called a crossing, leaving by any arm but the
@@ -20,6 +23,7 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,10 +33,10 @@ from angionav.planning.errors import PlanningError
 from angionav.planning.heuristic import JunctionRules
 from angionav.planning.routing_graph import SearchGraph, prepare
 from angionav.planning.scores import GraphScores
-from angionav.planning.search import Step, node_search, transition_search
+from angionav.planning.search import Step, node_search, transition_search, transition_search_k
 from angionav.planning.smoothing import smooth_path
 
-PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "crossing_aware")
+PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "gat_ranked", "crossing_aware")
 CROSSING_CLUSTERS = {"straight_deg": 30.0, "band_min_length": 0.7}
 """``crossing_aware``'s cluster settings (chosen on phantom training seeds 0-59, 82 crossing cases)."""
 _EPS = 1e-6
@@ -181,7 +185,7 @@ def _assemble(
     return nodes, edges, pixel_path, decisions
 
 
-def plan_route(
+def plan_routes(
     graph: VesselGraph,
     source_rc: tuple[float, float],
     target_rc: tuple[float, float],
@@ -201,8 +205,11 @@ def plan_route(
     band_min_length: float = CROSSING_CLUSTERS["band_min_length"],
     turn_weight: float = 0.0,
     gap_cost_factor: float = 1.0,
-) -> PlannedRoute:
-    """Plan a route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``.
+    k: int = 1,
+    ranker=None,
+) -> list[PlannedRoute]:
+    """The ``k`` cheapest routes from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``, cheapest first
+    (fewer when the graph has fewer; ``plan_route`` takes the first).
 
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
 
@@ -221,6 +228,10 @@ def plan_route(
             ``band_min_length``), and cost per radian of turn at clusters that are not crossings.
         gap_cost_factor: an edge's length over gap or extension pixels (``graph.edge_attrs["gap_length"]``,
             see ``angionav.graph.gaps``) costs this many times a vessel's (1: no extra cost).
+        k: how many routes; k > 1 needs a transition-search planner (``heuristic``, ``gat_transitions``,
+            ``crossing_aware``: ``search.transition_search_k``, Yen's loopless routes on the state graph).
+        ranker: the ``planning.ranking.RouteRanker`` of ``gat_ranked`` (required there; its ``k`` candidates are
+            ranked and the chosen one comes first).
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -229,6 +240,8 @@ def plan_route(
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
+    if planner == "gat_ranked":
+        return _ranked(graph, source_rc, target_rc, scores, ranker, k, locals())
     routing = prepare(graph)
     cc = None
     if planner == "crossing_aware":
@@ -259,17 +272,20 @@ def plan_route(
         else [(gap_cost_factor - 1.0) * frac[i] * float(gap_len[pc.parent]) for i, pc in enumerate(sg.pieces)]
     )
     norm_len = [(routing.piece_length(pc) + extra[i]) / routing.diag for i, pc in enumerate(sg.pieces)]
+    if k > 1 and planner not in ("heuristic", "gat_transitions", "crossing_aware"):
+        raise ValueError(f"k > 1 needs a transition-search planner, not '{planner}'")
+    search = transition_search if k == 1 else (lambda *a: transition_search_k(*a, k=k))
     if s == t:
         found = ([], 0.0)
     elif planner == "dijkstra":
         found = node_search(sg, s, t, lambda p: routing.piece_length(sg.pieces[p]) + extra[p])
     elif planner == "heuristic":
-        found = transition_search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
+        found = search(sg, s, t, lambda p: length_weight * norm_len[p], rules.cost)
     elif planner == "gat":
         ec = _edge_costs(graph, scores, planner, curvature_weight, diameter_prior_weight)
         found = node_search(sg, s, t, lambda p: frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p])
     elif planner == "crossing_aware":
-        found = transition_search(
+        found = search(
             sg,
             s,
             t,
@@ -280,19 +296,48 @@ def plan_route(
         )
     else:
         ec = _edge_costs(graph, scores, planner, 0.0, 0.0)
-        found = transition_search(
+        found = search(
             sg,
             s,
             t,
             lambda p: edge_weight * frac[p] * ec[sg.pieces[p].parent] + length_weight * norm_len[p],
             _transition_cost_fn(scores),
         )
+    if k > 1 and s != t:
+        found = found or None  # an empty list: no route
     if found is None:
         raise PlanningError(
             f"planner '{planner}' found no route from source (x={source_rc[1]:g}, y={source_rc[0]:g}) "
             f"to target (x={target_rc[1]:g}, y={target_rc[0]:g}) that its rules allow"
         )
-    steps, cost = found
+    if k == 1 or s == t:
+        return [_finish(sg, src, tgt, graph, *found, rules, scores, cc, planner, smoothing_sigma_px)]
+    return [_finish(sg, src, tgt, graph, *f, rules, scores, cc, planner, smoothing_sigma_px) for f in found]
+
+
+def _ranked(graph, source_rc, target_rc, scores, ranker, k, options) -> list[PlannedRoute]:
+    """``gat_ranked``: the ranker's choice among the ``ranker.k`` cheapest ``gat_transitions`` routes, first."""
+    from angionav.planning.ranking import route_features
+
+    if ranker is None:
+        raise PlanningError("planner 'gat_ranked' needs a route ranker (a reasoning model with route_ranker.json)")
+    if scores is None:
+        raise PlanningError("planner 'gat_ranked' needs model scores (scores=score_graph(model, graph, data))")
+    keep = {"graph", "source_rc", "target_rc", "planner", "scores", "ranker", "k"}
+    kwargs = {key: value for key, value in options.items() if key not in keep and not key.startswith("_")}
+    kwargs = {key: kwargs[key] for key in inspect.signature(plan_routes).parameters if key in kwargs}
+    cands = plan_routes(
+        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(ranker.k, 1), **kwargs
+    )
+    best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
+    order = [best] + [i for i in range(len(cands)) if i != best]
+    for i in order:
+        cands[i].planner = "gat_ranked"
+    return [cands[i] for i in order][: max(k, 1)]
+
+
+def _finish(sg, src, tgt, graph, steps, cost, rules, scores, cc, planner, smoothing_sigma_px) -> PlannedRoute:
+    """A PlannedRoute from a search's directed pieces."""
     nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, scores if cc is None else None, planner)
     if cc is not None:
         for d in decisions:
@@ -313,6 +358,14 @@ def plan_route(
         source_snap_px=src.distance_px,
         target_snap_px=tgt.distance_px,
     )
+
+
+def plan_route(
+    graph: VesselGraph, source_rc: tuple[float, float], target_rc: tuple[float, float], **options
+) -> PlannedRoute:
+    """Plan one route from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``: the cheapest of
+    ``plan_routes`` (same keyword options: planner, scores, tolerances, weights)."""
+    return plan_routes(graph, source_rc, target_rc, k=1, **options)[0]
 
 
 def plan_with_pixel_costs(

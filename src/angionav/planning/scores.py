@@ -21,6 +21,8 @@ class GraphScores:
         edge_cost: optional (E,) uncapped cost per edge (>= 0) that the ``gat`` planner uses instead of
             -log p_ij, whose p is clipped at 1e-6 (at most 13.8 per edge): the ceilings and the random walk of
             Table III, whose costs must grow with an edge's wrong length without a cap.
+        transition_geometry: (group, edge_a, edge_b) -> the transition's ``graph.transition_features`` row (both
+            orders), for the route ranker of the ``gat_ranked`` planner; empty when the data had none.
     """
 
     edge_prob: np.ndarray
@@ -28,6 +30,7 @@ class GraphScores:
     node_type_prob: np.ndarray | None = None
     crossing_class: int = 2
     edge_cost: np.ndarray | None = None
+    transition_geometry: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
 
     def crossing_probability(self, nodes: list[int]) -> float | None:
         """Mean probability that the given nodes (one junction group) are an apparent crossing."""
@@ -62,8 +65,14 @@ def score_graph(model: torch.nn.Module, graph, data, crossing_class: int = 2) ->
     node_prob = None
     if "node_type_logit" in out:
         node_prob = torch.softmax(out["node_type_logit"], dim=-1).double().cpu().numpy()
+    from angionav.planning.ranking import transition_table
+
     return GraphScores(
-        edge_prob=edge_prob, transition_prob=trans, node_type_prob=node_prob, crossing_class=crossing_class
+        edge_prob=edge_prob,
+        transition_prob=trans,
+        node_type_prob=node_prob,
+        crossing_class=crossing_class,
+        transition_geometry=transition_table(data),
     )
 
 

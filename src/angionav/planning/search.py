@@ -99,18 +99,13 @@ def group_bridge_path(sg: SearchGraph, group: int, a: int, b: int) -> list[Step]
     return [(s[1], s[2], s[0]) for s in found[0][1:]]
 
 
-def transition_search(
+def _transition_moves(
     sg: SearchGraph,
-    source: int,
     target: int,
     piece_cost: Callable[[int], float],
     transition_cost: Callable[[int, int, int], float],
-) -> tuple[list[Step], float] | None:
-    """Cheapest route over (piece, node) states with costs on continuations through junction groups.
-
-    ``transition_cost(group, edge_in, edge_out)`` takes original edge ids; a route that starts inside a
-    group (source on a junction) pays no transition there.
-    """
+):
+    """(neighbours, is_goal) of the (piece, node) state space that ``transition_search`` walks."""
     parent_of = [pc.parent for pc in sg.pieces]
     costs = [piece_cost(p) for p in range(len(sg.pieces))]
     target_group = sg.group_of(target)
@@ -146,10 +141,12 @@ def transition_search(
     def is_goal(state):
         return state[1] == target or (target_group >= 0 and sg.group_of(state[1]) == target_group)
 
-    found = dijkstra([((-1, source, -1), 0.0)], neighbours, is_goal)
-    if found is None:
-        return None
-    chain, cost = found
+    return neighbours, is_goal
+
+
+def _chain_steps(sg: SearchGraph, chain: list, target: int) -> list[Step]:
+    """The directed pieces of a chain of (piece, node, entry) states, with the bridges walked in groups."""
+    target_group = sg.group_of(target)
     steps: list[Step] = []
     for prev, state in zip(chain[:-1], chain[1:]):
         p, far, entry = state
@@ -160,4 +157,116 @@ def transition_search(
     last = chain[-1][1]
     if target_group >= 0 and last != target:
         steps += group_bridge_path(sg, target_group, last, target)
-    return steps, cost
+    return steps
+
+
+def transition_search(
+    sg: SearchGraph,
+    source: int,
+    target: int,
+    piece_cost: Callable[[int], float],
+    transition_cost: Callable[[int, int, int], float],
+) -> tuple[list[Step], float] | None:
+    """Cheapest route over (piece, node) states with costs on continuations through junction groups.
+
+    ``transition_cost(group, edge_in, edge_out)`` takes original edge ids; a route that starts inside a
+    group (source on a junction) pays no transition there.
+    """
+    neighbours, is_goal = _transition_moves(sg, target, piece_cost, transition_cost)
+    found = dijkstra([((-1, source, -1), 0.0)], neighbours, is_goal)
+    if found is None:
+        return None
+    chain, cost = found
+    return _chain_steps(sg, chain, target), cost
+
+
+def transition_search_k(
+    sg: SearchGraph,
+    source: int,
+    target: int,
+    piece_cost: Callable[[int], float],
+    transition_cost: Callable[[int, int, int], float],
+    k: int,
+    max_states: int = 200_000,
+) -> list[tuple[list[Step], float]]:
+    """The ``k`` cheapest routes of ``transition_search``, cheapest first (Yen's loopless paths on the state
+    graph, ``networkx.shortest_simple_paths``): routes differ in at least one state (a piece or a junction
+    continuation); no state repeats within a route, a junction may be passed more than once.
+
+    The first route has ``transition_search``'s cost (ties may order equal-cost routes differently).
+    """
+    import networkx as nx
+
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    neighbours, is_goal = _transition_moves(sg, target, piece_cost, transition_cost)
+    start, sink = (-1, source, -1), ("goal",)
+    graph = nx.DiGraph()
+    graph.add_node(start)
+    frontier, seen = [start], {start}
+    while frontier:
+        state = frontier.pop()
+        if is_goal(state):
+            graph.add_edge(state, sink, weight=0.0)
+            continue  # a route ends at its first goal state, as transition_search's
+        for nxt, step in neighbours(state):
+            if not step < np.inf:
+                continue
+            if not graph.has_edge(state, nxt) or graph[state][nxt]["weight"] > step:
+                graph.add_edge(state, nxt, weight=float(step))
+            if nxt not in seen:
+                seen.add(nxt)
+                frontier.append(nxt)
+                if len(seen) > max_states:
+                    raise ValueError(f"the state graph exceeds {max_states} states")
+    if sink not in graph:
+        return []
+    routes = []
+    for chain in itertools.islice(nx.shortest_simple_paths(graph, start, sink, weight="weight"), k):
+        cost = float(sum(graph[a][b]["weight"] for a, b in zip(chain[:-1], chain[1:])))
+        routes.append((_chain_steps(sg, chain[:-1], target), cost))
+    return routes
+
+
+def strand_search(
+    sg: SearchGraph,
+    source: int,
+    target: int,
+    piece_cost: Callable[[int], float],
+    start: Callable[[int], Iterable[tuple[Hashable, float]]],
+    move: Callable[[int, int, int, Hashable], Iterable[tuple[Hashable, float]]],
+    accept: Callable[[Hashable], bool] | None = None,
+) -> tuple[list[Step], float] | None:
+    """Cheapest route over (piece, node, strand) states: ``transition_search`` with a label carried along.
+
+    The label is what the route remembers of the vessel it follows (a vessel id for an oracle, or the edge where
+    the current strand began). ``start(edge)`` gives the labels (with costs) of a route leaving the source along
+    ``edge``; ``move(group, edge_in, edge_out, label)`` the labels (with costs) after passing from ``edge_in`` to
+    ``edge_out`` at junction group ``group`` (-1 at a node outside any group); no label: that move is forbidden.
+    ``accept(label)``: whether a route may end with that label (None: any).
+    """
+    parent_of = [pc.parent for pc in sg.pieces]
+    costs = [piece_cost(p) for p in range(len(sg.pieces))]
+    target_group = sg.group_of(target)
+    base, _ = _transition_moves(sg, target, piece_cost, lambda g, a, b: 0.0)
+
+    def neighbours(state):
+        p_in, node, entry, label = state
+        g = sg.group_of(node)
+        for (p, far, n), _ in base((p_in, node, entry)):
+            if p_in < 0:
+                options = start(parent_of[p])
+            else:
+                options = move(g, parent_of[p_in], parent_of[p], label)
+            for new, c in options:
+                yield (p, far, n, new), c + costs[p]
+
+    def is_goal(state):
+        at = state[1] == target or (target_group >= 0 and sg.group_of(state[1]) == target_group)
+        return at and (accept is None or accept(state[3]))
+
+    found = dijkstra([((-1, source, -1, None), 0.0)], neighbours, is_goal)
+    if found is None:
+        return None
+    chain, cost = found
+    return _chain_steps(sg, [s[:3] for s in chain], target), cost

@@ -12,6 +12,9 @@ from omegaconf import OmegaConf
 from angionav.reasoning.data import select_features
 from angionav.runs import open_run
 
+RANKER_FILE = "route_ranker.json"
+"""File name of a reasoning model's route ranker (``planning.ranking``), beside its weights."""
+
 
 @dataclass
 class Reasoner:
@@ -23,6 +26,8 @@ class Reasoner:
         graph_cfg: the graph-construction settings its training graphs were built with
             (``graph.dataset.DEFAULT_GRAPH_CFG`` keys); graphs built for this model must be built the same way.
         run_id: ``angionav.runs.Run.id`` of the model (provenance), or "" when built in code.
+        ranker: the ``planning.ranking.RouteRanker`` fitted to this model's scores (``route_ranker.json`` in the
+            run or model folder, used by the ``gat_ranked`` planner), or None.
     """
 
     net: torch.nn.Module
@@ -32,6 +37,7 @@ class Reasoner:
     embedder: object | None = None
     graph_cfg: dict = field(default_factory=dict)
     run_id: str = ""
+    ranker: object | None = None
 
     @property
     def device(self) -> torch.device:
@@ -92,6 +98,16 @@ class Reasoner:
                 from angionav.errors import RunError, one_line
 
                 raise RunError(f"reasoning run {run.dir} is incomplete ({one_line(exc)})") from None
+        ranker = None
+        ranker_path = Path(run.dir) / RANKER_FILE
+        if ranker_path.is_file():
+            from angionav.errors import RunError, one_line
+            from angionav.planning.ranking import RouteRanker
+
+            try:
+                ranker = RouteRanker.load(ranker_path)
+            except (OSError, ValueError, KeyError) as exc:
+                raise RunError(f"reasoning run {run.dir} has an unreadable {RANKER_FILE} ({one_line(exc)})") from None
         return cls(
             net=net,
             use_geometry=bool(features.get("use_geometry", True)),
@@ -100,4 +116,5 @@ class Reasoner:
             embedder=embedder,
             graph_cfg=graph_cfg,
             run_id=run.id,
+            ranker=ranker,
         )

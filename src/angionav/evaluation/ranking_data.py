@@ -1,0 +1,135 @@
+"""Fit the route ranker of a reasoning model: candidates, their features and their topological outcome.
+
+For every crossing case of a case set (``table3.read_case_set``: a JSON Lines file or ``phantom-seeds:FIRST:COUNT``)
+the case's ground-truth mask goes through the same ``Pipeline`` graph as Table III; the model scores the graph,
+``plan_routes(planner="gat_transitions", k=K)`` gives the K cheapest routes, and each is judged by the topological
+path success of ``evaluation.route_metrics`` (the Table III metric). ``fit_ranker`` then fits the ranker to
+choose a correct candidate; it is saved as ``route_ranker.json`` beside the model's weights, where ``Reasoner``
+finds it. Fit on seeds no table reports (the phantom's validation range) and no GAT was trained on.
+
+    python -m angionav.evaluation.ranking_data models/phantom_gat phantom-seeds:52000:800 phantom-seeds:51000:150 \
+        --k 5 --out models/phantom_gat/route_ranker.json
+
+Also reports success of the first candidate, of the ranker's choice (on the fitting cases) and the share of cases
+whose K candidates hold a correct route (the most any ranker could reach).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from collections.abc import Sequence
+
+from angionav.errors import AngionavError
+from angionav.planning import PlanningError
+
+
+def collect(cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15.0) -> list[dict]:
+    """Per crossing case: dict(case, feats (K', F), ok (K',) bool, costs); cases the pipeline refuses are skipped."""
+    from angionav.evaluation import table3 as t3
+    from angionav.evaluation.route_metrics import join_ends
+    from angionav.pipeline import Pipeline
+    from angionav.planning.cases import load_inputs
+    from angionav.planning.planners import plan_routes
+    from angionav.planning.ranking import route_features
+
+    options = t3.planner_options("conf/planner", ["gat_transitions"]).get("gat_transitions", {})
+    options.pop("snap_tolerance_px", None)
+    pipe = Pipeline(None, dict(reasoner.graph_cfg), reasoner, planner="gat_transitions")
+    records = []
+    found: dict = {}
+
+    def keep_candidates(graph, source_rc, target_rc, tolerance):
+        found["routes"] = plan_routes(
+            graph, source_rc, target_rc, planner="gat_transitions", scores=found["scores"], k=k,
+            snap_tolerance_px=tolerance, **options,
+        )  # fmt: skip
+        return found["routes"][0]
+
+    def scores_of(graph):
+        from angionav.planning.scores import score_graph
+
+        found["scores"] = score_graph(reasoner.net, graph, reasoner.graph_data(graph, found["image"]))
+        return found["scores"]
+
+    for i, case in enumerate(c for c in cases if c.is_crossing_case):
+        if i and i % 50 == 0:
+            logging.getLogger(__name__).info("ranking data: %d cases", i)
+        inputs = load_inputs(case, ".", None)
+        found.clear()
+        found["image"] = inputs.image
+        try:
+            result = pipe.plan(
+                inputs.image,
+                case.source_rc[::-1],
+                case.target_rc[::-1],
+                mask=inputs.mask,
+                spacing=inputs.spacing,
+                scores_fn=scores_of,
+                route_fn=keep_candidates,
+            )
+        except (PlanningError, AngionavError):
+            continue
+        routes = found["routes"]
+        ok = [
+            bool(t3.topological(case, inputs, join_ends(r.pixel_path, case.source_rc, case.target_rc, result.mask)))
+            for r in routes
+        ]
+        feats = route_features(routes, result.graph, found["scores"], found["scores"].transition_geometry)
+        records.append(dict(case=case.id, feats=feats, ok=ok, costs=[r.cost for r in routes]))
+    return records
+
+
+def summary(records: list[dict], ranker=None) -> dict:
+    """Counts: cases, first candidate correct, ranker's choice correct, any candidate correct."""
+    out = dict(
+        cases=len(records),
+        first=sum(r["ok"][0] for r in records),
+        any=sum(any(r["ok"]) for r in records),
+    )
+    if ranker is not None:
+        out["ranked"] = sum(r["ok"][ranker.choose(r["feats"][: ranker.k])] for r in records)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from angionav.evaluation.table3 import _load_reasoner, read_case_set
+    from angionav.planning.ranking import fit_ranker
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("reasoning_run", help="reasoning run or shipped model folder (models/phantom_gat)")
+    parser.add_argument("case_sets", nargs="+", help="JSON Lines case files or phantom-seeds:FIRST:COUNT")
+    parser.add_argument("--k", type=int, default=5, help="candidates per case (default 5)")
+    parser.add_argument("--l2", type=float, default=1e-2, help="L2 weight of the fit (default 0.01)")
+    parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json)")
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    try:
+        reasoner = _load_reasoner(args.reasoning_run)
+        cases = [c for spec in args.case_sets for c in read_case_set(spec)]
+        records = collect(cases, reasoner, args.k)
+        ranker = fit_ranker([r["feats"] for r in records], [r["ok"] for r in records], k=args.k, l2=args.l2)
+    except (AngionavError, ValueError, OSError) as exc:
+        from angionav.errors import one_line
+
+        print(f"error: {one_line(exc)}")
+        return 1
+    stats = summary(records, ranker)
+    ranker.meta = dict(
+        ranker.meta or {},
+        case_sets=list(args.case_sets),
+        reasoning_run=str(args.reasoning_run),
+        reasoning_config_hash=getattr(reasoner, "config_hash", ""),
+        l2=args.l2,
+        **{f"fit_{key}": int(value) for key, value in stats.items()},
+    )
+    ranker.save(args.out)
+    print(
+        f"{stats['cases']} cases: first candidate {stats['first']}, ranker {stats['ranked']}, "
+        f"any of {args.k} {stats['any']}; wrote {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
