@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 50a698a+dirty
+commit: 0f29b51
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -27,8 +27,8 @@ config:
     sanity:
     - ground_truth_route
     - never_rotate
-    reasoning_run: runs/demo/reasoning
-    planning_size: 128
+    reasoning_run: models/phantom_gat
+    planning_size: 512
     planner_options: {}
     tracker: models/tip_tracker
     seed: 0
@@ -74,6 +74,11 @@ config:
       - side
       - straight
       - opposite
+      - back
+      - 135
+      - 45
+      - 225
+      - 315
       lost_mm: 10.0
       arrive_px: 2.0
       stall_frames: 45
@@ -105,6 +110,7 @@ config:
     - crossing_aware
     - gat
     - gat_transitions
+    - gat_ranked
     sanity: true
     ceilings: true
     masks:
