@@ -56,3 +56,5 @@ controller:                # angionav.sim.config.ControllerConfig
   max_retract_mm: 80.0
   max_time_s: 60.0
   rotate: true
+  anchor_junctions: true     # a planner's junctions moved back to where the mask splits (angionav.sim.anchor)
+  skeleton_off_route_px: 7.0 # off_route_px for a planner's (skeleton) route; the true route keeps off_route_px

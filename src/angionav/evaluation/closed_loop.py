@@ -390,6 +390,7 @@ def run_closed_loop(
             if row in SANITY_ROWS:
                 route_rc = case.true_route_rc
                 junction_rcs, junction_others = true_junction_branches(sample, case)
+                route_mask = None  # the true branch points: nothing to re-anchor
                 record["departure_rc"] = None
             else:
                 try:
@@ -402,6 +403,7 @@ def run_closed_loop(
                     continue
                 route_rc = result.route_rc
                 junction_rcs, junction_others = planner_junction_branches(result)
+                route_mask = result.mask  # the mask the route was planned on: junctions re-anchored to its splits
                 dep = departure(route_rc, case.true_route_rc)
                 record["departure_rc"] = None if dep is None else [float(dep[0]), float(dep[1])]
             rotate = ctrl_cfg.rotate and row != "never_rotate"
@@ -431,6 +433,7 @@ def run_closed_loop(
                 wire_cfg.initial_rotation_deg,
                 start_rc=tree.project(tree.point(case.chain[0], wire_cfg.start_mm))[0],
                 junction_others=junction_others,
+                mask=route_mask,
             )
             run_seed = int(seed) * 1_000_003 + case.seed
             wire = Guidewire.create(tree, wire_cfg, seed=run_seed, root=case.chain[0])

@@ -132,6 +132,11 @@ class ControllerConfig:
         max_retract_mm: a retraction longer than this gives up (the tip never came back onto the route).
         max_time_s: simulated time limit.
         rotate: False gives the trivial baseline that never rotates.
+        anchor_junctions: when the controller is given the vessel mask (a planner's skeleton route), move each
+            junction back to where the mask splits and take its branch directions from the lumens beyond
+            (``angionav.sim.anchor``); no effect on routes given without a mask (the true route).
+        skeleton_off_route_px: ``off_route_px`` for a route given with its mask: a skeleton route runs off the
+            vessel's centreline by a few px where two tubes merge in 2D, the true route does not.
     """
 
     advance_speed_mm_s: float = 15.0
@@ -159,6 +164,8 @@ class ControllerConfig:
     max_retract_mm: float = 80.0
     max_time_s: float = 60.0
     rotate: bool = True
+    anchor_junctions: bool = True
+    skeleton_off_route_px: float = 7.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -168,6 +175,7 @@ class ControllerConfig:
             "max_rotation_deg_s",
             "align_tol_deg",
             "off_route_px",
+            "skeleton_off_route_px",
             "arrive_px",
             "max_time_s",
             "junction_reach_px",

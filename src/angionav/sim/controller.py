@@ -14,6 +14,11 @@ Each control tick (one per frame) it gets the tracked tip and returns a command 
   graph's other edges at a planner's junction), the aim is instead the rotation whose projected bend best
   separates the route's branch from them (:func:`aim_between_deg`): at a side branch that leaves at a small
   angle, "straight on" (theta 90) sits on the boundary between the two, the full bend away from it does not.
+- **Skeleton routes** (a planner's route, given with the vessel mask it was planned on): its junctions are
+  skeleton nodes, which lie past the branch point where two tubes merge in 2D; with ``anchor_junctions`` each
+  moves back to where the mask splits, with the branch directions of the mask's lumens beyond
+  (:mod:`angionav.sim.anchor`), and its aim is held up to the skeleton node. Such a route also runs off the
+  vessel's centreline by a few px where tubes merge, so its on-route band is ``skeleton_off_route_px``.
 - **Aiming** (``approach_px`` before a junction): a PID on the rotation error ``theta* - theta_hat`` turns the
   wire (rate-limited) while it creeps forward at ``approach_speed_mm_s`` once aimed. ``theta_hat`` is the
   controller's estimate of the tip's rotation (the sum of its commands); backlash and twist make it wrong.
@@ -100,6 +105,7 @@ class Junction:
     retries: int = 0
     insert_at: float | None = None  # the controller's commanded insertion when it reached this junction
     others_deg: list[float] = field(default_factory=list)  # turns (deg, + left) of the branches not taken
+    hold_px: float | None = None  # keep the aim until this arc position (a re-anchored junction: its skeleton node)
 
 
 @dataclass
@@ -121,6 +127,7 @@ class Controller:
     dt: float
     bend_deg: float
     theta_hat: float
+    off_route_px: float = 5.0
     state: str = "acquire"
     progress: float = 0.0
     passed: int = 0
@@ -151,6 +158,7 @@ class Controller:
         initial_rotation_deg: float = 90.0,
         start_rc=None,
         junction_others: list | None = None,
+        mask: np.ndarray | None = None,
     ) -> Controller:
         """``start_rc``: where the wire starts (the catheter's end). A planner's route starts at the source snapped to
         its skeleton, which can lie a few px down the vessel: until the tip first reaches the route the controller
@@ -159,17 +167,31 @@ class Controller:
         ``junction_others``: for each of ``junction_rcs``, the branches the route does not take there, each a
         (K, 2) pixel polyline leaving the junction (the roadmap's vessels, or the planner graph's edges); with
         them the aim separates the route's branch from these (:func:`aim_between_deg`), without them it
-        follows the route's turn alone (:func:`aim_rotation_deg`)."""
+        follows the route's turn alone (:func:`aim_rotation_deg`).
+
+        ``mask``: the vessel mask the route was planned on (a skeleton route); with ``anchor_junctions`` each
+        junction moves back to where the mask splits, its directions those of the lumens beyond
+        (:func:`angionav.sim.anchor.anchor_junctions`)."""
         cfg = from_dict(ControllerConfig, cfg, "controller")
         route = densify(np.asarray(route_rc, dtype=np.float64))
         arc = np.arange(len(route)) * 0.5
         junctions = []
         others_all = list(junction_others) if junction_others is not None else [[] for _ in junction_rcs]
+        outs: list = [None] * len(junction_rcs)
+        holds: list = [None] * len(junction_rcs)
+        if mask is not None and cfg.anchor_junctions and len(junction_rcs):
+            from angionav.sim.anchor import anchor_junctions, controller_inputs
+
+            junction_rcs, others_all, outs, holds = controller_inputs(
+                anchor_junctions(route_rc, junction_rcs, others_all, mask)
+            )
         reach = int(round(cfg.junction_reach_px / 0.5))
-        for rc, others in zip(junction_rcs, others_all):
+        for rc, others, out, hold in zip(junction_rcs, others_all, outs, holds):
             rc = np.asarray(rc, dtype=np.float64)
             i = int(np.argmin(np.linalg.norm(route - rc, axis=1)))
             a, b = route[max(i - reach, 0)], route[min(i + reach, len(route) - 1)]
+            if out is not None:
+                b = np.asarray(out, dtype=np.float64)
             d_in, d_out = route[i] - a, b - route[i]
             if np.linalg.norm(d_in) < 1e-6 or np.linalg.norm(d_out) < 1e-6:
                 continue
@@ -183,7 +205,8 @@ class Controller:
                 d = poly[min(reach, len(poly) - 1)] - route[i]
                 if np.linalg.norm(d) > 1e-6:
                     other_turns.append(signed_turn_deg(d_in, d / np.linalg.norm(d)))
-            junctions.append(Junction(float(arc[i]), rc, turn, 0.0, others_deg=other_turns))
+            hold_px = None if hold is None else float(arc[int(np.argmin(np.linalg.norm(route - hold, axis=1)))])
+            junctions.append(Junction(float(arc[i]), rc, turn, 0.0, others_deg=other_turns, hold_px=hold_px))
         junctions.sort(key=lambda j: j.s_px)
         unique: list[Junction] = []
         for j in junctions:  # siblings leaving one point (the left main's split) are one junction
@@ -206,6 +229,7 @@ class Controller:
             1.0 / frame_rate_hz,
             float(bend_deg),
             float(initial_rotation_deg),
+            float(cfg.skeleton_off_route_px if mask is not None else cfg.off_route_px),
         )
 
     # --- observation -------------------------------------------------------------------------------------
@@ -220,7 +244,10 @@ class Controller:
 
     def _next_junction(self) -> Junction | None:
         for j in self.junctions:
-            if j.s_px > self.progress - self.cfg.pass_px * 0.5 and j.s_px + self.cfg.pass_px > self.progress:
+            end = j.s_px + self.cfg.pass_px * 0.5
+            if j.hold_px is not None:  # a re-anchored junction: the tubes are merged up to its skeleton node
+                end = max(end, j.hold_px)
+            if self.progress < end:
                 return j
         return None
 
@@ -265,7 +292,7 @@ class Controller:
             if self.retract_frames * self.dt * c.retract_speed_mm_s > c.max_retract_mm:  # e.g. at the ostium
                 self.state = "gave_up"
                 return Command(0.0, 0.0, self.state)
-            if self.inserted <= self.retract_to and dist <= c.off_route_px:
+            if self.inserted <= self.retract_to and dist <= self.off_route_px:
                 self.progress = self.peak = self.gain_progress = s
                 self.gain_at = self.inserted
                 self.state = "advance"
@@ -273,7 +300,7 @@ class Controller:
             else:
                 return Command(-c.retract_speed_mm_s * self.dt, 0.0, "retract")
 
-        on_route = dist <= c.off_route_px
+        on_route = dist <= self.off_route_px
         if self.state == "acquire":
             if not on_route:
                 return self._stall_check(tip_rc, c.approach_speed_mm_s, 0.0, "acquire")
