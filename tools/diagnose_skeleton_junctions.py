@@ -10,10 +10,13 @@ route from ``Pipeline`` on the phantom's mask (the shipped GAT's graph settings,
 - the same for the true route (the controller's ceiling).
 
 Optionally (``--loop``) it also runs the loop with the exact tip (truth tracker) on the skeleton route and on
-the true route. ``--anchor`` re-anchors the skeleton junctions with :mod:`angionav.sim.anchor` first
-(``ControllerConfig.anchor_junctions``; without it they stay at the skeleton's nodes).
+the true route, and says where the skeleton run's first wrong entry was and whether a junction was aimed there.
+``--anchor`` gives the controller the mask (re-anchoring with :mod:`angionav.sim.anchor` and the
+``skeleton_off_route_px`` band, as ``evaluate.py table=closed_loop`` does now); without it, the controller as it
+was before (the skeleton's nodes, ``off_route_px``). ``--set`` / ``--anchor-set`` change controller / anchor
+settings. ``--cache DIR`` keeps the planned routes between runs.
 
-    PYTHONPATH=src python tools/diagnose_skeleton_junctions.py --cases 40 [--loop] [--anchor] [--csv out.csv]
+    PYTHONPATH=src python tools/diagnose_skeleton_junctions.py --cases 160 --loop [--anchor] [--csv out.csv]
 
 Never run it on the held-out seeds (300000..) to tune anything.
 """
