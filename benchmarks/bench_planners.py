@@ -90,12 +90,15 @@ def main() -> None:
             times["crossing_clusters"] += clusters
             for case in mine:
                 for planner in PLANNERS:
+                    extra = {"ranker": rsn.ranker} if planner == "gat_ranked" else {}  # none: gat_ranked is skipped
                     try:
-                        plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores)
+                        plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores, **extra)
                     except PlanningError:
                         continue
                     t = time_ms(
-                        lambda: plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores),
+                        lambda: plan_route(
+                            graph, case.source_rc, case.target_rc, planner=planner, scores=scores, **extra
+                        ),
                         args.repeats,
                     )
                     times[planner] += t
