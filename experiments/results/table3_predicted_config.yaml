@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: 509dc42
+commit: 8822a65
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -87,6 +87,8 @@ config:
       max_retract_mm: 80.0
       max_time_s: 60.0
       rotate: true
+      anchor_junctions: true
+      skeleton_off_route_px: 7.0
   runs: null
   table: table3
   name: table3_predicted
@@ -111,6 +113,7 @@ config:
     - crossing_aware
     - gat
     - gat_transitions
+    - gat_ranked
     sanity: true
     ceilings: true
     masks:
