@@ -86,41 +86,36 @@ def plan_cases(n: int, seed_start: int, cache: Path | None):
 def first_aims(ctrl, tree, case, route_rc):
     """For each 3D bifurcation on the true route: (its route arc px, controller junction arc px or None,
     theta held at the branch point, wanted vessel, chosen vessel)."""
+    from angionav.evaluation.closed_loop import route_junctions
     from angionav.sim.controller import densify
 
     wire = WireConfig()
     route = densify(np.asarray(route_rc, np.float64))
     arc = np.arange(len(route)) * 0.5
     rows = []
-    for i, vid in enumerate(case.chain):
-        nxt = case.chain[i + 1] if i + 1 < len(case.chain) else None
-        last = case.target_index if nxt is None else tree.vessels[nxt].branch_index
-        for k in tree.junctions(vid):
-            if not 0 < k <= last:
-                continue
-            want = nxt if (nxt is not None and k == last) else vid
-            b_rc = tree.vessels[vid].points_rc[k]
-            d = np.linalg.norm(route - b_rc, axis=1)
-            s_b = float(arc[int(np.argmin(d))])
-            ctrl.progress = s_b
-            j = ctrl._next_junction()
-            theta = 90.0
-            if j is not None and j.s_px - s_b <= ctrl.cfg.approach_px:
-                theta = ctrl._aim(j)
-            got = tree.choose(vid, k, theta, wire.bend_deg, wire.lookahead_mm)[0]
-            rows.append(
-                {
-                    "vessel": vid,
-                    "index": k,
-                    "turn": want != vid,
-                    "s_branch": s_b,
-                    "dist_to_route": float(d.min()),
-                    "s_junction": None if j is None else j.s_px,
-                    "turn_deg": None if j is None else j.turn_deg,
-                    "theta": theta,
-                    "right": got == want,
-                }
-            )
+    for vid, k, want in route_junctions(tree, case):
+        b_rc = tree.vessels[vid].points_rc[k]
+        d = np.linalg.norm(route - b_rc, axis=1)
+        s_b = float(arc[int(np.argmin(d))])
+        ctrl.progress = s_b
+        j = ctrl._next_junction()
+        theta = 90.0
+        if j is not None and j.s_px - s_b <= ctrl.cfg.approach_px:
+            theta = ctrl._aim(j)
+        got = tree.choose(vid, k, theta, wire.bend_deg, wire.lookahead_mm)[0]
+        rows.append(
+            {
+                "vessel": vid,
+                "index": k,
+                "turn": want != vid,
+                "s_branch": s_b,
+                "dist_to_route": float(d.min()),
+                "s_junction": None if j is None else j.s_px,
+                "turn_deg": None if j is None else j.turn_deg,
+                "theta": theta,
+                "right": got == want,
+            }
+        )
     ctrl.progress = 0.0
     return rows
 

@@ -216,21 +216,25 @@ def departure(route_rc: np.ndarray, true_rc: np.ndarray, tol_px: float = 4.0, fa
     return None
 
 
-def unreachable_junctions(tree, case: ClosedLoopCase, bend_deg: float, lookahead_mm: float) -> int:
-    """Junctions of the true route where no rotation of the J-tip (every 5 deg) takes the route's branch under
-    the wire model (``SimTree.choose``): the target is out of the wire's reach whatever the controller does."""
-    thetas = np.arange(0.0, 360.0, 5.0)
-    n = 0
+def route_junctions(tree, case: ClosedLoopCase):
+    """Yield (vessel, point index, wanted vessel) for every 3D junction the true route passes, in order: the
+    wanted vessel is the chain's next vessel at its branch point, else the vessel itself (straight on)."""
     for i, vid in enumerate(case.chain):
         nxt = case.chain[i + 1] if i + 1 < len(case.chain) else None
         last = case.target_index if nxt is None else tree.vessels[nxt].branch_index
         for k in tree.junctions(vid):
-            if not 0 < k <= last:
-                continue
-            want = nxt if (nxt is not None and k == last) else vid
-            if all(tree.choose(vid, k, t, bend_deg, lookahead_mm)[0] != want for t in thetas):
-                n += 1
-    return n
+            if 0 < k <= last:
+                yield vid, k, nxt if (nxt is not None and k == last) else vid
+
+
+def unreachable_junctions(tree, case: ClosedLoopCase, bend_deg: float, lookahead_mm: float) -> int:
+    """Junctions of the true route where no rotation of the J-tip (every 5 deg) takes the route's branch under
+    the wire model (``SimTree.choose``): the target is out of the wire's reach whatever the controller does."""
+    thetas = np.arange(0.0, 360.0, 5.0)
+    return sum(
+        all(tree.choose(vid, k, t, bend_deg, lookahead_mm)[0] != want for t in thetas)
+        for vid, k, want in route_junctions(tree, case)
+    )
 
 
 FAILURES = (
