@@ -3,7 +3,7 @@
 cases: 40                  # held-out phantom cases (one per seed, a true route passing an apparent crossing)
 seed_start: 300000         # closed-loop seeds (angionav.sim.config.CLOSED_LOOP_SEED_START): never trained on
 only_crossing: true
-planners: [dijkstra, heuristic, gat, gat_transitions]
+planners: [dijkstra, heuristic, gat, gat_transitions, gat_ranked]
 sanity: [ground_truth_route, never_rotate]   # the controller's ceiling and a trivial baseline
 reasoning_run: models/phantom_gat            # the gat planners' GAT: the shipped model (or a trained reasoning run)
 planning_size: 512         # the pipeline's model grid: the shipped GAT was trained on 512 px phantom graphs

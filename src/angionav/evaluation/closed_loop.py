@@ -320,7 +320,7 @@ def run_closed_loop(
     cases: int = 40,
     seed_start: int = CLOSED_LOOP_SEED_START,
     only_crossing: bool = True,
-    planners=("dijkstra", "heuristic", "gat", "gat_transitions"),
+    planners=("dijkstra", "heuristic", "gat", "gat_transitions", "gat_ranked"),
     sanity=SANITY_ROWS,
     reasoning_run: str | None = "models/phantom_gat",
     planning_size: int | None = 512,
