@@ -201,3 +201,13 @@ def test_reasoner_loads_the_route_ranker_beside_its_weights(tmp_path):
     (folder / RANKER_FILE).write_text("{not json")
     with pytest.raises(RunError, match=RANKER_FILE):
         Reasoner.from_run(folder)
+
+
+def test_table3_refuses_gat_ranked_without_a_ranker():
+    from angionav.evaluation.table3 import PlanningRequestError, Variant, run_cases
+    from angionav.reasoning.gat import GATReasoner
+    from angionav.reasoning.loading import Reasoner
+
+    bare = Reasoner(net=GATReasoner().eval())
+    with pytest.raises(PlanningRequestError, match="route_ranker.json"):
+        run_cases([], Variant("", ["gat_ranked"], True, None, None, bare))

@@ -302,6 +302,11 @@ def _planner_pipelines(planners, reasoning_run, planning_size: int | None, plann
         from angionav.reasoning.loading import Reasoner
 
         reasoner = Reasoner.from_run(reasoning_run)
+        if "gat_ranked" in planners and reasoner.ranker is None:
+            raise ConfigError(
+                f"planner gat_ranked needs a reasoning run with a route_ranker.json ({reasoning_run} has none); "
+                "drop it from closed_loop.planners"
+            )
     graph_cfg = reasoner.graph_cfg if reasoner is not None else None
     return {
         p: Pipeline(

@@ -416,6 +416,11 @@ def run_cases(
     for method in methods:
         if method.startswith("gat") and reasoner is None:
             raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run)")
+        if method == "gat_ranked" and getattr(reasoner, "ranker", None) is None:
+            raise PlanningRequestError(
+                "planner gat_ranked needs a reasoning run with a route_ranker.json "
+                "(python -m angionav.evaluation.ranking_data); drop it from table3.planners otherwise"
+            )
         if method in PLANNERS:
             pipes[method] = pipeline(method, (variant.planner_options or {}).get(method))
         elif method not in GIVEN_ROUTES:  # random walk, ceilings: their own search on the pipeline's graph
