@@ -87,7 +87,7 @@ def first_aims(ctrl, tree, case, route_rc):
     """For each 3D bifurcation on the true route: (its route arc px, controller junction arc px or None,
     theta held at the branch point, wanted vessel, chosen vessel)."""
     from angionav.evaluation.closed_loop import route_junctions
-    from angionav.sim.controller import densify
+    from angionav.sim.polyline import densify
 
     wire = WireConfig()
     route = densify(np.asarray(route_rc, np.float64))
@@ -161,7 +161,7 @@ def run_loop(route_rc, junction_rcs, others, case, roadmap, tree, ctrl_cfg, mask
     ep.first_wrong = "-"
     wrong = [e for e in wire.events if e.kind == "enter" and e.vessel not in set(case.chain)]
     if wrong:
-        from angionav.sim.controller import densify
+        from angionav.sim.polyline import densify
 
         v = tree.vessels[wrong[0].vessel]
         b = tree.vessels[v.parent].points_rc[v.branch_index]

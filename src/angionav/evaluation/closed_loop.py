@@ -202,7 +202,7 @@ def departure(route_rc: np.ndarray, true_rc: np.ndarray, tol_px: float = 4.0, fa
     least ``min_px`` long) farther than that which reaches more than ``far_px`` from it (the route runs in
     another vessel); None when it never does. A skeleton route a few px beside the centreline (where the mask
     merges two vessels) does not leave it."""
-    from angionav.sim.controller import densify
+    from angionav.sim.polyline import densify
 
     route, truth = densify(np.asarray(route_rc, np.float64)), densify(np.asarray(true_rc, np.float64))
     if len(route) < 2 or len(truth) < 2:

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from angionav.sim.controller import densify
+from angionav.sim.polyline import densify
 
 STEP_PX = 0.5  # the route's resampling (as the controller's)
 
