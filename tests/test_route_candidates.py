@@ -211,3 +211,13 @@ def test_table3_refuses_gat_ranked_without_a_ranker():
     bare = Reasoner(net=GATReasoner().eval())
     with pytest.raises(PlanningRequestError, match="route_ranker.json"):
         run_cases([], Variant("", ["gat_ranked"], True, None, None, bare))
+
+
+def test_pipeline_refuses_gat_ranked_without_a_ranker():
+    from angionav.errors import ConfigError
+    from angionav.pipeline import Pipeline
+    from angionav.reasoning.gat import GATReasoner
+    from angionav.reasoning.loading import Reasoner
+
+    with pytest.raises(ConfigError, match="route_ranker.json"):
+        Pipeline(None, {}, Reasoner(net=GATReasoner().eval()), planner="gat_ranked")

@@ -262,6 +262,11 @@ class Pipeline:
                 f"planner '{planner}' needs a reasoning model: set reasoning_run=<run dir or .ckpt>, "
                 "or choose planner=dijkstra or planner=heuristic"
             )
+        if planner == "gat_ranked" and getattr(reasoner, "ranker", None) is None:
+            raise ConfigError(
+                "planner 'gat_ranked' needs a reasoning model with a route_ranker.json (as models/phantom_gat; "
+                "fit one with python -m angionav.evaluation.ranking_data), or choose planner=gat_transitions"
+            )
         self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
         self.graph_cache = graph_cache
         from angionav.graph.dataset import build_kwargs, graph_settings
