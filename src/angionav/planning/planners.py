@@ -23,7 +23,6 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
 
 from __future__ import annotations
 
-import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -240,8 +239,15 @@ def plan_routes(
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
-    if planner == "gat_ranked":
-        return _ranked(graph, source_rc, target_rc, scores, ranker, k, locals())
+    if planner == "gat_ranked":  # gat_transitions' options: the candidates are its routes
+        options = dict(
+            snap_tolerance_px=snap_tolerance_px,
+            length_weight=length_weight,
+            edge_weight=edge_weight,
+            smoothing_sigma_px=smoothing_sigma_px,
+            gap_cost_factor=gap_cost_factor,
+        )
+        return _ranked(graph, source_rc, target_rc, scores, ranker, k, options)
     routing = prepare(graph)
     cc = None
     if planner == "crossing_aware":
@@ -315,19 +321,17 @@ def plan_routes(
     return [_finish(sg, src, tgt, graph, *f, rules, scores, cc, planner, smoothing_sigma_px) for f in found]
 
 
-def _ranked(graph, source_rc, target_rc, scores, ranker, k, options) -> list[PlannedRoute]:
-    """``gat_ranked``: the ranker's choice among the ``ranker.k`` cheapest ``gat_transitions`` routes, first."""
+def _ranked(graph, source_rc, target_rc, scores, ranker, k: int, options: dict) -> list[PlannedRoute]:
+    """``gat_ranked``: the ranker's choice among the ``ranker.k`` cheapest ``gat_transitions`` routes (planned with
+    ``options``) first, then the other candidates, cheapest first; ``k`` of them."""
     from angionav.planning.ranking import route_features
 
     if ranker is None:
         raise PlanningError("planner 'gat_ranked' needs a route ranker (a reasoning model with route_ranker.json)")
     if scores is None:
         raise PlanningError("planner 'gat_ranked' needs model scores (scores=score_graph(model, graph, data))")
-    keep = {"graph", "source_rc", "target_rc", "planner", "scores", "ranker", "k"}
-    kwargs = {key: value for key, value in options.items() if key not in keep and not key.startswith("_")}
-    kwargs = {key: kwargs[key] for key in inspect.signature(plan_routes).parameters if key in kwargs}
     cands = plan_routes(
-        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(ranker.k, 1), **kwargs
+        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(ranker.k, 1), **options
     )
     best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
     order = [best] + [i for i in range(len(cands)) if i != best]
