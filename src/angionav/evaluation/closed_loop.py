@@ -598,9 +598,10 @@ def evaluate_closed_loop(cfg) -> tuple[Path, Path]:
     from angionav.evaluation.tables import git_commit
 
     opts = OmegaConf.to_container(cfg.closed_loop, resolve=True)
+    commit = git_commit(Path(angionav.__file__).resolve().parent)  # the code that runs: read before it runs
     rows, per_case = run_closed_loop(**opts)
     extra = {
-        "commit": git_commit(Path(angionav.__file__).resolve().parent),
+        "commit": commit,
         "tracker": str(opts.get("tracker")),
         "reasoning_run": str(opts.get("reasoning_run")),
     }

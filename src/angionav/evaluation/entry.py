@@ -42,8 +42,8 @@ def _table3(cfg: DictConfig) -> tuple[Path, Path]:
     from angionav.evaluation.table3 import evaluate_table3, write_table3
 
     opts = OmegaConf.to_container(cfg.table3, resolve=True)
+    commit = git_commit(Path(angionav.__file__).resolve().parent)  # the code that runs: read before it runs
     rows, per_case = evaluate_table3(**opts)
-    commit = git_commit(Path(angionav.__file__).resolve().parent)
     rows = [{**row, "commit": commit} for row in rows]
     name = cfg.get("name") or "table3"
     paths = write_table3(rows, name, cfg.out_dir)
