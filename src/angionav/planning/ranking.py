@@ -22,6 +22,7 @@ import numpy as np
 
 from angionav.graph.crossings import travel_turn
 from angionav.graph.features import branch_direction
+from angionav.graph.skeleton import path_lengths_px
 from angionav.graph.transition_features import TRANSITION_FEATURES
 from angionav.planning.routing_graph import prepare
 
@@ -81,6 +82,7 @@ def route_features(routes: Sequence, graph, scores, geometry: dict) -> np.ndarra
     best_cost = min(r.cost for r in routes)
     best_len = max(min(r.length for r in routes), _EPS)
     out = np.zeros((len(routes), len(ROUTE_FEATURES)))
+    length_px = path_lengths_px(graph.edge_paths)
     p_edge = np.asarray(scores.edge_prob, float) if scores is not None else np.ones(graph.num_edges)
     edge_nlp = -np.log(np.clip(p_edge, _EPS, 1.0))
     neutral = np.zeros(len(TRANSITION_FEATURES))
@@ -117,7 +119,7 @@ def route_features(routes: Sequence, graph, scores, geometry: dict) -> np.ndarra
         band_turn, band_width = [], [0.0]
         for d1, d2 in zip(r.decisions[:-1], r.decisions[1:]):
             mid = d1["edge_out"]
-            if mid != d2["edge_in"] or _length(graph, mid) > BAND_MAX_PX:
+            if mid != d2["edge_in"] or length_px[mid] > BAND_MAX_PX:
                 continue
             a, b = d1["edge_in"], d2["edge_out"]
             da = branch_direction(graph, a, _node_in(graph, groups, a, d1["group"]))
@@ -150,11 +152,6 @@ def route_features(routes: Sequence, graph, scores, geometry: dict) -> np.ndarra
             float(edge_nlp[np.asarray(r.edges, dtype=int)].sum()) if len(r.edges) else 0.0,
         )
     return out
-
-
-def _length(graph, edge: int) -> float:
-    path = graph.edge_paths[edge]
-    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum()) if len(path) > 1 else 0.0
 
 
 def _node_in(graph, groups, edge: int, group: int) -> int:

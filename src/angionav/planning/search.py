@@ -246,20 +246,19 @@ def strand_search(
     ``accept(label)``: whether a route may end with that label (None: any).
     """
     parent_of = [pc.parent for pc in sg.pieces]
-    costs = [piece_cost(p) for p in range(len(sg.pieces))]
     target_group = sg.group_of(target)
-    base, _ = _transition_moves(sg, target, piece_cost, lambda g, a, b: 0.0)
+    base, _ = _transition_moves(sg, target, piece_cost, lambda g, a, b: 0.0)  # its step cost: the piece's alone
 
     def neighbours(state):
         p_in, node, entry, label = state
         g = sg.group_of(node)
-        for (p, far, n), _ in base((p_in, node, entry)):
+        for (p, far, n), piece in base((p_in, node, entry)):
             if p_in < 0:
                 options = start(parent_of[p])
             else:
                 options = move(g, parent_of[p_in], parent_of[p], label)
             for new, c in options:
-                yield (p, far, n, new), c + costs[p]
+                yield (p, far, n, new), c + piece
 
     def is_goal(state):
         at = state[1] == target or (target_group >= 0 and sg.group_of(state[1]) == target_group)
