@@ -130,3 +130,35 @@ def test_gap_eval_failure_kinds():
     assert failure_kind("target [1, 2] is 30.0 px from the nearest vessel (limit 15 px") == "target_far"
     assert failure_kind("source and target lie on different vessel components: ...") == "components"
     assert failure_kind("planner 'dijkstra' found no route") == "other"
+
+
+def test_gap_eval_scores_routes_and_sanity_rows_on_arcade_cases():
+    """The whole-pipeline ARCADE evaluation judges routes with Table III's scorers, and its sanity rows separate:
+    the true route passes every scorer; the straight line from source to target passes fewer (on ARCADE it can
+    pass where the labelled vessel is nearly straight: arcade-val-1-6, the first case, is)."""
+    from pathlib import Path
+
+    import pytest
+
+    repo = Path(__file__).resolve().parents[1]
+    arcade = repo.parent / "shared" / "data" / "arcade"
+    if not (arcade / "syntax" / "val").is_dir():
+        pytest.skip("ARCADE data (../shared/data/arcade) not present")
+    from angionav.evaluation.gap_eval import run
+
+    report = run(
+        repo / "models" / "arcade_scarunet",
+        str(repo / "experiments" / "cases" / "arcade_val.jsonl"),
+        str(arcade),
+        max_cases=3,
+        progress=False,
+    )
+    sanity = report["summary"]["sanity"]
+    assert sanity["true_route"] == {"cases": 3, "topological": 3, "arrived_two_sided": 3, "arrived": 3}
+    assert sanity["straight_line"]["topological"] < 3 and sanity["straight_line"]["arrived_two_sided"] < 3
+    for row in report["per_case"]:
+        assert isinstance(row["topological"], bool) and isinstance(row["arrived_two_sided"], bool)
+        if row["error"]:
+            assert not (row["topological"] or row["arrived_two_sided"] or row["arrived"])
+    on = report["summary"]["gaps_on"]
+    assert on["topological"] == sum(r["topological"] for r in report["per_case"] if r["setting"] == "gaps_on")

@@ -6,10 +6,14 @@
 Each image is segmented once (``Segmenter.probs_at_image_size``, as ``plan.py``); first the native-resolution
 segmentation scores of every image of the split (:func:`angionav.evaluation.native_eval.evaluate_native`), then
 every case through :class:`~angionav.pipeline.Pipeline` twice: with ``gaps`` off (the mask as segmented,
-``max_point_distance_px`` 15) and on (``conf/plan.yaml``'s gap settings). A case arrives when the route reaches
-the target along the true route (``angionav.planning.metrics.target_arrival``, Table III's scorer). Reported per
-setting: arrivals, mean coverage of the true route, how many routes used a gap edge or a point extension, and the
-failures by kind.
+``max_point_distance_px`` 15) and on (``conf/plan.yaml``'s gap settings). Each route is judged by Table III's
+scorers: topological path success and two-sided arrival (the primary metrics, ``evaluation.route_metrics``: a
+walk along the true route's chain of SYNTAX segments, within each segment's lumen radius + 4 px, ending at the
+target; two-sided: 90 % of the route within max(2 px, local radius) of the true route and 90 % of the true route
+covered), and the older pixel arrival (``angionav.planning.metrics.target_arrival``: ends at the target with 90 %
+of its length within 2 px of the labelled centreline). Reported per setting: those counts, mean coverage of the
+true route, how many routes used a gap edge or a point extension, and the failures by kind; and the sanity rows
+(``summary["sanity"]``): the same scorers on the true route and on the straight line from source to target.
 """
 
 from __future__ import annotations
@@ -24,6 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+SANITY_ROUTES = ("true_route", "straight_line")
+"""Routes scored beside the pipeline's, with no segmentation: the true route (every scorer should pass it) and
+the straight line from source to target (none should)."""
 FAILURE_KINDS = (
     ("source_far", r"^source .* from the nearest vessel"),
     ("target_far", r"^target .* from the nearest vessel"),
@@ -76,7 +83,8 @@ def run(
     from tqdm import tqdm
 
     from angionav.errors import AngionavError
-    from angionav.evaluation.table3 import arrival
+    from angionav.evaluation.route_metrics import straight_line
+    from angionav.evaluation.table3 import arrival, arrival_two_sided, topological
     from angionav.pipeline import Pipeline
     from angionav.planning import PlanningError
     from angionav.planning.cases import load_inputs, read_cases
@@ -97,16 +105,36 @@ def run(
     graph_cfg = dict(reasoner.graph_cfg) if reasoner is not None else None
     pipes = {name: Pipeline(seg, graph_cfg, reasoner, planner=planner, gaps=g) for name, g in settings.items()}
     per_case, inputs_key, inputs = [], None, None
+    sanity = {name: Counter() for name in SANITY_ROUTES}
     for case in tqdm(cases, disable=not progress, file=sys.stderr):
         if (case.image, case.mask) != inputs_key:
             inputs, inputs_key = load_inputs(case, Path(cases_file).parent, arcade_root), (case.image, case.mask)
+        for name, route in (
+            ("true_route", case.true_route_rc),
+            ("straight_line", straight_line(case.source_rc, case.target_rc)),
+        ):
+            for key, scorer in (("topological", topological), ("arrived_two_sided", arrival_two_sided)):
+                sanity[name][key] += bool(scorer(case, inputs, route))
+            sanity[name]["arrived"] += bool(arrival(case, inputs, route))
         for name, pipe in pipes.items():
-            row = dict(case=case.id, setting=name, arrived=False, coverage=0.0, error="", kind="", off_mask=[])
+            row = dict(
+                case=case.id,
+                setting=name,
+                arrived=False,
+                topological=False,
+                arrived_two_sided=False,
+                coverage=0.0,
+                error="",
+                kind="",
+                off_mask=[],
+            )
             try:
                 result = pipe.plan(inputs.image, case.source_rc[::-1], case.target_rc[::-1], spacing=inputs.spacing)
                 path = result.route_pixels_rc
                 row.update(
                     arrived=bool(arrival(case, inputs, path)),
+                    topological=bool(topological(case, inputs, path)),
+                    arrived_two_sided=bool(arrival_two_sided(case, inputs, path)),
                     coverage=float(route_coverage(path, case.true_route_rc)),
                     off_mask=[
                         {
@@ -131,6 +159,10 @@ def run(
             "planned": sum(not r["error"] for r in rows),
             "arrived": sum(r["arrived"] for r in rows),
             "arrival_rate": sum(r["arrived"] for r in rows) / max(1, len(rows)),
+            "topological": sum(r["topological"] for r in rows),
+            "topological_rate": sum(r["topological"] for r in rows) / max(1, len(rows)),
+            "arrived_two_sided": sum(r["arrived_two_sided"] for r in rows),
+            "topological_with_gap_or_extension": sum(r["topological"] and bool(r["off_mask"]) for r in rows),
             "mean_coverage": float(np.mean([r["coverage"] for r in rows])) if rows else 0.0,
             "routes_with_gap_edge": sum(any(p["kind"] == "gap" for p in r["off_mask"]) for r in rows),
             "routes_with_extension": sum(any(p["kind"].endswith("extension") for p in r["off_mask"]) for r in rows),
@@ -138,6 +170,7 @@ def run(
             "off_mask_parts": dict(kinds),
             "failures": dict(Counter(r["kind"] for r in rows if r["error"])),
         }
+    summary["sanity"] = {name: {"cases": len(cases), **dict(c)} for name, c in sanity.items()}
     return {
         "model": str(getattr(model, "run_id", model)),
         "cases_file": str(cases_file),
