@@ -40,6 +40,10 @@ def test_arcade_segmenter_reproduces_its_card():
     _check("arcade_scarunet", needs_arcade=True)
 
 
+def test_arcade_unet_reproduces_its_card():
+    _check("arcade_unet", needs_arcade=True)
+
+
 def test_phantom_gat_is_small_loads_and_reproduces_committed_table3_rows():
     """models/phantom_gat: under 20 MB, loads as a reasoning run, and re-plans the first committed Table III case
     (gat_transitions, ground-truth mask) to the outcome that experiments/results/table3_cases.csv records."""
