@@ -1,12 +1,12 @@
 seed: 0
-num_threads: 2
+num_threads: 1
 ckpt_path: last
 init_weights: models/arcade_scarunet
 overwrite: false
 checkpoint_every_n_steps: 100
 ablations: {}
 model_name: scarunet
-run_name: scarunet_warm
+run_name: scarunet_warm2
 run_dir: null
 callbacks: {}
 paths:
@@ -148,7 +148,7 @@ trainer:
   accelerator: cpu
   devices: 1
   max_epochs: -1
-  max_steps: 1500
+  max_steps: 3000
   precision: 32
   deterministic: true
   log_every_n_steps: 25
@@ -164,6 +164,6 @@ trainer:
 logger:
   _target_: lightning.pytorch.loggers.CSVLogger
   name: csv
-steps: 1500
-commit: 4ab825c
-source_run: native_cpu/scarunet_warm/seed0
+steps: 3000
+commit: 7041c2b
+source_run: native_cpu/scarunet_warm2/seed0
