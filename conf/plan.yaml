@@ -47,7 +47,7 @@ gaps:                       # routes over a broken mask (angionav.graph.gaps); l
   max_gap_px: 40.0          # longest off-mask stretch of a gap edge
   min_gap_prob: 0.1         # least mean vessel probability over a gap edge's off-mask pixels
   reach_px: 80.0            # farthest a source/target may lie from the mask and still be connected
-  min_point_prob: 0.05      # least mean vessel probability over an extension's off-mask pixels
+  min_point_prob: 0.01      # least mean vessel probability over an extension's off-mask pixels (chosen on 160 ARCADE train routes: 0.05 -> 0.01 topological 61 -> 66)
   cost_factor: 3.0          # the planners pay this many times the length of a gap edge or extension
 
 hydra:

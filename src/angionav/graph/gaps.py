@@ -45,7 +45,8 @@ class GapSettings:
         max_gap_px: longest off-mask stretch of a gap edge.
         min_gap_prob: least mean vessel probability over a gap edge's off-mask pixels.
         reach_px: farthest a source/target may lie from the mask and still be connected.
-        min_point_prob: least mean vessel probability over an extension's off-mask pixels.
+        min_point_prob: least mean vessel probability over an extension's off-mask pixels (0.01: the distal ends the
+            segmenter misses carry 0.01-0.03 on ARCADE; chosen on ARCADE train routes, see the README).
         cost_factor: planners pay this many times the length of a gap or extension (1: like a vessel).
         paint_radius: half-width (px) of the painted path.
         step_cost: cost added to every pixel step, so that among equally likely paths the shorter wins.
@@ -58,7 +59,7 @@ class GapSettings:
     max_gap_px: float = 40.0
     min_gap_prob: float = 0.1
     reach_px: float = 80.0
-    min_point_prob: float = 0.05
+    min_point_prob: float = 0.01
     cost_factor: float = 3.0
     paint_radius: int = 1
     step_cost: float = 0.05
