@@ -30,7 +30,7 @@ import numpy as np
 
 SANITY_ROUTES = ("true_route", "straight_line")
 """Routes scored beside the pipeline's, with no segmentation: the true route (every scorer should pass it) and
-the straight line from source to target (none should)."""
+the straight line from source to target (it passes only where the labelled vessel is nearly straight)."""
 FAILURE_KINDS = (
     ("source_far", r"^source .* from the nearest vessel"),
     ("target_far", r"^target .* from the nearest vessel"),
