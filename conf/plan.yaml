@@ -44,10 +44,13 @@ gaps:                       # routes over a broken mask (angionav.graph.gaps); l
   enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
   extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px
   given_masks: false        # also repair a given mask= (Sato vesselness stands in for the model's probabilities)
-  max_gap_px: 40.0          # longest off-mask stretch of a gap edge
-  min_gap_prob: 0.1         # least mean vessel probability over a gap edge's off-mask pixels
-  reach_px: 80.0            # farthest a source/target may lie from the mask and still be connected
-  min_point_prob: 0.01      # least mean vessel probability over an extension's off-mask pixels (chosen on 160 ARCADE train routes: 0.05 -> 0.01 topological 61 -> 66)
+  max_gap_px: 60.0          # longest off-mask stretch of a gap edge
+  min_gap_prob: 0.01        # least mean vessel probability over a gap edge's off-mask pixels
+  reach_px: 150.0           # farthest a source/target may lie from the mask and still be connected
+  min_point_prob: 0.01      # least mean vessel probability over an extension's off-mask pixels
+  connect_px: 150.0         # source and target still on different mask pieces: join the two pieces by a minimal path this long at most (0: off)
+  vesselness_weight: 1.5    # where the mask does not carry the route: repair paths follow max(p, w * Sato vesselness of the image) (0: the model's p alone)
+  # max_gap_px, min_gap_prob, reach_px, connect_px, vesselness_weight chosen on 190 ARCADE *train* routes (README)
   cost_factor: 3.0          # the planners pay this many times the length of a gap edge or extension
 
 hydra:

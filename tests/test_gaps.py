@@ -61,7 +61,7 @@ def test_gap_bridged_by_minimal_path_on_a_broken_vessel():
 
 
 def test_no_gap_edge_where_the_image_shows_no_vessel():
-    _, probs = broken_vessel(faint=0.01)
+    _, probs = broken_vessel(faint=0.001)  # below the default min_gap_prob (0.01)
     assert G.find_gap_bridges(probs >= 0.5, probs, G.GapSettings()) == []
 
 
@@ -102,6 +102,75 @@ def test_target_beyond_reach_is_a_one_line_error():
     message = str(err.value)
     assert "\n" not in message and "target [240, 31] is 121.0 px from the nearest vessel" in message
     assert "reach of 80 px" in message
+
+
+def test_pieces_of_source_and_target_joined_beyond_the_gap_edge_length():
+    # a 55 px break: longer than max_gap_px (40), so no gap edge; connect_px joins the two pieces of the points
+    image, probs = broken_vessel(gap=(40, 95), faint=0.3)
+    mask = probs >= 0.5
+    short = dict(max_gap_px=40.0, vesselness_weight=0.0)
+    assert G.find_gap_bridges(mask, probs, G.GapSettings(**short)) == []
+    with pytest.raises(PlanningError, match="different vessel components"):
+        pipeline(probs, connect_px=0.0, **short).plan(image, [10, 31], [115, 31])
+    result = pipeline(probs, connect_px=80.0, **short).plan(image, [10, 31], [115, 31])
+    assert [p["kind"] for p in result.off_mask] == ["gap"]
+    part = result.off_mask[0]
+    assert part["mean_prob"] == pytest.approx(0.3, abs=0.02)
+    assert 38 <= part["rc"][:, 1].min() and part["rc"][:, 1].max() <= 97
+    # not plausible: the same break with no vessel in the probabilities stays unjoined
+    _, empty = broken_vessel(gap=(40, 95), faint=0.01)
+    strict = G.GapSettings(connect_px=80.0, min_gap_prob=0.1)
+    assert G.connect_points(empty >= 0.5, empty, (31, 10), (31, 115), strict) is None
+    # too long for the setting
+    assert G.connect_points(mask, probs, (31, 10), (31, 115), G.GapSettings(connect_px=40.0)) is None
+
+
+def test_connect_points_leaves_points_on_one_piece_alone():
+    _, probs = broken_vessel(gap=(0, 0))
+    assert G.connect_points(probs >= 0.5, probs, (31, 10), (31, 115), G.GapSettings(connect_px=80.0)) is None
+
+
+def test_vesselness_guides_a_link_the_model_gives_no_probability():
+    # the model sees nothing in the break (p 0.001), but the image shows a dark vessel there
+    image, probs = broken_vessel(gap=(50, 62), faint=0.001)
+    image[30:34, 50:62] = 0.3
+    mask = probs >= 0.5
+    strict = dict(connect_px=80.0, min_gap_prob=0.1)
+    assert G.find_gap_bridges(mask, probs, G.GapSettings(**strict)) == []
+    with pytest.raises(PlanningError, match="different vessel components"):
+        pipeline(probs, vesselness_weight=0.0, **strict).plan(image, [10, 31], [115, 31])
+    result = pipeline(probs, vesselness_weight=0.5, **strict).plan(image, [10, 31], [115, 31])
+    assert [p["kind"] for p in result.off_mask] == ["gap"]
+    part = result.off_mask[0]
+    assert part["rc"][:, 0].min() >= 29 and part["rc"][:, 0].max() <= 34  # along the dark vessel, not around it
+    assert part["mean_prob"] < 0.01  # reported: the model's probability, not the vesselness
+    v = G.vesselness_probability(image, mask)
+    assert v[31, 56] > 0.3 and v[10, 56] < 0.05
+
+
+def test_vesselness_guides_an_extension_to_a_target_the_model_misses():
+    image, probs = broken_vessel(gap=(0, 0))
+    probs[30:34, 100:] = 0.001  # the model stops at column 99 ...
+    image[30:34, 100:123] = 0.3  # ... but the image shows the vessel going on
+    target = [120, 31]
+    with pytest.raises(PointError, match="no plausible vessel path"):
+        pipeline(probs, vesselness_weight=0.0).plan(image, [10, 31], target)
+    result = pipeline(probs, vesselness_weight=0.5).plan(image, [10, 31], target)
+    assert [p["kind"] for p in result.off_mask] == ["target_extension"]
+    assert result.off_mask[0]["rc"][:, 0].max() <= 34 and result.route_pixels_rc[-1][1] >= 118
+
+
+def test_sato_dark_equals_skimage_sato():
+    from skimage.filters import sato
+
+    rng = np.random.default_rng(0)
+    image, _ = broken_vessel(shape=(80, 96))
+    image = (image + 0.05 * rng.standard_normal(image.shape)).astype(np.float32)
+    image[10:60, 70:72] -= 0.4  # a thin vertical vessel besides the horizontal one
+    ours = G.sato_dark(image, (1.0, 2.0, 3.0))
+    ref = sato(image, sigmas=(1.0, 2.0, 3.0), black_ridges=True, mode="reflect")
+    np.testing.assert_allclose(ours, ref, rtol=1e-4, atol=1e-5 * float(ref.max()))
+    assert ours[30:34, 30].max() > 5 * np.median(ours)  # the filter answers on the vessel
 
 
 def test_gap_cost_factor_prefers_the_vessel_over_a_gap_shortcut():

@@ -396,10 +396,32 @@ class Pipeline:
             return mask_model, None, probs, 0
         if probs is None:  # a given mask: the image's vesselness stands in for the model's probabilities
             probs = G.vesselness_probability(img_model, mask_model)
+        guide = {}
+
+        def guided() -> np.ndarray:
+            """The probabilities the repair paths follow where the mask does not carry the route as it is: the
+            model's, raised to the image's vesselness where that is higher (``gaps.vesselness_weight``); computed
+            once, only when needed."""
+            if "p" not in guide:
+                w = self.gaps.vesselness_weight
+                v = G.vesselness_probability(img_model, mask_model) if w > 0 else None
+                guide["p"] = probs if v is None else np.maximum(probs, w * v)
+            return guide["p"]
+
         scale = max(resize.factor)
-        settings = replace(self.gaps, max_gap_px=self.gaps.max_gap_px * scale, reach_px=self.gaps.reach_px * scale)
+        settings = replace(
+            self.gaps,
+            max_gap_px=self.gaps.max_gap_px * scale,
+            reach_px=self.gaps.reach_px * scale,
+            connect_px=self.gaps.connect_px * scale,
+        )
         closing = int(self.graph_cfg.get("closing_radius", 1))
-        bridges = G.find_gap_bridges(mask_model, probs, settings, closing)
+        ends = [resize.rc_to_model(rc) for _, _, rc in points]
+        cells = [tuple(np.clip(np.round(e).astype(int), 0, np.array(far.shape) - 1)) for e in ends]
+        off_mask = max(far[rc] for rc in cells) > self.max_point_distance_px
+        broken = off_mask or G.on_different_pieces(mask_model, *ends, closing)
+        # the image's vesselness guides every repair path of a route the mask does not carry as it is
+        bridges = G.find_gap_bridges(mask_model, guided() if broken else probs, settings, closing)
         painted, kinds = G.paint(mask_model, bridges, settings.paint_radius)
         extensions = []
         for (name, xy, rc), kind in zip(points, (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)):
@@ -409,7 +431,7 @@ class Pipeline:
             if not self.gaps.extend_points:
                 self._check_point(name, xy, resize.original_shape, mask_image)  # the plain one-line error
             try:
-                extensions.append(G.extend_point(painted, probs, resize.rc_to_model(rc), kind, settings, closing))
+                extensions.append(G.extend_point(painted, guided(), resize.rc_to_model(rc), kind, settings, closing))
             except G.NoVesselPath as err:
                 raise PointError(
                     f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
@@ -418,6 +440,13 @@ class Pipeline:
         if extensions:
             painted, ext_kinds = G.paint(painted, extensions, settings.paint_radius)
             kinds = np.where(kinds > 0, kinds, ext_kinds)
+        link = None
+        if settings.connect_px > 0 and G.on_different_pieces(painted, ends[0], ends[1], closing):
+            link = G.connect_points(painted, guided(), ends[0], ends[1], settings, closing)
+        if link is not None:  # source and target were still on different pieces
+            bridges.append(link)
+            painted, link_kinds = G.paint(painted, [link], settings.paint_radius)
+            kinds = np.where(kinds > 0, kinds, link_kinds)
         return painted, kinds, probs, len(bridges)
 
     def _cached(self, key: tuple, arrays: tuple[np.ndarray, ...], make):

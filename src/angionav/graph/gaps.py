@@ -1,7 +1,7 @@
 """Routes that survive a broken mask: minimal paths on the vessel probability map.
 
 A segmentation mask loses thin distal vessels and breaks the tree at small gaps; the probability map usually
-still shows the vessel there. Two repairs follow the image rather than the mask, both as minimal paths of
+still shows the vessel there. Three repairs follow the image rather than the mask, all as minimal paths of
 ``skimage.graph.MCP_Geometric`` on the cost ``-log max(p, prob_floor) + step_cost`` per pixel:
 
 - **gap edges**: from each skeleton endpoint to the nearest (cheapest) centreline pixel of *another* mask
@@ -11,6 +11,13 @@ still shows the vessel there. Two repairs follow the image rather than the mask,
 - **extensions**: a source or target farther than the pipeline's point tolerance from the mask is joined to
   the cheapest centreline pixel within ``reach_px``, if the mean probability along the off-mask part is at
   least ``min_point_prob``; otherwise :class:`NoVesselPath` says how far the nearest vessel is.
+- **the pieces' link** (:func:`connect_points`): when the source and target still lie on different pieces, the
+  cheapest minimal path between those two pieces' centrelines, if its off-mask part is at most ``connect_px``.
+
+Where the mask does not carry the route as it is (a point off the mask, or the points on different pieces), the
+repair paths follow ``max(p, vesselness_weight * vesselness)`` instead of ``p``: the Sato ridge filter of the
+image (:func:`vesselness_probability`) still shows the thin distal vessels to which the model gives almost no
+probability. The probabilities reported for a gap or extension are always the model's.
 
 The accepted paths are painted into the mask (``paint_radius``), the graph is built on the painted mask as
 usual, and :func:`annotate_edges` flags the edges that run over painted pixels (``edge_attrs``: ``gap_kind``,
@@ -48,6 +55,13 @@ class GapSettings:
         min_point_prob: least mean vessel probability over an extension's off-mask pixels (0.01: the distal ends the
             segmenter misses carry 0.01-0.03 on ARCADE; chosen on ARCADE train routes, see the README).
         cost_factor: planners pay this many times the length of a gap or extension (1: like a vessel).
+        connect_px: when the source and target still lie on different mask pieces after the gap edges, join the
+            two pieces by their cheapest minimal path if its off-mask part is at most this long (and its mean
+            probability at least ``min_gap_prob``); 0: off.
+        vesselness_weight: extensions and the pieces' link (not the gap edges) run on ``max(p, w * vesselness)``
+            of the image (Sato ridges, :func:`vesselness_probability`), so that thin distal vessels the model gives
+            almost no probability still guide them; computed only when a point is off the mask or the points lie on
+            different pieces; 0: the model's probabilities alone. The reported mean probabilities are the model's.
         paint_radius: half-width (px) of the painted path.
         step_cost: cost added to every pixel step, so that among equally likely paths the shorter wins.
         prob_floor: probabilities are clipped here before the log.
@@ -56,11 +70,13 @@ class GapSettings:
     enabled: bool = True
     extend_points: bool = True
     given_masks: bool = False
-    max_gap_px: float = 40.0
-    min_gap_prob: float = 0.1
-    reach_px: float = 80.0
+    max_gap_px: float = 60.0
+    min_gap_prob: float = 0.01
+    reach_px: float = 150.0
     min_point_prob: float = 0.01
     cost_factor: float = 3.0
+    connect_px: float = 150.0
+    vesselness_weight: float = 1.5
     paint_radius: int = 1
     step_cost: float = 0.05
     prob_floor: float = 1e-4
@@ -108,13 +124,30 @@ def pixel_cost(probs: np.ndarray, settings: GapSettings) -> np.ndarray:
     return -np.log(np.clip(probs, settings.prob_floor, 1.0)) + settings.step_cost
 
 
-def vesselness_probability(image: np.ndarray, mask: np.ndarray, sigmas=(1.0, 2.0, 3.0)) -> np.ndarray:
-    """A probability stand-in when there is no segmentation model: Sato vesselness of the dark vessels
-    (``skimage.filters.sato``), scaled so that its 90th percentile inside the mask is 1, clipped to [0, 1];
-    mask pixels are 1."""
-    from skimage.filters import sato
+def sato_dark(image: np.ndarray, sigmas=(1.0, 2.0, 3.0)) -> np.ndarray:
+    """Sato tubeness of dark 2D ridges, as ``skimage.filters.sato(image, sigmas, black_ridges=True,
+    mode="reflect")`` computes it (``tests/test_gaps.py`` checks the two agree), in about 40 % of its time: the
+    same Gaussian-derivative Hessian (two first-order passes at sigma / sqrt 2) with the kernels cut at 8 sigma
+    (skimage cuts at 100 sigma for sigma <= 1, where the tail is zero in float32), and the larger eigenvalue of
+    the 2 x 2 Hessian in closed form; the maximum over ``sigmas`` of sigma^2 * max(eigenvalue, 0)."""
+    img = np.asarray(image, dtype=np.float32)
+    out = np.zeros_like(img)
+    for sigma in sigmas:
+        s = sigma / np.sqrt(2.0)
+        gr, gc = (ndimage.gaussian_filter(img, s, order=o, mode="reflect", truncate=8.0) for o in ((1, 0), (0, 1)))
+        hrr, hrc, hcc = (
+            ndimage.gaussian_filter(x, s, order=o, mode="reflect", truncate=8.0)
+            for x, o in ((gr, (1, 0)), (gr, (0, 1)), (gc, (0, 1)))
+        )
+        larger = (hrr + hcc) / 2 + np.sqrt(((hrr - hcc) / 2) ** 2 + hrc**2)
+        out = np.maximum(out, sigma**2 * np.maximum(larger, 0))
+    return out
 
-    v = sato(np.asarray(image, dtype=np.float32), sigmas=sigmas, black_ridges=True)
+
+def vesselness_probability(image: np.ndarray, mask: np.ndarray, sigmas=(1.0, 2.0, 3.0)) -> np.ndarray:
+    """A probability stand-in where the model has none: Sato vesselness of the dark vessels (:func:`sato_dark`),
+    scaled so that its 90th percentile inside the mask is 1, clipped to [0, 1]; mask pixels are 1."""
+    v = sato_dark(image, sigmas)
     ref = float(np.percentile(v[mask], 90)) if mask.any() else float(v.max())
     p = np.clip(v / max(ref, 1e-6), 0.0, 1.0)
     p[mask] = 1.0
@@ -242,6 +275,61 @@ def extend_point(
             f"min_point_prob {settings.min_point_prob:g})",
         )
     return BridgePath(kind, path, off, mean_p, length)
+
+
+def _nearest_label(labels: np.ndarray, point_rc) -> int:
+    """Label of the labelled pixel nearest to ``point_rc`` (0 when there is none)."""
+    if not (labels > 0).any():
+        return 0
+    r, c = (int(np.clip(round(v), 0, s - 1)) for v, s in zip(point_rc, labels.shape))
+    if labels[r, c] > 0:
+        return int(labels[r, c])
+    _, (ir, ic) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+    return int(labels[ir[r, c], ic[r, c]])
+
+
+def on_different_pieces(mask: np.ndarray, a_rc, b_rc, closing_radius: int = 1) -> bool:
+    """Whether the (closed) mask pieces nearest to ``a_rc`` and ``b_rc`` differ."""
+    labels, _ = ndimage.label(close_mask(mask, closing_radius), structure=_EIGHT)
+    a, b = _nearest_label(labels, a_rc), _nearest_label(labels, b_rc)
+    return a != b and a > 0 and b > 0
+
+
+def connect_points(
+    mask: np.ndarray, probs: np.ndarray, source_rc, target_rc, settings: GapSettings, closing_radius: int = 1
+) -> BridgePath | None:
+    """A gap edge joining the mask piece of ``source_rc`` to that of ``target_rc`` when they differ: the cheapest
+    minimal path between the two pieces' centrelines (through other pieces where that is cheaper). None when
+    both lie on one piece, or when the best path is not plausible (off-mask part longer than ``connect_px``
+    or its mean probability below ``min_gap_prob``)."""
+    from skimage.graph import MCP_Geometric
+
+    if settings.connect_px <= 0:
+        return None
+    closed = close_mask(mask, closing_radius)
+    labels, _ = ndimage.label(closed, structure=_EIGHT)
+    a, b = _nearest_label(labels, source_rc), _nearest_label(labels, target_rc)
+    if a == 0 or b == 0 or a == b:
+        return None
+    skel = skeleton_of(closed)
+    starts, ends = np.argwhere(skel & (labels == a)), np.argwhere(skel & (labels == b))
+    if len(starts) == 0 or len(ends) == 0:
+        return None
+    mcp = MCP_Geometric(pixel_cost(probs, settings), fully_connected=True)
+    costs, _ = mcp.find_costs([tuple(p) for p in starts], [tuple(p) for p in ends], find_all_ends=False)
+    end_costs = costs[ends[:, 0], ends[:, 1]]
+    best = int(np.argmin(end_costs))
+    if not np.isfinite(end_costs[best]):
+        return None
+    path = np.asarray(mcp.traceback(tuple(ends[best])), dtype=np.int64)
+    off = ~closed[path[:, 0], path[:, 1]]
+    if not off.any():
+        return None
+    length = _arc(path, off)
+    mean_p = float(probs[path[off, 0], path[off, 1]].mean())
+    if length > settings.connect_px or mean_p < settings.min_gap_prob:
+        return None
+    return BridgePath(GAP, path, off, mean_p, length)
 
 
 def paint(mask: np.ndarray, bridges: list[BridgePath], radius: int = 1) -> tuple[np.ndarray, np.ndarray]:
