@@ -424,14 +424,13 @@ class Pipeline:
         bridges = G.find_gap_bridges(mask_model, guided() if broken else probs, settings, closing)
         painted, kinds = G.paint(mask_model, bridges, settings.paint_radius)
         extensions = []
-        for (name, xy, rc), kind in zip(points, (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)):
-            r, c = np.clip(np.round(resize.rc_to_model(rc)).astype(int), 0, np.array(far.shape) - 1)
+        for (name, xy, _), end, (r, c), kind in zip(points, ends, cells, (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)):
             if far[r, c] <= self.max_point_distance_px:
                 continue
             if not self.gaps.extend_points:
                 self._check_point(name, xy, resize.original_shape, mask_image)  # the plain one-line error
             try:
-                extensions.append(G.extend_point(painted, guided(), resize.rc_to_model(rc), kind, settings, closing))
+                extensions.append(G.extend_point(painted, guided(), end, kind, settings, closing))
             except G.NoVesselPath as err:
                 raise PointError(
                     f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
