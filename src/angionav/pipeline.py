@@ -394,7 +394,8 @@ class Pipeline:
 
         if not self.gaps.enabled or (probs is None and not self.gaps.given_masks):
             return mask_model, None, probs, 0
-        if probs is None:  # a given mask: the image's vesselness stands in for the model's probabilities
+        standin = probs is None
+        if standin:  # a given mask: the image's vesselness stands in for the model's probabilities
             probs = G.vesselness_probability(img_model, mask_model)
         guide = {}
 
@@ -404,7 +405,7 @@ class Pipeline:
             once, only when needed."""
             if "p" not in guide:
                 w = self.gaps.vesselness_weight
-                v = G.vesselness_probability(img_model, mask_model) if w > 0 else None
+                v = None if w <= 0 else probs if standin else G.vesselness_probability(img_model, mask_model)
                 guide["p"] = probs if v is None else np.maximum(probs, w * v)
             return guide["p"]
 
