@@ -8,7 +8,12 @@ and the ratio to Dijkstra, plus "GAT inference + search" (the paper's real-time 
 ``crossing_aware``, the crossing-aware clusters built once per graph ("crossing_clusters") and their sum with its
 search.
 
+With ``--route-run`` (a route-map model, ``reasoning.route_map``) also the ``route_map`` planner: its map is
+computed per query (it depends on the source and target: "route_map_inference", the network and its two
+geodesic distance maps, with "route_map_inference+search" their sum with the search).
+
     python benchmarks/bench_planners.py [--graphs 10] [--repeats 5] [--reasoning-run runs/graph/...]
+        [--route-run models/phantom_route_map]
 """
 
 from __future__ import annotations
@@ -51,12 +56,18 @@ def main() -> None:
     parser.add_argument("--graphs", type=int, default=10, help="graphs per dataset")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--reasoning-run", default=None)
+    parser.add_argument("--route-run", default=None, help="route-map model: also time the route_map planner")
     parser.add_argument("--phantom-cases", default=str(REPO / "experiments" / "cases" / "phantom_test.jsonl"))
     parser.add_argument("--no-arcade", action="store_true", help="phantom graphs only")
     parser.add_argument("--out", default=str(REPO / "experiments" / "benchmarks" / "planners.csv"))
     args = parser.parse_args()
     torch.set_num_threads(1)
     rsn, weights = reasoner(args.reasoning_run)
+    mapper = None
+    if args.route_run:
+        from angionav.reasoning.route_map import RouteMapper
+
+        mapper = RouteMapper.from_run(args.route_run)
     sources = [("phantom", Path(args.phantom_cases), None)]
     arcade_root = REPO.parent / "shared" / "data" / "arcade"
     if not args.no_arcade and arcade_root.is_dir() and (REPO / "experiments" / "cases" / "arcade_val.jsonl").exists():
@@ -73,6 +84,8 @@ def main() -> None:
                 "gat_inference+search",
                 "crossing_clusters",
                 "crossing_clusters+search",
+                "route_map_inference",
+                "route_map_inference+search",
             )
         }
         sizes = []
@@ -89,18 +102,37 @@ def main() -> None:
             clusters = time_ms(lambda: crossing_clusters(graph), args.repeats)
             times["crossing_clusters"] += clusters
             for case in mine:
+                mapped = None
+                if mapper is not None:
+                    from angionav.planning import GraphScores
+                    from angionav.reasoning.route_map import route_pixel_costs
+
+                    def route_scores(case=case):
+                        prob = mapper.prob(inputs.image, inputs.mask, case.source_rc, case.target_rc)
+                        return GraphScores(
+                            np.ones(graph.num_edges), pixel_cost=route_pixel_costs(graph.edge_paths, prob)
+                        )
+
+                    mapped_ms = time_ms(route_scores, args.repeats)
+                    times["route_map_inference"] += mapped_ms
+                    mapped = route_scores()
                 for planner in PLANNERS:
+                    if planner == "route_map" and mapped is None:
+                        continue
                     extra = {"ranker": rsn.ranker} if planner == "gat_ranked" else {}  # none: gat_ranked is skipped
+                    given = mapped if planner == "route_map" else scores
                     try:
-                        plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=scores, **extra)
+                        plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra)
                     except PlanningError:
                         continue
                     t = time_ms(
                         lambda: plan_route(
-                            graph, case.source_rc, case.target_rc, planner=planner, scores=scores, **extra
+                            graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra
                         ),
                         args.repeats,
                     )
+                    if planner == "route_map":
+                        times["route_map_inference+search"] += [x + float(np.median(mapped_ms)) for x in t]
                     times[planner] += t
                     if planner == "gat_transitions":
                         times["gat_inference+search"] += [x + float(np.median(infer)) for x in t]

@@ -36,6 +36,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   ceilings: true           # rows ceiling_node, ceiling_state, ceiling_crossing (uncapped, per graph representation)
   masks: [ground_truth]    # ground_truth: planning alone; predicted: the whole pipeline (needs segmentation_run)
   reasoning_run: models/phantom_gat   # trained GAT run or shipped model (the gat planners)
+  route_run: null          # a task=route_map run directory, for planner route_map (+ to table3.planners)
   segmentation_run: null   # trained segmentation run directory (masks=predicted), or one per dataset:
                            # 'table3.segmentation_run={phantom: RUN, arcade: RUN}'
   arcade_root: ${paths.arcade}

@@ -30,6 +30,8 @@ segmentation_run: models/arcade_scarunet   # shipped model folder, run directory
                             # null: every case brings a mask
 reasoning_run: models/phantom_gat         # the gat planners' GAT: shipped model folder, run directory or .ckpt;
                             # the shipped one is trained on 512 px phantom graphs (no ARCADE GAT is shipped)
+route_run: null              # the route_map planner's U-Net: a task=route_map run directory (none is shipped:
+                            # python train.py task=route_map ..., see the README's Table III notes)
 patch_weights: null         # local ResNet-18 weights for the patch embedder, when the reasoning run used them
 device: cpu                 # cpu | cuda | auto
 threshold: null             # in (0, 1): mask = prob >= threshold; null: the segmentation run's own

@@ -24,7 +24,7 @@ from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.gaps import GapSettings
 from angionav.graph.types import VesselGraph
-from angionav.planning import PLANNERS, PlannedRoute, PlanningError, plan_route, score_graph
+from angionav.planning import PLANNERS, GraphScores, PlannedRoute, PlanningError, plan_route, score_graph
 from angionav.segmentation.inference import Segmenter
 from angionav.settings import (
     DEFAULT_MAX_IMAGE_PIXELS,
@@ -239,6 +239,7 @@ class Pipeline:
         graph_cache: a dict shared by pipelines that plan the same images (Table III runs every planner on
             each case): a graph built from the same mask, image and settings is reused instead of rebuilt
             (the last few kept); None: every call builds its graph.
+        route_mapper: a ``reasoning.route_map.RouteMapper``; needed by the ``route_map`` planner.
     """
 
     def __init__(
@@ -254,6 +255,7 @@ class Pipeline:
         max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS,
         gaps: dict | None = None,
         graph_cache: dict | None = None,
+        route_mapper=None,
     ) -> None:
         if planner not in PLANNERS:
             raise ConfigError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
@@ -267,7 +269,13 @@ class Pipeline:
                 "planner 'gat_ranked' needs a reasoning model with a route_ranker.json (as models/phantom_gat; "
                 "fit one with python -m angionav.evaluation.ranking_data), or choose planner=gat_transitions"
             )
+        if planner == "route_map" and route_mapper is None:
+            raise ConfigError(
+                "planner 'route_map' needs a route model: set route_run=<a task=route_map run dir or model folder> "
+                "(train one with python train.py task=route_map), or choose another planner"
+            )
         self.segmenter, self.reasoner, self.planner = segmenter, reasoner, planner
+        self.route_mapper = route_mapper
         self.graph_cache = graph_cache
         from angionav.graph.dataset import build_kwargs, graph_settings
 
@@ -319,6 +327,11 @@ class Pipeline:
             from angionav.reasoning.loading import Reasoner
 
             rsn = Reasoner.from_run(cfg.reasoning_run, device, cfg.get("patch_weights"))
+        mapper = None
+        if str(cfg.planner.name) == "route_map" and cfg.get("route_run"):
+            from angionav.reasoning.route_map import RouteMapper
+
+            mapper = RouteMapper.from_run(cfg.route_run, device)
         given = {k: v for k, v in dict(cfg.get("graph") or {}).items() if v is not None}  # null: the run's value
         graph_cfg = {**(rsn.graph_cfg if rsn else {}), **given}
         return cls(
@@ -332,6 +345,7 @@ class Pipeline:
             cfg.get("input_size"),
             int(cfg.get("max_image_pixels") or DEFAULT_MAX_IMAGE_PIXELS),
             cfg.get("gaps"),
+            route_mapper=mapper,
         )
 
     def _check_point(
@@ -558,6 +572,7 @@ class Pipeline:
         t["graph"] = time.perf_counter()
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
+        src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
         scores, t["patches"] = None, t["graph"]
         if scores_fn is not None:
             scores = scores_fn(graph)
@@ -565,6 +580,11 @@ class Pipeline:
             data = self.reasoner.graph_data(graph, img_model)
             t["patches"] = time.perf_counter()
             scores = score_graph(self.reasoner.net, graph, data)
+        elif self.planner == "route_map" and route_fn is None:
+            from angionav.reasoning.route_map import route_pixel_costs
+
+            prob = self.route_mapper.prob(img_model, mask_model, src_m, tgt_m)
+            scores = GraphScores(np.ones(graph.num_edges), pixel_cost=route_pixel_costs(graph.edge_paths, prob))
         t["gat"] = time.perf_counter()
         radius = self._cached(
             ("radius",), (mask_model.astype(bool),), lambda: float(ndimage.distance_transform_edt(mask_model).max())
@@ -573,7 +593,6 @@ class Pipeline:
         if self.gaps.enabled:
             options.setdefault("gap_cost_factor", self.gaps.cost_factor)
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5
-        src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
         try:
             route = (
                 plan_route(

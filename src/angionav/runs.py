@@ -45,7 +45,7 @@ CONFIG_FILES = ("config.yaml", ".hydra/config.yaml")
 """Where a run's config is looked for, in order: train.py's resolved copy first, Hydra's composed one second."""
 MODEL_FILE = "model.pt"
 """The weights file of a shipped model folder."""
-KINDS = {"segmentation": "segmentation", "graph": "reasoning"}
+KINDS = {"segmentation": "segmentation", "graph": "reasoning", "route_map": "route map"}
 """``cfg.task`` -> what the run is called in messages."""
 NOT_IDENTITY = (
     "hydra",

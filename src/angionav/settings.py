@@ -96,6 +96,7 @@ class PlanSchema:
     out_dir: str = "outputs/plan"
     segmentation_run: Optional[str] = None
     reasoning_run: Optional[str] = None
+    route_run: Optional[str] = None
     patch_weights: Optional[str] = None
     device: str = "cpu"
     threshold: Optional[float] = None

@@ -69,6 +69,7 @@ PLANNER_TITLES = {
     "gat_transitions": "GAT continuations (junction-state search)",
     "gat_ranked": "GAT continuations, best of k routes by the route ranker",
     "crossing_aware": "Crossing-aware clusters (arm pairing, junction-state search)",
+    "route_map": "Route map (U-Net on image, mask, geodesic distances; least expected off-route length)",
     "true_route": "True route (sanity: 100 %)",
     "straight_line": "Straight line source -> target (sanity)",
     "random_walk": "Random skeleton walk (Dijkstra on random edge weights)",
@@ -188,6 +189,7 @@ class Variant:
     planner_options: Mapping[str, dict] | None = None
     reasoner: Any = None
     reasoning_run: str | Path | None = None
+    route_mapper: Any = None
 
 
 def oracle_scores(case: Case, inputs: CaseInputs, graph):
@@ -410,12 +412,15 @@ def run_cases(
             planner_options=options,
             gaps=None if gaps is None else dict(gaps),
             graph_cache=cache,
+            route_mapper=variant.route_mapper if planner == "route_map" else None,
         )
 
     pipes = {}
     for method in methods:
         if method.startswith("gat") and reasoner is None:
             raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run)")
+        if method == "route_map" and variant.route_mapper is None:
+            raise PlanningRequestError("planner route_map needs table3.route_run (a trained route-map model)")
         if method == "gat_ranked" and getattr(reasoner, "ranker", None) is None:
             raise PlanningRequestError(
                 "planner gat_ranked needs a reasoning run with a route_ranker.json "
@@ -562,6 +567,15 @@ def _load_segmenter(path):
     return seg
 
 
+def _load_route_mapper(path):
+    from angionav.reasoning.route_map import RouteMapper
+
+    try:
+        return RouteMapper.from_run(path)
+    except AngionavError as err:
+        raise PlanningRequestError(f"table3.route_run: {err}") from None
+
+
 def _load_reasoner(path):
     from angionav.reasoning.loading import Reasoner
     from angionav.runs import open_run
@@ -614,6 +628,7 @@ def evaluate_table3(
     gaps: Mapping[str, Any] | None = None,
     sanity: bool = True,
     ceilings: bool = True,
+    route_run: str | Path | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
@@ -625,6 +640,7 @@ def evaluate_table3(
     (``planning.case_generation.phantom_cases(..., genuine_only=True)``; e.g. training seeds ``0:60`` to choose
     planner options without touching the held-out cases).
     ``gaps``: gap edges and point extensions for every pipeline (as plan.py's ``gaps``), None: off.
+    ``route_run``: the route-map model of the ``route_map`` planner (its row's ``reasoning_run``).
     Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run`` and their config hashes.
     """
     if not cases:
@@ -643,6 +659,8 @@ def evaluate_table3(
         raise PlanningRequestError(f"unknown mask sources {bad}: choose from {', '.join(MASK_SOURCES)}")
     if any(p.startswith("gat") for p in planners) and not reasoning_run:
         raise PlanningRequestError("the gat planners need table3.reasoning_run (a trained reasoning run directory)")
+    if "route_map" in planners and not route_run:
+        raise PlanningRequestError("planner route_map needs table3.route_run (a trained route-map model)")
     seg_runs = segmentation_runs(segmentation_run, list(cases))
     if "predicted" in masks:
         lacking = [d for d, run in seg_runs.items() if not run]
@@ -653,6 +671,7 @@ def evaluate_table3(
             )
     chosen_sets = {dataset: read_case_set(path)[: max_cases or None] for dataset, path in cases.items()}
     reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
+    mapper = _load_route_mapper(route_run) if "route_map" in planners else None
     loaded = {run: _load_segmenter(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
     options = planner_options(planner_conf, PLANNERS)
     rows: list[dict[str, Any]] = []
@@ -667,9 +686,9 @@ def evaluate_table3(
         base_dir = "." if str(path).startswith(SEED_CASES) else Path(path).parent
         for source in masks:
             segmenter = loaded.get(seg_runs[dataset]) if source == "predicted" else None
-            variants = [Variant("", list(dict.fromkeys(methods)), True, None, options, reasoner)]
+            variants = [Variant("", list(dict.fromkeys(methods)), True, None, options, reasoner, route_mapper=mapper)]
             if all_routes and not all(c.is_crossing_case for c in chosen):
-                variants.append(Variant("all routes", planners, False, None, options, reasoner))
+                variants.append(Variant("all routes", planners, False, None, options, reasoner, route_mapper=mapper))
             gat = ["gat", "gat_transitions"]  # the comparisons' runs need no ranker
             for label, run in (compare or {}).items():
                 variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
@@ -690,10 +709,12 @@ def evaluate_table3(
                 )
                 seg = _provenance(segmenter, "segmentation")
                 rsn = _provenance(variant.reasoner, "reasoning")
+                rmap = _provenance(variant.route_mapper, "reasoning")
                 none = _provenance(None, "reasoning")
 
-                def prov(r, seg=seg, rsn=rsn, none=none):  # the reasoning run only where it scored the graph
-                    return {**seg, **(rsn if r["planner"].startswith("gat") else none)}
+                def prov(r, seg=seg, rsn=rsn, rmap=rmap, none=none):  # the model that scored the graph, if any
+                    own = rsn if r["planner"].startswith("gat") else rmap if r["planner"] == "route_map" else none
+                    return {**seg, **own}
 
                 rows += [{**r, **prov(r)} for r in found]
                 per_case += [{**r, **prov(r)} for r in cases_rows]

@@ -35,7 +35,7 @@ from angionav.planning.scores import GraphScores
 from angionav.planning.search import Step, node_search, transition_search, transition_search_k
 from angionav.planning.smoothing import smooth_path
 
-PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "gat_ranked", "crossing_aware")
+PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "gat_ranked", "crossing_aware", "route_map")
 CROSSING_CLUSTERS = {"straight_deg": 30.0, "band_min_length": 0.7}
 """``crossing_aware``'s cluster settings (chosen on phantom training seeds 0-59, 82 crossing cases)."""
 _EPS = 1e-6
@@ -213,7 +213,9 @@ def plan_routes(
     Both points snap to the nearest centreline pixel (an edge may be split there virtually).
 
     Args:
-        planner: one of PLANNERS. scores: GraphScores, required by ``gat`` and ``gat_transitions``.
+        planner: one of PLANNERS. scores: GraphScores, required by ``gat`` and ``gat_transitions``; ``route_map``
+            needs its ``pixel_cost`` (a route map's, ``reasoning.route_map``) and takes the cheapest route over
+            (node, incoming edge) states on them (``plan_with_pixel_costs``; the other options do not apply).
         snap_tolerance_px: largest allowed distance (px) from a point to the centreline.
         length_weight: weight of arc length / image diagonal (all planners but ``dijkstra``, whose cost is
             the length itself). angle_weight, diameter_weight, straight_deg: heuristic rules (see
@@ -239,6 +241,16 @@ def plan_routes(
     """
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner '{planner}'; valid planners: {', '.join(PLANNERS)}")
+    if planner == "route_map":  # the ceiling's search on the route map's pixel costs
+        if scores is None or scores.pixel_cost is None:
+            raise PlanningError("planner 'route_map' needs a route map's pixel costs (a route model: route_run=...)")
+        if k > 1:
+            raise ValueError("k > 1 needs a transition-search planner, not 'route_map'")
+        route = plan_with_pixel_costs(
+            graph, source_rc, target_rc, scores.pixel_cost, search="transition", snap_tolerance_px=snap_tolerance_px
+        )
+        route.planner = "route_map"
+        return [route]
     if planner == "gat_ranked":  # gat_transitions' options: the candidates are its routes
         options = dict(
             snap_tolerance_px=snap_tolerance_px,
@@ -380,6 +392,7 @@ def plan_with_pixel_costs(
     search: str = "node",
     snap_tolerance_px: float = 15.0,
     clusters: str = "graph",
+    transition_cost=None,
 ) -> PlannedRoute:
     """The cheapest route when every skeleton pixel has its own cost (uncapped, any value >= 0).
 
@@ -389,7 +402,8 @@ def plan_with_pixel_costs(
     sanity row (a random cost per edge); ``search`` is "node" (states are nodes) or "transition" (states are
     (node, incoming edge), free continuations: a route may pass a junction more than once); ``clusters`` is
     "graph" (the graph's junction groups) or "crossing" (the crossing-aware clusters of ``crossing_aware``, with
-    its default settings ``CROSSING_CLUSTERS``).
+    its default settings ``CROSSING_CLUSTERS``). ``transition_cost(group, edge_in, edge_out)`` (search
+    "transition" only; None: free) adds a cost to each continuation through a junction group.
     """
     if len(pixel_cost) != graph.num_edges:
         raise ValueError(f"pixel_cost covers {len(pixel_cost)} edges but the graph has {graph.num_edges}")
@@ -413,12 +427,12 @@ def plan_with_pixel_costs(
     elif search == "node":
         found = node_search(sg, s, t, cost)
     else:
-        found = transition_search(sg, s, t, cost, lambda g, a, b: 0.0)
+        found = transition_search(sg, s, t, cost, transition_cost or (lambda g, a, b: 0.0))
     if found is None:
         raise PlanningError("no route between source and target")
     steps, total = found
     rules = routing.rules_cache.setdefault(("pixel-cost",), JunctionRules(graph, routing.groups))
-    nodes, edges, pixel_path, _ = _assemble(sg, steps, rules, None, "dijkstra")
+    nodes, edges, pixel_path, decisions = _assemble(sg, steps, rules, None, "dijkstra")
     if len(pixel_path) == 0:
         pixel_path = np.array([src.rc], dtype=np.int64)
     metric = np.asarray(graph.spacing, dtype=np.float64)
@@ -431,6 +445,7 @@ def plan_with_pixel_costs(
         pixel_path=pixel_path,
         smoothed_path=pixel_path.astype(np.float64),
         length=length,
+        decisions=decisions,
         source_snap_px=src.distance_px,
         target_snap_px=tgt.distance_px,
     )

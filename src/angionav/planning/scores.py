@@ -23,6 +23,8 @@ class GraphScores:
             Table III, whose costs must grow with an edge's wrong length without a cap.
         transition_geometry: (group, edge_a, edge_b) -> the transition's ``graph.transition_features`` row (both
             orders), for the route ranker of the ``gat_ranked`` planner; empty when the data had none.
+        pixel_cost: per edge, (K,) cost of each of its skeleton pixels (``reasoning.route_map.route_pixel_costs``
+            of a route map for one source and target), which the ``route_map`` planner sums; None otherwise.
     """
 
     edge_prob: np.ndarray
@@ -31,6 +33,7 @@ class GraphScores:
     crossing_class: int = 2
     edge_cost: np.ndarray | None = None
     transition_geometry: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
+    pixel_cost: list[np.ndarray] | None = None
 
     def crossing_probability(self, nodes: list[int]) -> float | None:
         """Mean probability that the given nodes (one junction group) are an apparent crossing."""
