@@ -78,6 +78,13 @@ def test_route_loss_prefers_the_truth():
     # Outside the mask the answer is known: it costs nothing there.
     outside = torch.where(mask > 0, torch.where(y > 0, 6.0, -6.0), 6.0)
     assert route_loss(outside, y, mask)["bce"] == pytest.approx(float(good["bce"]))
+    # A pixel weight moves the BCE towards the weighted pixels' own loss.
+    wrong_row = torch.where(y > 0, 6.0, -6.0)
+    wrong_row[..., 1, :] = 6.0  # row 1 (in the mask, off the route) called on-route
+    weight = torch.ones_like(y)
+    weight[..., 1, :] = 5.0
+    plain, weighted = route_loss(wrong_row, y, mask)["bce"], route_loss(wrong_row, y, mask, pixel_weight=weight)["bce"]
+    assert weighted > plain
 
 
 def _crossing_scores(graph, prefer_edges: set[int]) -> GraphScores:
@@ -182,3 +189,21 @@ def test_tta_equals_the_plain_map_for_an_equivariant_network():
     plain = rm.RouteMapper(net, 64).prob(s.image, s.mask, *ends)
     tta = rm.RouteMapper(net, 64, tta=True).prob(s.image, s.mask, *ends)
     np.testing.assert_allclose(tta, plain, atol=1e-6)
+
+
+def test_disputed_pixels_are_the_shortcut_and_the_detour():
+    """A ring of vessel: the true route goes round the long side. The short side is the shortcut, the far part
+    of the long side the detour; the shared ends and the background are not disputed."""
+    from angionav.reasoning.route_training import disputed_pixels
+
+    mask = np.zeros((64, 64), bool)
+    mask[10:13, 10:54] = True  # short side (top)
+    mask[10:54, 10:13] = mask[51:54, 10:54] = mask[10:54, 51:54] = True  # the long way round
+    src, tgt = (11, 11), (11, 52)
+    cover = np.zeros_like(mask)
+    cover[10:54, 10:13] = cover[51:54, 10:54] = cover[10:54, 51:54] = True
+    x = torch.from_numpy(rm.route_inputs(np.where(mask, 0.2, 0.8), mask, src, tgt, size=64))[None]
+    y = torch.from_numpy(cover.astype(np.float32))[None, None]
+    d = disputed_pixels(x, y)[0, 0].numpy()
+    assert d[11, 30] and d[52, 30]  # the middle of the short side (shortcut) and of the bottom (detour)
+    assert not d[11, 11] and not d[40, 30] and not d[~mask].any()

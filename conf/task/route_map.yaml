@@ -9,5 +9,6 @@ module:
   _target_: angionav.reasoning.route_training.RouteMapModule
   dice_weight: 1.0          # x soft Dice of the route's cover, besides BCE over the mask's pixels
   augment: true             # the eight symmetries of the square on training batches
+  disputed_weight: 1.0      # BCE weight of the pixels where the cover and the shortest paths disagree (1: none)
 monitor: val/route_dice
 monitor_mode: max

@@ -141,10 +141,39 @@ class RouteMapDataModule(ResumableTrainingData):
         return make_loader(self.datasets["val"], self.batch_size, False, None, self.num_workers)
 
 
-def route_loss(logit: torch.Tensor, y: torch.Tensor, mask: torch.Tensor, dice_weight: float = 1.0) -> dict:
-    """BCE over the pixels where ``mask`` > 0 plus ``dice_weight`` x soft Dice of ``y`` (per sample, averaged)."""
+def disputed_pixels(
+    x: torch.Tensor, y: torch.Tensor, shortest_tol: float = 0.02, detour_tol: float = 0.08
+) -> torch.Tensor:
+    """(B, 1, S, S) bool: the mask pixels where the route's cover and the shortest paths disagree.
+
+    From the inputs' geodesic channels (``route_map.route_inputs``), in units of the side: a *shortcut* pixel lies
+    on a shortest path between the two points (d_source + d_target at most ``shortest_tol`` above their least
+    sum, about 5 px at 256) but off the cover; a *detour* pixel lies on the cover but more than ``detour_tol``
+    (about 20 px) off every shortest path. Both are where a route map has to overrule the geodesic channels: at
+    the crossings that decide the route."""
+    from angionav.reasoning.route_map import DISTANCE_CLIP
+
+    total = (x[:, 2:3] + x[:, 3:4]) * DISTANCE_CLIP
+    on_mask = x[:, 1:2] >= 0.5
+    least = torch.where(on_mask, total, torch.full_like(total, float("inf"))).amin(dim=(2, 3), keepdim=True)
+    cover = y >= 0.5
+    shortcut = (total <= least + shortest_tol) & ~cover
+    detour = (total > least + detour_tol) & cover
+    return on_mask & (shortcut | detour)
+
+
+def route_loss(
+    logit: torch.Tensor,
+    y: torch.Tensor,
+    mask: torch.Tensor,
+    dice_weight: float = 1.0,
+    pixel_weight: torch.Tensor | None = None,
+) -> dict:
+    """BCE over the pixels where ``mask`` > 0 (each weighted by ``pixel_weight``, default 1) plus ``dice_weight`` x
+    soft Dice of ``y`` (per sample, averaged)."""
     m = (mask > 0).float()
-    bce = (F.binary_cross_entropy_with_logits(logit, y, reduction="none") * m).sum() / m.sum().clamp_min(1.0)
+    w = m if pixel_weight is None else m * pixel_weight
+    bce = (F.binary_cross_entropy_with_logits(logit, y, reduction="none") * w).sum() / w.sum().clamp_min(1.0)
     p = torch.sigmoid(logit) * m
     dims = tuple(range(1, p.ndim))
     dice = 1.0 - (2.0 * (p * y).sum(dims) + 1.0) / (p.sum(dims) + y.sum(dims) + 1.0)
@@ -156,7 +185,8 @@ class RouteMapModule(L.LightningModule):
 
     Args:
         net: the U-Net. optimizer / scheduler: partials as in the other modules. dice_weight: weight of soft Dice.
-        augment: the eight square symmetries on training batches.
+        augment: the eight square symmetries on training batches. disputed_weight: BCE weight of the
+            ``disputed_pixels`` (1: every mask pixel alike).
     """
 
     def __init__(
@@ -166,12 +196,14 @@ class RouteMapModule(L.LightningModule):
         scheduler: Callable | None = None,
         dice_weight: float = 1.0,
         augment: bool = True,
+        disputed_weight: float = 1.0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters(ignore=["net", "optimizer", "scheduler"])
         self.net = net
         self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
         self.dice_weight, self.augment = float(dice_weight), bool(augment)
+        self.disputed_weight = float(disputed_weight)
         self._dice = torch.zeros(3, dtype=torch.float64)  # intersection, predicted, true pixels
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -182,7 +214,10 @@ class RouteMapModule(L.LightningModule):
         if self.augment:
             k, flip = int(torch.randint(4, (1,))), bool(torch.randint(2, (1,)))
             x, y = dihedral(x, k, flip), dihedral(y, k, flip)
-        parts = route_loss(self.net(x), y, x[:, 1:2], self.dice_weight)
+        weight = None
+        if self.disputed_weight != 1.0:
+            weight = 1.0 + (self.disputed_weight - 1.0) * disputed_pixels(x, y).float()
+        parts = route_loss(self.net(x), y, x[:, 1:2], self.dice_weight, weight)
         for name, v in parts.items():
             self.log(f"train/{name}", v, batch_size=len(x), prog_bar=name == "loss", on_step=True, on_epoch=False)
         return parts["loss"]
@@ -206,4 +241,4 @@ class RouteMapModule(L.LightningModule):
         return configure_optimizers(self, self.optimizer_factory, self.scheduler_factory)
 
 
-__all__ = ["CACHE_VERSION", "RouteMapDataModule", "RouteMapDataset", "RouteMapModule", "route_loss"]
+__all__ = ["CACHE_VERSION", "RouteMapDataModule", "RouteMapDataset", "RouteMapModule", "disputed_pixels", "route_loss"]
