@@ -6,7 +6,7 @@ pixels (outside the mask the answer is known) plus soft Dice of the cover; every
 one of the eight symmetries of the square (the phantom has no preferred orientation). Logged: ``{train,val}/loss``
 and ``val/route_dice`` (Dice of the cover at p >= 0.5, over the validation routes' pixels).
 
-Samples are cached per seed (``<cache_root>/route_map/<key>/<seed>.npz``, uint8), the key hashing the input size,
+Samples are cached per seed (``<cache_root>/route_map/<key>/<seed>.npz``, compressed uint8), the key hashing the input size,
 the phantom settings and :data:`CACHE_VERSION`.
 """
 
@@ -38,7 +38,7 @@ def _seed_file(folder: Path, seed: int, size: int, phantom: dict) -> Path:
     if not path.is_file():
         x, y, crossing = phantom_route_samples(seed, size, phantom or None)
         tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, x=x, y=y, crossing=crossing)
+        np.savez_compressed(tmp, x=x, y=y, crossing=crossing)
         tmp.replace(path)
     return path
 
