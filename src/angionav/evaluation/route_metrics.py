@@ -50,6 +50,8 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
+from angionav.planning.phantom_truth import route_radius
+
 COVER_MARGIN_PX = 4.0
 SWITCH_MARGIN_PX = 10.0
 REACH_TOL_PX = 5.0
@@ -176,15 +178,8 @@ def truth_from_phantom(sample, route) -> RouteTruth:
         if branch is not None:  # arc on the densified polyline equals arc on the original (vertices kept)
             chain[-1].branch_arc = branch
     # The true route polyline is the concatenation of the used portions; its radius from the same vessels.
-    parts_r = []
-    ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
-    for i, (vid, end) in enumerate(zip(route.vessels, ends)):
-        r = vessels[vid].radius_px
-        parts_r.append(r[: end + 1] if i == 0 else r[1 : end + 1])
-    radius = np.concatenate(parts_r)
+    radius = route_radius(sample, route)
     path = np.asarray(route.path_rc, dtype=np.float64)
-    if len(radius) != len(path):
-        radius = np.interp(np.linspace(0, 1, len(path)), np.linspace(0, 1, len(radius)), radius)
     dense, dense_r = _densify_with(radius, path, _CENTRELINE_STEP_PX)
     return RouteTruth(chain, np.asarray(path[-1], dtype=np.float64), dense, dense_r)
 

@@ -14,6 +14,20 @@ from scipy.spatial import cKDTree
 from angionav.planning.metrics import densify
 
 
+def route_radius(sample, route) -> np.ndarray:
+    """(K,) projected radius (px) at each point of a phantom ``TrueRoute``'s ``path_rc``: the used portion of each
+    chain vessel's radius (a child's from its branch point on), resampled to K points when the counts differ."""
+    vessels = sample.vessels
+    ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
+    parts = [
+        vessels[vid].radius_px[: end + 1] if i == 0 else vessels[vid].radius_px[1 : end + 1]
+        for i, (vid, end) in enumerate(zip(route.vessels, ends))
+    ]
+    radius = np.concatenate(parts)
+    k = len(route.path_rc)
+    return radius if len(radius) == k else np.interp(np.linspace(0, 1, k), np.linspace(0, 1, len(radius)), radius)
+
+
 def phantom_label_map(sample) -> np.ndarray:
     """(H, W) int64: inside the mask, the id of the vessel whose projected centreline is nearest; -1 outside."""
     pts, owner = [], []

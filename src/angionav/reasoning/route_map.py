@@ -67,20 +67,6 @@ def route_inputs(image: np.ndarray, mask: np.ndarray, source_rc, target_rc, size
     return _quantise(np.stack([img, msk, *dist])).astype(np.float32)
 
 
-def route_radius(sample, route) -> np.ndarray:
-    """(K,) projected radius (px) at each point of a phantom route's ``path_rc``: the used portion of each chain
-    vessel's radius, as ``evaluation.route_metrics.truth_from_phantom`` takes it."""
-    vessels = sample.vessels
-    ends = [vessels[n].branch_index for n in route.vessels[1:]] + [len(vessels[route.vessels[-1]].points_rc) - 1]
-    parts = [
-        vessels[vid].radius_px[: end + 1] if i == 0 else vessels[vid].radius_px[1 : end + 1]
-        for i, (vid, end) in enumerate(zip(route.vessels, ends))
-    ]
-    radius = np.concatenate(parts)
-    k = len(route.path_rc)
-    return radius if len(radius) == k else np.interp(np.linspace(0, 1, k), np.linspace(0, 1, len(radius)), radius)
-
-
 def route_cover(sample, route) -> np.ndarray:
     """(H, W) float32 training target of a phantom route: 1 on the mask pixels within r + COVER_MARGIN_PX of the
     true route's centreline (densified every pixel, vertices kept; r its local radius), else 0: the band in which
@@ -88,6 +74,7 @@ def route_cover(sample, route) -> np.ndarray:
     from scipy.spatial import cKDTree
 
     from angionav.planning.metrics import densify
+    from angionav.planning.phantom_truth import route_radius
 
     path = np.asarray(route.path_rc, dtype=np.float64).reshape(-1, 2)
     radius = route_radius(sample, route)
@@ -196,7 +183,6 @@ __all__ = [
     "geodesic_distance",
     "phantom_route_samples",
     "route_cover",
-    "route_radius",
     "route_inputs",
     "route_pixel_costs",
 ]
