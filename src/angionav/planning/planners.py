@@ -392,7 +392,6 @@ def plan_with_pixel_costs(
     search: str = "node",
     snap_tolerance_px: float = 15.0,
     clusters: str = "graph",
-    transition_cost=None,
 ) -> PlannedRoute:
     """The cheapest route when every skeleton pixel has its own cost (uncapped, any value >= 0).
 
@@ -402,8 +401,7 @@ def plan_with_pixel_costs(
     sanity row (a random cost per edge); ``search`` is "node" (states are nodes) or "transition" (states are
     (node, incoming edge), free continuations: a route may pass a junction more than once); ``clusters`` is
     "graph" (the graph's junction groups) or "crossing" (the crossing-aware clusters of ``crossing_aware``, with
-    its default settings ``CROSSING_CLUSTERS``). ``transition_cost(group, edge_in, edge_out)`` (search
-    "transition" only; None: free) adds a cost to each continuation through a junction group.
+    its default settings ``CROSSING_CLUSTERS``).
     """
     if len(pixel_cost) != graph.num_edges:
         raise ValueError(f"pixel_cost covers {len(pixel_cost)} edges but the graph has {graph.num_edges}")
@@ -427,7 +425,7 @@ def plan_with_pixel_costs(
     elif search == "node":
         found = node_search(sg, s, t, cost)
     else:
-        found = transition_search(sg, s, t, cost, transition_cost or (lambda g, a, b: 0.0))
+        found = transition_search(sg, s, t, cost, lambda g, a, b: 0.0)
     if found is None:
         raise PlanningError("no route between source and target")
     steps, total = found
