@@ -120,6 +120,8 @@ def main() -> None:
                     if planner == "route_map" and mapped is None:
                         continue
                     extra = {"ranker": rsn.ranker} if planner == "gat_ranked" else {}  # none: gat_ranked is skipped
+                    if planner == "gat_verified":  # its evidence maps are computed per query, inside the timing
+                        extra = {"verifier": getattr(rsn, "verifier", None), "image": inputs.image}
                     given = mapped if planner == "route_map" else scores
                     try:
                         plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra)

@@ -269,6 +269,11 @@ class Pipeline:
                 "planner 'gat_ranked' needs a reasoning model with a route_ranker.json (as models/phantom_gat; "
                 "fit one with python -m angionav.evaluation.ranking_data), or choose planner=gat_transitions"
             )
+        if planner == "gat_verified" and getattr(reasoner, "verifier", None) is None:
+            raise ConfigError(
+                "planner 'gat_verified' needs a reasoning model with a route_verifier.pt (as models/phantom_gat; "
+                "fit one with python -m angionav.evaluation.ranking_data --verifier), or choose planner=gat_ranked"
+            )
         if planner == "route_map" and route_mapper is None:
             raise ConfigError(
                 "planner 'route_map' needs a route model: set route_run=<a task=route_map run dir or model folder> "
@@ -604,6 +609,11 @@ class Pipeline:
                     snap_tolerance_px=tolerance,
                     **options,
                     **({"ranker": getattr(self.reasoner, "ranker", None)} if self.planner == "gat_ranked" else {}),
+                    **(
+                        {"verifier": getattr(self.reasoner, "verifier", None), "image": img_model}
+                        if self.planner == "gat_verified"
+                        else {}
+                    ),
                 )
                 if route_fn is None
                 else route_fn(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])), tolerance)

@@ -278,6 +278,8 @@ def check_planner_options(name: str, options: dict) -> None:
         "scores",
         "k",
         "ranker",
+        "verifier",
+        "image",
     }
     for key, value in options.items():
         if key not in valid:

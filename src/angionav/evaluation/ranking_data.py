@@ -20,18 +20,24 @@ import argparse
 import logging
 from collections.abc import Sequence
 
+import numpy as np
+
 from angionav.errors import AngionavError
 from angionav.planning import PlanningError
 
 
-def collect(cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15.0) -> list[dict]:
-    """Per crossing case: dict(case, feats (K', F), ok (K',) bool, costs); cases the pipeline refuses are skipped."""
+def collect(
+    cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15.0, sequences: bool = False
+) -> list[dict]:
+    """Per crossing case: dict(case, feats (K', F), ok (K',) bool, costs), with ``sequences`` also seqs (the K'
+    candidates' ``planning.verifier.route_sequence``); cases the pipeline refuses are skipped."""
     from angionav.evaluation import table3 as t3
     from angionav.evaluation.route_metrics import join_ends
     from angionav.pipeline import Pipeline
     from angionav.planning.cases import load_inputs
     from angionav.planning.planners import plan_routes
     from angionav.planning.ranking import route_features
+    from angionav.planning.verifier import candidate_sequences
 
     options = t3.planner_options("conf/planner", ["gat_transitions"]).get("gat_transitions", {})
     options.pop("snap_tolerance_px", None)
@@ -44,6 +50,8 @@ def collect(cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15
             graph, source_rc, target_rc, planner="gat_transitions", scores=found["scores"], k=k,
             snap_tolerance_px=tolerance, **options,
         )  # fmt: skip
+        if sequences:
+            found["seqs"] = candidate_sequences(found["routes"], graph, found["image"], source_rc, target_rc)
         return found["routes"][0]
 
     def scores_of(graph):
@@ -77,57 +85,95 @@ def collect(cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15
         ]
         feats = route_features(routes, result.graph, found["scores"], found["scores"].transition_geometry)
         records.append(dict(case=case.id, feats=feats, ok=ok, costs=[r.cost for r in routes]))
+        if sequences:
+            records[-1]["seqs"] = found["seqs"]
     return records
 
 
+def _choice(model, record: dict) -> int:
+    """The candidate a RouteRanker or RouteVerifier picks from a record's first ``model.k``."""
+    if hasattr(model, "score_sequences"):
+        k = model.k
+        scores = model.score_sequences(record["seqs"][:k], np.asarray(record["feats"][:k]))
+        return int(np.argmax(scores)) if len(scores) else 0
+    return model.choose(record["feats"][: model.k])
+
+
 def summary(records: list[dict], ranker=None) -> dict:
-    """Counts: cases, first candidate correct, ranker's choice correct, any candidate correct."""
+    """Counts: cases, first candidate correct, the ranker's (or verifier's) choice correct, any candidate correct."""
     out = dict(
         cases=len(records),
         first=sum(r["ok"][0] for r in records),
-        any=sum(any(r["ok"]) for r in records),
+        any=sum(any(r["ok"][: ranker.k if ranker is not None else None]) for r in records),
     )
     if ranker is not None:
-        out["ranked"] = sum(r["ok"][ranker.choose(r["feats"][: ranker.k])] for r in records)
+        out["ranked"] = sum(r["ok"][_choice(ranker, r)] for r in records)
     return out
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     from angionav.evaluation.table3 import _load_reasoner, read_case_set
     from angionav.planning.ranking import fit_ranker
+    from angionav.planning.verifier import fit_verifier
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("reasoning_run", help="reasoning run or shipped model folder (models/phantom_gat)")
     parser.add_argument("case_sets", nargs="+", help="JSON Lines case files or phantom-seeds:FIRST:COUNT")
     parser.add_argument("--k", type=int, default=5, help="candidates per case (default 5)")
-    parser.add_argument("--l2", type=float, default=1e-2, help="L2 weight of the fit (default 0.01)")
-    parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json)")
+    parser.add_argument("--l2", type=float, default=1e-2, help="L2 weight of the ranker's fit (default 0.01)")
+    parser.add_argument(
+        "--verifier", action="store_true", help="fit a route verifier (planning.verifier; route_verifier.pt)"
+    )
+    parser.add_argument("--epochs", type=int, default=30, help="verifier: passes over the cases (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="verifier: seed of its initialisation and order")
+    parser.add_argument(
+        "--holdout", nargs="*", default=[], help="case sets to score the fitted model on (not fitted on)"
+    )
+    parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json or .pt)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
         reasoner = _load_reasoner(args.reasoning_run)
         cases = [c for spec in args.case_sets for c in read_case_set(spec)]
-        records = collect(cases, reasoner, args.k)
-        ranker = fit_ranker([r["feats"] for r in records], [r["ok"] for r in records], k=args.k, l2=args.l2)
+        held = [c for spec in args.holdout for c in read_case_set(spec)]
+        records = collect(cases, reasoner, args.k, sequences=args.verifier)
+        held_records = collect(held, reasoner, args.k, sequences=args.verifier) if held else []
+        if args.verifier:
+            model = fit_verifier(
+                [r["seqs"] for r in records],
+                [r["feats"] for r in records],
+                [r["ok"] for r in records],
+                k=args.k,
+                epochs=args.epochs,
+                seed=args.seed,
+            )
+        else:
+            model = fit_ranker([r["feats"] for r in records], [r["ok"] for r in records], k=args.k, l2=args.l2)
     except (AngionavError, ValueError, OSError) as exc:
         from angionav.errors import one_line
 
         print(f"error: {one_line(exc)}")
         return 1
-    stats = summary(records, ranker)
-    ranker.meta = dict(
-        ranker.meta or {},
+    stats = summary(records, model)
+    held_stats = summary(held_records, model) if held_records else {}
+    model.meta = dict(
+        model.meta or {},
         case_sets=list(args.case_sets),
         reasoning_run=str(args.reasoning_run),
         reasoning_config_hash=getattr(reasoner, "config_hash", ""),
-        l2=args.l2,
+        **({"epochs": args.epochs, "seed": args.seed} if args.verifier else {"l2": args.l2}),
         **{f"fit_{key}": int(value) for key, value in stats.items()},
+        **({"holdout_sets": list(args.holdout)} if held_records else {}),
+        **{f"holdout_{key}": int(value) for key, value in held_stats.items()},
     )
-    ranker.save(args.out)
-    print(
-        f"{stats['cases']} cases: first candidate {stats['first']}, ranker {stats['ranked']}, "
-        f"any of {args.k} {stats['any']}; wrote {args.out}"
-    )
+    model.save(args.out)
+    for name, st in (("fitted", stats), ("held out", held_stats)):
+        if st:
+            print(
+                f"{name}: {st['cases']} cases: first candidate {st['first']}, "
+                f"{'verifier' if args.verifier else 'ranker'} {st['ranked']}, any of {args.k} {st['any']}"
+            )
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -68,6 +68,7 @@ PLANNER_TITLES = {
     "gat": "GAT edge scores (-log p shortest path)",
     "gat_transitions": "GAT continuations (junction-state search)",
     "gat_ranked": "GAT continuations, best of k routes by the route ranker",
+    "gat_verified": "GAT continuations, best of k routes by the route verifier (image evidence along each)",
     "crossing_aware": "Crossing-aware clusters (arm pairing, junction-state search)",
     "route_map": "Route map (U-Net on image, mask, geodesic distances; least expected off-route length)",
     "true_route": "True route (sanity: 100 %)",
@@ -425,6 +426,11 @@ def run_cases(
             raise PlanningRequestError(
                 "planner gat_ranked needs a reasoning run with a route_ranker.json "
                 "(python -m angionav.evaluation.ranking_data); drop it from table3.planners otherwise"
+            )
+        if method == "gat_verified" and getattr(reasoner, "verifier", None) is None:
+            raise PlanningRequestError(
+                "planner gat_verified needs a reasoning run with a route_verifier.pt "
+                "(python -m angionav.evaluation.ranking_data --verifier); drop it from table3.planners otherwise"
             )
         if method in PLANNERS:
             pipes[method] = pipeline(method, (variant.planner_options or {}).get(method))

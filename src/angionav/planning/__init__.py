@@ -4,7 +4,8 @@
 k cheapest routes); ``planner`` is one of ``dijkstra`` (arc length), ``heuristic`` (explicit geometric rules),
 ``gat`` (paper: -log p_ij), ``gat_transitions`` (-log continuation probabilities over (junction, incoming edge)
 states), ``gat_ranked`` (the best of the k cheapest ``gat_transitions`` routes by a route ranker,
-``planning.ranking``), ``crossing_aware`` (geometric arm pairing at crossing clusters) and ``route_map`` (least
+``planning.ranking``), ``gat_verified`` (the best of them by a route verifier over the image evidence along each,
+``planning.verifier``), ``crossing_aware`` (geometric arm pairing at crossing clusters) and ``route_map`` (least
 expected off-route length under a route map of the whole image, ``reasoning.route_map``).
 """
 

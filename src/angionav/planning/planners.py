@@ -13,6 +13,9 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
 * ``gat_ranked``: the ``ranker.k`` cheapest ``gat_transitions`` routes, and of those the one a route ranker
   (``planning.ranking.RouteRanker``, fitted to the GAT's scores) scores highest: route-level evidence (widths
   along the route, turns across bands, junctions passed twice) that no single continuation score sees.
+* ``gat_verified``: the ``verifier.k`` cheapest ``gat_transitions`` routes, and of those the one a route verifier
+  (``planning.verifier.RouteVerifier``) scores highest: a 1D convolution over the image evidence sampled along
+  each candidate (attenuation, widths, turns, junctions), plus the ranker's route features.
 * ``crossing_aware``: search over (junction, incoming edge) states on the crossing-aware clusters of
   ``graph.crossings`` (long bridges of shallow crossings and merged bands joined into one cluster, arms paired
   into through-paths by a maximum-weight matching). At a cluster called a crossing, leaving by any arm but the
@@ -35,7 +38,16 @@ from angionav.planning.scores import GraphScores
 from angionav.planning.search import Step, node_search, transition_search, transition_search_k
 from angionav.planning.smoothing import smooth_path
 
-PLANNERS = ("dijkstra", "heuristic", "gat", "gat_transitions", "gat_ranked", "crossing_aware", "route_map")
+PLANNERS = (
+    "dijkstra",
+    "heuristic",
+    "gat",
+    "gat_transitions",
+    "gat_ranked",
+    "gat_verified",
+    "crossing_aware",
+    "route_map",
+)
 CROSSING_CLUSTERS = {"straight_deg": 30.0, "band_min_length": 0.7}
 """``crossing_aware``'s cluster settings (chosen on phantom training seeds 0-59, 82 crossing cases)."""
 _EPS = 1e-6
@@ -206,6 +218,8 @@ def plan_routes(
     gap_cost_factor: float = 1.0,
     k: int = 1,
     ranker=None,
+    verifier=None,
+    image: np.ndarray | None = None,
 ) -> list[PlannedRoute]:
     """The ``k`` cheapest routes from ``source_rc`` to ``target_rc`` (pixel (row, col)) on ``graph``, cheapest first
     (fewer when the graph has fewer; ``plan_route`` takes the first).
@@ -233,6 +247,8 @@ def plan_routes(
             ``crossing_aware``: ``search.transition_search_k``, Yen's loopless routes on the state graph).
         ranker: the ``planning.ranking.RouteRanker`` of ``gat_ranked`` (required there; its ``k`` candidates are
             ranked and the chosen one comes first).
+        verifier, image: the ``planning.verifier.RouteVerifier`` of ``gat_verified`` and the image on the graph's
+            grid (both required there; the chosen of its ``verifier.k`` candidates comes first).
 
     Raises:
         PlanningError: a point is beyond the tolerance, the points lie on different components (message
@@ -260,6 +276,15 @@ def plan_routes(
             gap_cost_factor=gap_cost_factor,
         )
         return _ranked(graph, source_rc, target_rc, scores, ranker, k, options)
+    if planner == "gat_verified":
+        options = dict(
+            snap_tolerance_px=snap_tolerance_px,
+            length_weight=length_weight,
+            edge_weight=edge_weight,
+            smoothing_sigma_px=smoothing_sigma_px,
+            gap_cost_factor=gap_cost_factor,
+        )
+        return _verified(graph, source_rc, target_rc, scores, verifier, image, k, options)
     routing = prepare(graph)
     cc = None
     if planner == "crossing_aware":
@@ -349,6 +374,25 @@ def _ranked(graph, source_rc, target_rc, scores, ranker, k: int, options: dict) 
     order = [best] + [i for i in range(len(cands)) if i != best]
     for i in order:
         cands[i].planner = "gat_ranked"
+    return [cands[i] for i in order][: max(k, 1)]
+
+
+def _verified(graph, source_rc, target_rc, scores, verifier, image, k: int, options: dict) -> list[PlannedRoute]:
+    """``gat_verified``: the verifier's choice among the ``verifier.k`` cheapest ``gat_transitions`` routes first,
+    then the other candidates, cheapest first; ``k`` of them."""
+    if verifier is None:
+        raise PlanningError("planner 'gat_verified' needs a route verifier (a reasoning model with route_verifier.pt)")
+    if scores is None:
+        raise PlanningError("planner 'gat_verified' needs model scores (scores=score_graph(model, graph, data))")
+    if image is None:
+        raise PlanningError("planner 'gat_verified' needs the image (image=, on the graph's grid)")
+    cands = plan_routes(
+        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(verifier.k, 1), **options
+    )
+    best = verifier.choose(cands, graph, scores, image, source_rc, target_rc)
+    order = [best] + [i for i in range(len(cands)) if i != best]
+    for i in order:
+        cands[i].planner = "gat_verified"
     return [cands[i] for i in order][: max(k, 1)]
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,6 +15,8 @@ from angionav.runs import open_run
 
 RANKER_FILE = "route_ranker.json"
 """File name of a reasoning model's route ranker (``planning.ranking``), beside its weights."""
+VERIFIER_FILE = "route_verifier.pt"
+"""File name of a reasoning model's route verifier (``planning.verifier``), beside its weights."""
 
 
 @dataclass
@@ -28,6 +31,8 @@ class Reasoner:
         run_id: ``angionav.runs.Run.id`` of the model (provenance), or "" when built in code.
         ranker: the ``planning.ranking.RouteRanker`` fitted to this model's scores (``route_ranker.json`` in the
             run or model folder, used by the ``gat_ranked`` planner), or None.
+        verifier: the ``planning.verifier.RouteVerifier`` fitted to this model's scores (``route_verifier.pt``
+            beside it, used by the ``gat_verified`` planner), or None.
     """
 
     net: torch.nn.Module
@@ -38,6 +43,7 @@ class Reasoner:
     graph_cfg: dict = field(default_factory=dict)
     run_id: str = ""
     ranker: object | None = None
+    verifier: object | None = None
 
     @property
     def device(self) -> torch.device:
@@ -108,6 +114,16 @@ class Reasoner:
                 ranker = RouteRanker.load(ranker_path)
             except (OSError, ValueError, KeyError) as exc:
                 raise RunError(f"reasoning run {run.dir} has an unreadable {RANKER_FILE} ({one_line(exc)})") from None
+        verifier = None
+        verifier_path = Path(run.dir) / VERIFIER_FILE
+        if verifier_path.is_file():
+            from angionav.errors import RunError, one_line
+            from angionav.planning.verifier import RouteVerifier
+
+            try:
+                verifier = RouteVerifier.load(verifier_path)
+            except (OSError, ValueError, KeyError, RuntimeError, pickle.UnpicklingError) as exc:
+                raise RunError(f"reasoning run {run.dir} has an unreadable {VERIFIER_FILE} ({one_line(exc)})") from None
         return cls(
             net=net,
             use_geometry=bool(features.get("use_geometry", True)),
@@ -117,4 +133,5 @@ class Reasoner:
             graph_cfg=graph_cfg,
             run_id=run.id,
             ranker=ranker,
+            verifier=verifier,
         )

@@ -1,0 +1,335 @@
+"""Route verification: choose among the k cheapest ``gat_transitions`` routes by the image evidence along each.
+
+The route ranker (``planning.ranking``) sees a candidate through a few numbers per junction; on the phantom's
+validation crossing cases it adds little to the cheapest candidate (55 % against 53 %), while some candidate of
+the first five is correct in 86 %. What tells a wrong candidate is often spread along it: a width that grows where
+the route has changed vessel, a kink inside a merged band, an attenuation step where two vessels overlap (the
+phantom, like an X-ray, adds the attenuation of overlapping vessels: a crossing is darker than either vessel).
+``RouteVerifier`` reads a candidate as a sequence sampled every ``STEP_PX`` pixels along its skeleton path
+(``route_sequence``: the channels of ``SEQUENCE_CHANNELS``, from ``evidence_maps`` of the image and the mask), runs
+a small dilated 1D convolution over it, pools it, and adds a linear term over the ranker's ``ROUTE_FEATURES``. A
+softmax over one query's candidates (a conditional logit) is fitted (``fit_verifier``) to each candidate's
+topological path success (the Table III metric) on phantom seeds no GAT was trained on and no table reports.
+The planner ``gat_verified`` (``planners.plan_routes``) returns the candidate the verifier scores highest.
+
+The evidence maps, all at the graph's own grid:
+    attenuation: -log(I) minus its local background (a normalised Gaussian average, sigma 8 px, over the pixels
+        off the mask); for an X-ray (or the phantom), mu times the chord through the vessels at the pixel.
+    radius: the distance to the nearest off-mask pixel (px), the local vessel radius on a centreline.
+    density: the mask's share of the 9 x 9 window around the pixel (high where vessels merge).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from angionav.planning.ranking import ROUTE_FEATURES, route_features
+
+STEP_PX = 2
+"""Sampling step of a route sequence, in skeleton pixels."""
+PERP_OFFSETS_PX = (-8, -4, 4, 8)
+"""Offsets (px) across the route at which the attenuation is sampled (neighbouring or merged vessels)."""
+TURN_HALF_WINDOWS = (3, 8)
+"""Half windows (in samples) of the two turn channels: 1 - cos of the angle between the chords in and out."""
+SEQUENCE_CHANNELS = (
+    "attenuation",  # background-corrected -log I on the route
+    "radius",  # distance to the mask's edge / 5 px
+    "density",  # mask share of the 9 x 9 window
+    *(f"attenuation_across_{o:+d}" for o in PERP_OFFSETS_PX),
+    *(f"turn_{h}" for h in TURN_HALF_WINDOWS),
+    "junction",  # exp(-distance to the nearest junction node / 4 px)
+    "progress",  # arc position along the route, 0 at the source, 1 at the target
+    "to_target",  # Euclidean distance to the target / 256 px
+    "from_source",  # Euclidean distance from the source / 256 px
+)
+_BACKGROUND_SIGMA_PX = 8.0
+_DENSITY_WINDOW_PX = 9
+
+
+@dataclass
+class EvidenceMaps:
+    """The per-pixel maps a route sequence samples (see the module docstring)."""
+
+    attenuation: np.ndarray
+    radius: np.ndarray
+    density: np.ndarray
+
+
+def evidence_maps(image: np.ndarray, mask: np.ndarray) -> EvidenceMaps:
+    """``EvidenceMaps`` of a 2D image with intensities in [0, 1] (dark vessels) and its vessel mask (same shape)."""
+    image = np.asarray(image, dtype=np.float64)
+    mask = np.asarray(mask, dtype=bool)
+    if image.ndim != 2 or image.shape != mask.shape:
+        raise ValueError(f"image {image.shape} and mask {mask.shape} must be 2D arrays of one shape")
+    att = -np.log(np.clip(image, 1e-3, None))
+    off = (~mask).astype(np.float64)
+    background = ndimage.gaussian_filter(att * off, _BACKGROUND_SIGMA_PX) / np.maximum(
+        ndimage.gaussian_filter(off, _BACKGROUND_SIGMA_PX), 1e-3
+    )
+    return EvidenceMaps(
+        attenuation=att - background,
+        radius=ndimage.distance_transform_edt(mask),
+        density=ndimage.uniform_filter(mask.astype(np.float64), _DENSITY_WINDOW_PX),
+    )
+
+
+def _sample(values: np.ndarray, rc: np.ndarray) -> np.ndarray:
+    return ndimage.map_coordinates(values, rc.T, order=1, mode="nearest")
+
+
+def route_sequence(
+    pixel_path: np.ndarray,
+    junction_rc: np.ndarray,
+    maps: EvidenceMaps,
+    source_rc: Sequence[float],
+    target_rc: Sequence[float],
+) -> np.ndarray:
+    """(len(SEQUENCE_CHANNELS), L) float32 sequence of a route's (N, 2) (row, col) skeleton path.
+
+    ``junction_rc``: (J, 2) positions of the graph's junction nodes (degree >= 3); may be empty.
+    """
+    path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
+    p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
+    n = len(p)
+    d = np.gradient(p, axis=0) if n > 1 else np.zeros_like(p)
+    d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-6)
+    across = np.stack([-d[:, 1], d[:, 0]], 1)
+    channels = [_sample(maps.attenuation, p), _sample(maps.radius, p) / 5.0, _sample(maps.density, p)]
+    channels += [_sample(maps.attenuation, p + o * across) for o in PERP_OFFSETS_PX]
+    idx = np.arange(n)
+    for h in TURN_HALF_WINDOWS:
+        u = p - p[np.clip(idx - h, 0, n - 1)]
+        v = p[np.clip(idx + h, 0, n - 1)] - p
+        norm = np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
+        cos = np.where(norm > 1e-9, (u * v).sum(1) / np.maximum(norm, 1e-9), 1.0)
+        channels.append(1.0 - cos)
+    junction_rc = np.asarray(junction_rc, dtype=np.float64).reshape(-1, 2)
+    if len(junction_rc):
+        near = np.min(np.linalg.norm(p[:, None] - junction_rc[None], axis=2), axis=1)
+        channels.append(np.exp(-near / 4.0))
+    else:
+        channels.append(np.zeros(n))
+    channels.append(np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n))
+    channels.append(np.linalg.norm(p - np.asarray(target_rc, float), axis=1) / 256.0)
+    channels.append(np.linalg.norm(p - np.asarray(source_rc, float), axis=1) / 256.0)
+    return np.stack(channels).astype(np.float32)
+
+
+def junction_positions(graph) -> np.ndarray:
+    """(J, 2) (row, col) of the graph's nodes of degree >= 3."""
+    rc = np.asarray(graph.node_rc, dtype=np.float64).reshape(-1, 2)
+    if not graph.num_edges:
+        return np.zeros((0, 2))
+    degree = np.bincount(np.asarray(graph.edges).ravel(), minlength=len(rc))
+    return rc[degree >= 3]
+
+
+def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, target_rc) -> list[np.ndarray]:
+    """``route_sequence`` of each candidate route (``PlannedRoute``) on ``graph`` (its mask) and ``image``."""
+    maps = evidence_maps(image, graph.mask)
+    junctions = junction_positions(graph)
+    return [route_sequence(r.pixel_path, junctions, maps, source_rc, target_rc) for r in routes]
+
+
+def _network(channels: int, features: int, hidden: int):
+    import torch
+    from torch import nn
+
+    class VerifierNet(nn.Module):
+        """Dilated 1D convolutions over a route sequence, max- and mean-pooled, plus a linear term on features."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.conv = nn.Sequential(
+                nn.Conv1d(channels, hidden, 7, padding=3),
+                nn.ReLU(),
+                nn.Conv1d(hidden, hidden, 7, padding=6, dilation=2),
+                nn.ReLU(),
+                nn.Conv1d(hidden, hidden, 7, padding=12, dilation=4),
+                nn.ReLU(),
+            )
+            self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+            self.linear = nn.Linear(features, 1)
+
+        def forward(self, seq: torch.Tensor, valid: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
+            z = self.conv(seq)
+            top = z.masked_fill(~valid[:, None], -1e4).max(2).values
+            mean = (z * valid[:, None]).sum(2) / valid.sum(1, keepdim=True).clamp(min=1)
+            return self.head(torch.cat([top, mean], 1))[:, 0] + self.linear(feats)[:, 0]
+
+    return VerifierNet()
+
+
+@dataclass
+class RouteVerifier:
+    """A fitted verifier: its network, the normalisation of its inputs and the candidates it ranks (``k``)."""
+
+    net: object
+    seq_mean: np.ndarray
+    seq_std: np.ndarray
+    feat_mean: np.ndarray
+    feat_std: np.ndarray
+    k: int = 10
+    hidden: int = 32
+    meta: dict = field(default_factory=dict)
+
+    def _batch(self, seqs: Sequence[np.ndarray], feats: np.ndarray):
+        import torch
+
+        length = max(s.shape[1] for s in seqs)
+        x = np.zeros((len(seqs), len(SEQUENCE_CHANNELS), length), np.float32)
+        valid = np.zeros((len(seqs), length), bool)
+        for i, s in enumerate(seqs):
+            x[i, :, : s.shape[1]] = (s - self.seq_mean[:, None]) / self.seq_std[:, None]
+            valid[i, : s.shape[1]] = True
+        f = (np.asarray(feats, np.float64) - self.feat_mean) / self.feat_std
+        return torch.from_numpy(x), torch.from_numpy(valid), torch.as_tensor(f, dtype=torch.float32)
+
+    def score_sequences(self, seqs: Sequence[np.ndarray], feats: np.ndarray) -> np.ndarray:
+        """Scores of candidates given their sequences and (K, len(ROUTE_FEATURES)) route features."""
+        import torch
+
+        if not len(seqs):
+            return np.zeros(0)
+        if feats.shape != (len(seqs), len(ROUTE_FEATURES)):
+            raise ValueError(f"features {feats.shape} do not match {len(seqs)} candidates x {len(ROUTE_FEATURES)}")
+        with torch.no_grad():
+            return self.net(*self._batch(seqs, feats)).double().numpy()
+
+    def score(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> np.ndarray:
+        """Scores of candidate routes (cheapest first) planned with ``scores`` on ``graph`` of ``image``."""
+        feats = route_features(routes, graph, scores, scores.transition_geometry)
+        return self.score_sequences(candidate_sequences(routes, graph, image, source_rc, target_rc), feats)
+
+    def choose(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> int:
+        """Index of the chosen candidate (0 when there is none)."""
+        s = self.score(routes, graph, scores, image, source_rc, target_rc)
+        return int(np.argmax(s)) if len(s) else 0
+
+    def save(self, path: str | Path) -> None:
+        import torch
+
+        torch.save(
+            dict(
+                state_dict={k: v.detach().cpu() for k, v in self.net.state_dict().items()},
+                seq_mean=self.seq_mean.tolist(),
+                seq_std=self.seq_std.tolist(),
+                feat_mean=self.feat_mean.tolist(),
+                feat_std=self.feat_std.tolist(),
+                k=int(self.k),
+                hidden=int(self.hidden),
+                channels=list(SEQUENCE_CHANNELS),
+                features=list(ROUTE_FEATURES),
+                meta=dict(self.meta),
+            ),
+            path,
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> RouteVerifier:
+        """Read a saved verifier (tensors and plain values only: ``torch.load(weights_only=True)``).
+
+        Raises:
+            ValueError: the file was fitted to other sequence channels or route features than this version's.
+        """
+        import torch
+
+        doc = torch.load(path, map_location="cpu", weights_only=True)
+        if tuple(doc["channels"]) != SEQUENCE_CHANNELS or tuple(doc["features"]) != ROUTE_FEATURES:
+            raise ValueError(f"{path}: the verifier's inputs are not this version's SEQUENCE_CHANNELS / ROUTE_FEATURES")
+        net = _network(len(SEQUENCE_CHANNELS), len(ROUTE_FEATURES), int(doc["hidden"]))
+        net.load_state_dict({k: v.float() for k, v in doc["state_dict"].items()})
+        net.eval()
+        arr = {key: np.asarray(doc[key], np.float64) for key in ("seq_mean", "seq_std", "feat_mean", "feat_std")}
+        return cls(net, k=int(doc["k"]), hidden=int(doc["hidden"]), meta=dict(doc.get("meta", {})), **arr)
+
+
+def _query_loss(s, query, ok, n_queries: int):
+    """Mean over queries of -log(sum of the softmax over the query's candidates of its correct ones)."""
+    import torch
+
+    top = torch.full((n_queries,), -1e9).scatter_reduce(0, query, s.detach(), "amax")
+    e = torch.exp(s - top[query])
+    den = torch.zeros(n_queries).index_add(0, query, e)
+    num = torch.zeros(n_queries).index_add(0, query, e * ok.float())
+    return -(torch.log(num + 1e-12) - torch.log(den)).mean()
+
+
+def fit_verifier(
+    sequences: Sequence[Sequence[np.ndarray]],
+    feats: Sequence[np.ndarray],
+    labels: Sequence[Sequence[bool]],
+    k: int = 10,
+    epochs: int = 30,
+    batch_queries: int = 32,
+    lr: float = 3e-3,
+    weight_decay: float = 1e-3,
+    hidden: int = 32,
+    seed: int = 0,
+) -> RouteVerifier:
+    """Fit a RouteVerifier on queries (per query: candidate sequences, (K, F) route features, K outcomes).
+
+    Only a query's first ``k`` candidates count; queries whose candidates are all correct or all wrong carry no
+    information and are skipped. AdamW with a one-cycle learning rate, ``epochs`` passes over the queries.
+    """
+    import torch
+
+    use = [
+        i
+        for i, y in enumerate(labels)
+        if len(y[:k]) > 1 and any(y[:k]) and not all(y[:k]) and len(sequences[i]) >= len(y[:k])
+    ]
+    if not use:
+        raise ValueError("no query has both a correct and a wrong candidate: nothing to fit")
+    all_f = np.concatenate([np.asarray(feats[i][:k], np.float64) for i in use])
+    all_s = np.concatenate([s for i in use for s in sequences[i][:k]], axis=1).astype(np.float64)
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    verifier = RouteVerifier(
+        _network(all_s.shape[0], all_f.shape[1], hidden),
+        all_s.mean(1),
+        all_s.std(1) + 1e-6,
+        all_f.mean(0),
+        all_f.std(0) + 1e-6,
+        k=k,
+        hidden=hidden,
+        meta=dict(queries=len(use), epochs=epochs, seed=seed),
+    )
+    net = verifier.net
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
+    per_epoch = (len(use) + batch_queries - 1) // batch_queries
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, lr, total_steps=epochs * per_epoch)
+    net.train()
+    order = np.array(use)
+    for _ in range(epochs):
+        rng.shuffle(order)
+        for b in range(0, len(order), batch_queries):
+            idx = order[b : b + batch_queries]
+            seqs = [s for i in idx for s in sequences[i][:k]]
+            f = np.concatenate([np.asarray(feats[i][:k]) for i in idx])
+            query = torch.as_tensor(np.repeat(np.arange(len(idx)), [len(labels[i][:k]) for i in idx]))
+            ok = torch.as_tensor(np.concatenate([np.asarray(labels[i][:k], bool) for i in idx]))
+            loss = _query_loss(net(*verifier._batch(seqs, f)), query, ok, len(idx))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+    net.eval()
+    return verifier
+
+
+__all__ = [
+    "SEQUENCE_CHANNELS",
+    "EvidenceMaps",
+    "RouteVerifier",
+    "candidate_sequences",
+    "evidence_maps",
+    "fit_verifier",
+    "junction_positions",
+    "route_sequence",
+]

@@ -1,0 +1,188 @@
+"""The route verifier: evidence maps, route sequences, the fit, saving, and the ``gat_verified`` planner."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from planning_graphs import E_LAD_D, E_LCX_P, E_LM, crossing_graph
+from test_planners import SRC, TGT, TRUE_EDGES, crossing_scores
+
+from angionav.planning import PlanningError, plan_route
+from angionav.planning.planners import plan_routes
+from angionav.planning.ranking import ROUTE_FEATURES, route_features
+from angionav.planning.verifier import (
+    SEQUENCE_CHANNELS,
+    RouteVerifier,
+    evidence_maps,
+    fit_verifier,
+    junction_positions,
+    route_sequence,
+)
+
+CH = {name: i for i, name in enumerate(SEQUENCE_CHANNELS)}
+
+
+def _tube_image(shape=(64, 96), row=32, radius=3.0, mu=0.05):
+    """Beer-Lambert image of a horizontal tube (chord 2 sqrt(r^2 - d^2)) on a uniform background, and its mask."""
+    rows = np.arange(shape[0])[:, None] - row
+    chord = 2 * np.sqrt(np.clip(radius**2 - rows**2, 0, None)) * np.ones(shape)
+    return 0.8 * np.exp(-mu * chord), chord > 0
+
+
+def test_evidence_maps_measure_the_chord_and_the_radius():
+    image, mask = _tube_image()
+    maps = evidence_maps(image, mask)
+    np.testing.assert_allclose(maps.attenuation[32, 10:-10], 0.05 * 6.0, atol=1e-6)  # mu x the chord 2r at the centre
+    np.testing.assert_allclose(maps.attenuation[5, 10:-10], 0.0, atol=1e-6)  # the background is removed
+    assert maps.radius[32, 40] == pytest.approx(3.0)
+    assert maps.density[32, 40] == pytest.approx(5 / 9)  # 5 mask rows of the 9 x 9 window
+    with pytest.raises(ValueError, match="one shape"):
+        evidence_maps(image, mask[:10])
+
+
+def test_route_sequence_of_a_straight_route_and_of_a_kink():
+    image, mask = _tube_image()
+    maps = evidence_maps(image, mask)
+    straight = np.stack([np.full(60, 32), np.arange(10, 70)], 1)
+    seq = route_sequence(straight, np.zeros((0, 2)), maps, straight[0], straight[-1])
+    assert seq.shape == (len(SEQUENCE_CHANNELS), 30) and seq.dtype == np.float32
+    np.testing.assert_allclose(seq[CH["turn_3"]], 0.0, atol=1e-6)
+    np.testing.assert_allclose(seq[CH["radius"]], 3.0 / 5.0, atol=1e-6)
+    np.testing.assert_allclose(seq[CH["attenuation_across_+8"]], 0.0, atol=1e-6)  # 8 px off a 3 px tube
+    assert seq[CH["progress"]][0] == 0.0 and seq[CH["progress"]][-1] == 1.0
+    assert seq[CH["from_source"]][0] == 0.0 and seq[CH["to_target"]][-1] <= 2 / 256  # sampled every 2 px
+    assert not seq[CH["junction"]].any()
+    kink = np.concatenate([straight[:30], np.stack([np.arange(32, 62), np.full(30, 39)], 1)])  # a right angle
+    seq = route_sequence(kink, np.array([[32.0, 39.0]]), maps, kink[0], kink[-1])
+    assert seq[CH["turn_3"]].max() == pytest.approx(1.0, abs=0.05)  # 1 - cos 90 degrees at the corner
+    assert seq[CH["junction"]].max() == pytest.approx(1.0)
+
+
+def _toy_queries(n=80, seed=0):
+    """Queries of 4 candidates whose correct one has no attenuation step; the wrong ones step up half-way."""
+    rng = np.random.default_rng(seed)
+    seqs, feats, labels = [], [], []
+    for _ in range(n):
+        good = int(rng.integers(4))
+        qs = []
+        for i in range(4):
+            s = rng.normal(0, 0.05, size=(len(SEQUENCE_CHANNELS), int(rng.integers(20, 40)))).astype(np.float32)
+            if i != good:
+                s[CH["attenuation"], s.shape[1] // 2 :] += 1.0
+            qs.append(s)
+        seqs.append(qs)
+        feats.append(rng.normal(size=(4, len(ROUTE_FEATURES))))
+        labels.append([i == good for i in range(4)])
+    return seqs, feats, labels
+
+
+def test_fit_verifier_learns_an_evidence_pattern_and_saves(tmp_path):
+    seqs, feats, labels = _toy_queries(160)
+    verifier = fit_verifier(seqs, feats, labels, k=4, epochs=30, hidden=8)
+    test_seqs, test_feats, test_labels = _toy_queries(40, seed=1)
+    right = sum(
+        y[int(np.argmax(verifier.score_sequences(s, f)))] for s, f, y in zip(test_seqs, test_feats, test_labels)
+    )
+    assert right >= 36  # chance: 10 of 40
+    verifier.save(tmp_path / "v.pt")
+    again = RouteVerifier.load(tmp_path / "v.pt")
+    np.testing.assert_allclose(
+        again.score_sequences(test_seqs[0], test_feats[0]), verifier.score_sequences(test_seqs[0], test_feats[0])
+    )
+    assert again.k == 4 and again.meta["queries"] == 160
+    with pytest.raises(ValueError, match="nothing to fit"):
+        fit_verifier([seqs[0]], [feats[0]], [[True] * 4], k=4)
+    with pytest.raises(ValueError, match="features"):
+        verifier.score_sequences(test_seqs[0], test_feats[0][:, :3])
+
+
+class _PickLongest(RouteVerifier):
+    """A verifier that prefers the candidate with the most junctions near it (a stand-in with a known choice)."""
+
+    def __init__(self, k=4):
+        self.k = k
+
+    def score_sequences(self, seqs, feats):
+        return np.array([s[CH["junction"]].sum() for s in seqs])
+
+
+def test_gat_verified_returns_the_verifiers_choice():
+    graph, scores = crossing_graph(), crossing_scores()
+    image = np.where(graph.mask, 0.5, 0.9)
+    cands = plan_routes(graph, SRC, TGT, planner="gat_transitions", scores=scores, k=4)
+    pick = _PickLongest()
+    want = int(np.argmax(pick.score(cands, graph, scores, image, SRC, TGT)))
+    route = plan_route(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=pick, image=image)
+    assert route.edges == cands[want].edges and route.planner == "gat_verified"
+    routes = plan_routes(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=pick, image=image, k=4)
+    assert len(routes) == len(cands) == 2 and routes[0].edges == cands[want].edges  # the graph has two routes
+    assert {tuple(r.edges) for r in routes} <= {tuple(c.edges) for c in cands}
+    for missing in ({"verifier": None, "image": image}, {"verifier": pick, "image": None}):
+        with pytest.raises(PlanningError, match="gat_verified"):
+            plan_route(graph, SRC, TGT, planner="gat_verified", scores=scores, **missing)
+
+
+def test_a_fitted_verifier_chooses_the_straight_route_through_the_crossing():
+    """Fit on the crossing graph: the route that switches vessel at X is wrong; the verifier learns it."""
+    graph, scores = crossing_graph(), crossing_scores()
+    image = np.where(graph.mask, 0.5, 0.9)
+    cands = plan_routes(graph, SRC, TGT, planner="gat_transitions", scores=scores, k=4)
+    from angionav.planning.verifier import candidate_sequences
+
+    seqs = candidate_sequences(cands, graph, image, SRC, TGT)
+    feats = route_features(cands, graph, scores, scores.transition_geometry)
+    ok = [r.edges == TRUE_EDGES for r in cands]
+    assert any(ok) and not all(ok) and [E_LM, E_LCX_P, E_LAD_D] in [r.edges for r in cands]
+    verifier = fit_verifier([seqs] * 8, [feats] * 8, [ok] * 8, k=4, epochs=100, hidden=8)
+    route = plan_route(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=verifier, image=image)
+    assert route.edges == TRUE_EDGES
+    assert junction_positions(graph).shape == (2, 2)  # the bifurcation and the crossing
+
+
+def test_reasoner_loads_the_route_verifier_beside_its_weights(tmp_path):
+    from angionav.errors import RunError
+    from angionav.reasoning.loading import VERIFIER_FILE, Reasoner
+
+    folder = tmp_path / "gat"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "phantom_gat", folder)
+    (folder / VERIFIER_FILE).unlink(missing_ok=True)
+    assert Reasoner.from_run(folder).verifier is None
+    seqs, feats, labels = _toy_queries(8)
+    fit_verifier(seqs, feats, labels, k=3, epochs=1, hidden=4).save(folder / VERIFIER_FILE)
+    assert Reasoner.from_run(folder).verifier.k == 3
+    (folder / VERIFIER_FILE).write_bytes(b"not a torch file")
+    with pytest.raises(RunError, match=VERIFIER_FILE):
+        Reasoner.from_run(folder)
+
+
+def test_pipeline_and_table3_refuse_gat_verified_without_a_verifier():
+    from angionav.errors import ConfigError
+    from angionav.evaluation.table3 import PlanningRequestError, Variant, run_cases
+    from angionav.pipeline import Pipeline
+    from angionav.reasoning.gat import GATReasoner
+    from angionav.reasoning.loading import Reasoner
+
+    bare = Reasoner(net=GATReasoner().eval())
+    with pytest.raises(ConfigError, match="route_verifier.pt"):
+        Pipeline(None, {}, bare, planner="gat_verified")
+    with pytest.raises(PlanningRequestError, match="route_verifier.pt"):
+        run_cases([], Variant("", ["gat_verified"], True, None, None, bare))
+
+
+def test_ranking_data_fits_a_verifier_on_phantom_seeds(tmp_path, capsys):
+    from angionav.evaluation.ranking_data import main
+
+    out = tmp_path / "route_verifier.pt"
+    rc = main(
+        ["models/phantom_gat", "phantom-seeds:52000:6", "--k", "4", "--verifier", "--epochs", "2", "--out", str(out)]
+        + ["--holdout", "phantom-seeds:53000:2"]
+    )
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "fitted:" in text and "held out:" in text
+    verifier = RouteVerifier.load(out)
+    assert verifier.k == 4 and verifier.meta["case_sets"] == ["phantom-seeds:52000:6"]
+    assert verifier.meta["holdout_cases"] >= 1
