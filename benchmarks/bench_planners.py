@@ -8,6 +8,10 @@ and the ratio to Dijkstra, plus "GAT inference + search" (the paper's real-time 
 ``crossing_aware``, the crossing-aware clusters built once per graph ("crossing_clusters") and their sum with its
 search.
 
+``gat_verified`` (when the reasoning model has a ``route_verifier.pt``) is timed per query with everything it
+does: its ``verifier.k`` candidate routes, their route features, the evidence maps of the image and the verifier's
+forward pass.
+
 With ``--route-run`` (a route-map model, ``reasoning.route_map``) also the ``route_map`` planner: its map is
 computed per query (it depends on the source and target: "route_map_inference", the network and its two
 geodesic distance maps, with "route_map_inference+search" their sum with the search).

@@ -31,7 +31,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   cases:                   # dataset name -> JSON Lines case file (angionav.planning.cases), or
                            # phantom-seeds:FIRST:COUNT (the crossing cases of those seeds, e.g. training seeds 0:60)
     phantom: experiments/cases/phantom_crossings_test.jsonl   # 301 held-out crossing cases (seeds 200000..)
-  planners: [dijkstra, heuristic, crossing_aware, gat, gat_transitions, gat_ranked]
+  planners: [dijkstra, heuristic, crossing_aware, gat, gat_transitions, gat_ranked, gat_verified]
   sanity: true             # rows true_route, straight_line, random_walk (the metric separates)
   ceilings: true           # rows ceiling_node, ceiling_state, ceiling_crossing (uncapped, per graph representation)
   masks: [ground_truth]    # ground_truth: planning alone; predicted: the whole pipeline (needs segmentation_run)

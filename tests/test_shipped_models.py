@@ -46,7 +46,7 @@ def test_arcade_unet_reproduces_its_card():
 
 def test_phantom_gat_is_small_loads_and_reproduces_committed_table3_rows():
     """models/phantom_gat: under 20 MB, loads as a reasoning run, and re-plans the first committed Table III case
-    (gat_transitions, ground-truth mask) to the outcome that experiments/results/table3_cases.csv records."""
+    (gat_transitions and gat_verified, ground-truth mask) to the outcomes experiments/results/table3_cases.csv records."""
     import pandas as pd
 
     folder = REPO / "models" / "phantom_gat"
@@ -64,7 +64,9 @@ def test_phantom_gat_is_small_loads_and_reproduces_committed_table3_rows():
     committed = pd.read_csv(REPO / "experiments" / "results" / "table3_cases.csv")
     case = read_cases(REPO / "experiments" / "cases" / "phantom_crossings_test.jsonl")[0]
     options = planner_options(REPO / "conf" / "planner", PLANNERS)
-    _, per_case = run_cases([case], Variant("", ["gat_transitions"], True, None, options, reasoner))
-    want = committed[(committed["case"] == case.id) & (committed["planner"] == "gat_transitions")].iloc[0]
-    for key in ("topological", "arrival_two_sided", "j_crossing-x_n", "j_crossing-x_ok", "j_bifurcation_ok"):
-        assert per_case[0][key] == want[key], key
+    assert reasoner.verifier is not None and (folder / "route_verifier.pt").stat().st_size < 2**20
+    _, per_case = run_cases([case], Variant("", ["gat_transitions", "gat_verified"], True, None, options, reasoner))
+    for got in per_case:
+        want = committed[(committed["case"] == case.id) & (committed["planner"] == got["planner"])].iloc[0]
+        for key in ("topological", "arrival_two_sided", "j_crossing-x_n", "j_crossing-x_ok", "j_bifurcation_ok"):
+            assert got[key] == want[key], (got["planner"], key)
