@@ -186,3 +186,23 @@ def test_ranking_data_fits_a_verifier_on_phantom_seeds(tmp_path, capsys):
     verifier = RouteVerifier.load(out)
     assert verifier.k == 4 and verifier.meta["case_sets"] == ["phantom-seeds:52000:6"]
     assert verifier.meta["holdout_cases"] >= 1
+
+
+def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():
+    """The crop round the candidates gives the same sequences as evidence maps of the whole phantom image."""
+    from angionav.graph import build_vessel_graph
+    from angionav.planning.cases import read_cases
+    from angionav.planning.phantom_truth import phantom_arrays
+    from angionav.planning.verifier import candidate_sequences
+
+    case = read_cases(Path(__file__).resolve().parents[1] / "experiments" / "cases" / "phantom_crossings_test.jsonl")[0]
+    image, mask, _, _ = phantom_arrays(int(case.image.split(":")[1]))
+    graph = build_vessel_graph(mask, (1.0, 1.0))
+    routes = plan_routes(graph, case.source_rc, case.target_rc, planner="dijkstra", snap_tolerance_px=30)
+    routes += plan_routes(graph, case.source_rc, case.target_rc, planner="heuristic", k=3, snap_tolerance_px=30)
+    cropped = candidate_sequences(routes, graph, image, case.source_rc, case.target_rc)
+    maps = evidence_maps(image, graph.mask)
+    junctions = junction_positions(graph)
+    for r, got in zip(routes, cropped):
+        want = route_sequence(r.pixel_path, junctions, maps, case.source_rc, case.target_rc)
+        np.testing.assert_allclose(got, want, atol=1e-5)

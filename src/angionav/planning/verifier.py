@@ -49,6 +49,10 @@ SEQUENCE_CHANNELS = (
 )
 _BACKGROUND_SIGMA_PX = 8.0
 _DENSITY_WINDOW_PX = 9
+CROP_MARGIN_PX = int(4.0 * _BACKGROUND_SIGMA_PX + 0.5) + max(abs(o) for o in PERP_OFFSETS_PX) + 2
+"""Margin round the candidates' bounding box inside which ``candidate_sequences`` computes the evidence maps: the
+Gaussian's reach (scipy's default truncation, 4 sigma) plus the farthest sample across a route plus interpolation,
+so the sampled values equal those of maps of the whole image wherever a vessel's edge lies within the margin."""
 
 
 @dataclass
@@ -58,14 +62,23 @@ class EvidenceMaps:
     attenuation: np.ndarray
     radius: np.ndarray
     density: np.ndarray
+    origin: tuple[int, int] = (0, 0)
+    """(row, col) of the maps' first pixel in the image (a crop's offset)."""
 
 
-def evidence_maps(image: np.ndarray, mask: np.ndarray) -> EvidenceMaps:
-    """``EvidenceMaps`` of a 2D image with intensities in [0, 1] (dark vessels) and its vessel mask (same shape)."""
+def evidence_maps(image: np.ndarray, mask: np.ndarray, window: tuple[int, int, int, int] | None = None) -> EvidenceMaps:
+    """``EvidenceMaps`` of a 2D image with intensities in [0, 1] (dark vessels) and its vessel mask (same shape).
+
+    ``window``: (row0, row1, col0, col1), the maps of that crop only (``origin`` (row0, col0)).
+    """
     image = np.asarray(image, dtype=np.float64)
     mask = np.asarray(mask, dtype=bool)
     if image.ndim != 2 or image.shape != mask.shape:
         raise ValueError(f"image {image.shape} and mask {mask.shape} must be 2D arrays of one shape")
+    origin = (0, 0)
+    if window is not None:
+        r0, r1, c0, c1 = (int(x) for x in window)
+        image, mask, origin = image[r0:r1, c0:c1], mask[r0:r1, c0:c1], (r0, c0)
     att = -np.log(np.clip(image, 1e-3, None))
     off = (~mask).astype(np.float64)
     background = ndimage.gaussian_filter(att * off, _BACKGROUND_SIGMA_PX) / np.maximum(
@@ -75,6 +88,7 @@ def evidence_maps(image: np.ndarray, mask: np.ndarray) -> EvidenceMaps:
         attenuation=att - background,
         radius=ndimage.distance_transform_edt(mask),
         density=ndimage.uniform_filter(mask.astype(np.float64), _DENSITY_WINDOW_PX),
+        origin=origin,
     )
 
 
@@ -95,12 +109,14 @@ def route_sequence(
     """
     path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
     p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
+    shift = np.asarray(maps.origin, dtype=np.float64)
     n = len(p)
     d = np.gradient(p, axis=0) if n > 1 else np.zeros_like(p)
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-6)
     across = np.stack([-d[:, 1], d[:, 0]], 1)
-    channels = [_sample(maps.attenuation, p), _sample(maps.radius, p) / 5.0, _sample(maps.density, p)]
-    channels += [_sample(maps.attenuation, p + o * across) for o in PERP_OFFSETS_PX]
+    q = p - shift  # on the maps' grid
+    channels = [_sample(maps.attenuation, q), _sample(maps.radius, q) / 5.0, _sample(maps.density, q)]
+    channels += [_sample(maps.attenuation, q + o * across) for o in PERP_OFFSETS_PX]
     idx = np.arange(n)
     for h in TURN_HALF_WINDOWS:
         u = p - p[np.clip(idx - h, 0, n - 1)]
@@ -130,8 +146,17 @@ def junction_positions(graph) -> np.ndarray:
 
 
 def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, target_rc) -> list[np.ndarray]:
-    """``route_sequence`` of each candidate route (``PlannedRoute``) on ``graph`` (its mask) and ``image``."""
-    maps = evidence_maps(image, graph.mask)
+    """``route_sequence`` of each candidate route (``PlannedRoute``) on ``graph`` (its mask) and ``image``.
+
+    The evidence maps are computed on the candidates' bounding box plus ``CROP_MARGIN_PX`` only.
+    """
+    if not routes:
+        return []
+    pts = np.concatenate([np.asarray(r.pixel_path, dtype=np.int64).reshape(-1, 2) for r in routes])
+    h, w = np.asarray(image).shape[:2]
+    lo, hi = pts.min(0) - CROP_MARGIN_PX, pts.max(0) + CROP_MARGIN_PX + 1
+    window = (max(int(lo[0]), 0), min(int(hi[0]), h), max(int(lo[1]), 0), min(int(hi[1]), w))
+    maps = evidence_maps(image, graph.mask, window)
     junctions = junction_positions(graph)
     return [route_sequence(r.pixel_path, junctions, maps, source_rc, target_rc) for r in routes]
 
