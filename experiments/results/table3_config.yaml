@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 0f29b51
+commit: d6a957c
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -24,6 +24,7 @@ config:
     - heuristic
     - gat
     - gat_transitions
+    - gat_ranked
     sanity:
     - ground_truth_route
     - never_rotate
@@ -86,6 +87,8 @@ config:
       max_retract_mm: 80.0
       max_time_s: 60.0
       rotate: true
+      anchor_junctions: true
+      skeleton_off_route_px: 7.0
   runs: null
   table: table3
   name: null
@@ -111,11 +114,13 @@ config:
     - gat
     - gat_transitions
     - gat_ranked
+    - gat_verified
     sanity: true
     ceilings: true
     masks:
     - ground_truth
     reasoning_run: models/phantom_gat
+    route_run: null
     segmentation_run: null
     arcade_root: ../shared/data/arcade
     max_cases: null
