@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: 8822a65
+commit: 6cd1e5c+dirty
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -25,6 +25,7 @@ config:
     - heuristic
     - gat
     - gat_transitions
+    - gat_ranked
     sanity:
     - ground_truth_route
     - never_rotate
@@ -114,11 +115,13 @@ config:
     - gat
     - gat_transitions
     - gat_ranked
+    - gat_verified
     sanity: true
     ceilings: true
     masks:
     - predicted
     reasoning_run: models/phantom_gat
+    route_run: null
     segmentation_run: models/phantom_scarunet512
     arcade_root: ../shared/data/arcade
     max_cases: null
