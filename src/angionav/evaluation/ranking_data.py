@@ -12,6 +12,14 @@ finds it. Fit on seeds no table reports (the phantom's validation range) and no 
 
 Also reports success of the first candidate, of the ranker's choice (on the fitting cases) and the share of cases
 whose K candidates hold a correct route (the most any ranker could reach).
+
+With ``--verifier`` it fits a route verifier instead (``planning.verifier``: the candidates' image evidence,
+sampled along each; ``route_verifier.pt``, used by the ``gat_verified`` planner), and ``--holdout`` case sets are
+scored with the fitted model without being fitted on (their counts go into the saved model's meta):
+
+    python -m angionav.evaluation.ranking_data models/phantom_gat phantom-seeds:52000:800 phantom-seeds:51000:150 \
+        phantom-seeds:55000:1200 --k 10 --verifier --holdout phantom-seeds:53000:200 \
+        --out models/phantom_gat/route_verifier.pt
 """
 
 from __future__ import annotations
@@ -92,7 +100,9 @@ def collect(
 
 def _choice(model, record: dict) -> int:
     """The candidate a RouteRanker or RouteVerifier picks from a record's first ``model.k``."""
-    if hasattr(model, "score_sequences"):
+    from angionav.planning.verifier import RouteVerifier
+
+    if isinstance(model, RouteVerifier):
         k = model.k
         scores = model.score_sequences(record["seqs"][:k], np.asarray(record["feats"][:k]))
         return int(np.argmax(scores)) if len(scores) else 0
