@@ -267,7 +267,7 @@ def plan_routes(
         )
         route.planner = "route_map"
         return [route]
-    if planner == "gat_ranked":  # gat_transitions' options: the candidates are its routes
+    if planner in ("gat_ranked", "gat_verified"):  # gat_transitions' options: the candidates are its routes
         options = dict(
             snap_tolerance_px=snap_tolerance_px,
             length_weight=length_weight,
@@ -275,16 +275,7 @@ def plan_routes(
             smoothing_sigma_px=smoothing_sigma_px,
             gap_cost_factor=gap_cost_factor,
         )
-        return _ranked(graph, source_rc, target_rc, scores, ranker, k, options)
-    if planner == "gat_verified":
-        options = dict(
-            snap_tolerance_px=snap_tolerance_px,
-            length_weight=length_weight,
-            edge_weight=edge_weight,
-            smoothing_sigma_px=smoothing_sigma_px,
-            gap_cost_factor=gap_cost_factor,
-        )
-        return _verified(graph, source_rc, target_rc, scores, verifier, image, k, options)
+        return _chosen_first(graph, source_rc, target_rc, planner, scores, ranker, verifier, image, k, options)
     routing = prepare(graph)
     cc = None
     if planner == "crossing_aware":
@@ -358,41 +349,36 @@ def plan_routes(
     return [_finish(sg, src, tgt, graph, *f, rules, scores, cc, planner, smoothing_sigma_px) for f in found]
 
 
-def _ranked(graph, source_rc, target_rc, scores, ranker, k: int, options: dict) -> list[PlannedRoute]:
-    """``gat_ranked``: the ranker's choice among the ``ranker.k`` cheapest ``gat_transitions`` routes (planned with
-    ``options``) first, then the other candidates, cheapest first; ``k`` of them."""
+def _chosen_first(
+    graph, source_rc, target_rc, planner: str, scores, ranker, verifier, image, k: int, options: dict
+) -> list[PlannedRoute]:
+    """``gat_ranked`` / ``gat_verified``: the ranker's (verifier's) choice among its ``k`` cheapest
+    ``gat_transitions`` routes (planned with ``options``) first, then the other candidates, cheapest first; ``k``
+    of them."""
     from angionav.planning.ranking import route_features
 
-    if ranker is None:
-        raise PlanningError("planner 'gat_ranked' needs a route ranker (a reasoning model with route_ranker.json)")
+    model = ranker if planner == "gat_ranked" else verifier
+    if model is None:
+        what, file = (
+            ("route ranker", "route_ranker.json")
+            if planner == "gat_ranked"
+            else ("route verifier", "route_verifier.pt")
+        )
+        raise PlanningError(f"planner '{planner}' needs a {what} (a reasoning model with {file})")
     if scores is None:
-        raise PlanningError("planner 'gat_ranked' needs model scores (scores=score_graph(model, graph, data))")
-    cands = plan_routes(
-        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(ranker.k, 1), **options
-    )
-    best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
-    order = [best] + [i for i in range(len(cands)) if i != best]
-    for i in order:
-        cands[i].planner = "gat_ranked"
-    return [cands[i] for i in order][: max(k, 1)]
-
-
-def _verified(graph, source_rc, target_rc, scores, verifier, image, k: int, options: dict) -> list[PlannedRoute]:
-    """``gat_verified``: the verifier's choice among the ``verifier.k`` cheapest ``gat_transitions`` routes first,
-    then the other candidates, cheapest first; ``k`` of them."""
-    if verifier is None:
-        raise PlanningError("planner 'gat_verified' needs a route verifier (a reasoning model with route_verifier.pt)")
-    if scores is None:
-        raise PlanningError("planner 'gat_verified' needs model scores (scores=score_graph(model, graph, data))")
-    if image is None:
+        raise PlanningError(f"planner '{planner}' needs model scores (scores=score_graph(model, graph, data))")
+    if planner == "gat_verified" and image is None:
         raise PlanningError("planner 'gat_verified' needs the image (image=, on the graph's grid)")
     cands = plan_routes(
-        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(verifier.k, 1), **options
+        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(model.k, 1), **options
     )
-    best = verifier.choose(cands, graph, scores, image, source_rc, target_rc)
+    if planner == "gat_ranked":
+        best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
+    else:
+        best = verifier.choose(cands, graph, scores, image, source_rc, target_rc)
     order = [best] + [i for i in range(len(cands)) if i != best]
     for i in order:
-        cands[i].planner = "gat_verified"
+        cands[i].planner = planner
     return [cands[i] for i in order][: max(k, 1)]
 
 
