@@ -54,11 +54,24 @@ def test_route_sequence_of_a_straight_route_and_of_a_kink():
     np.testing.assert_allclose(seq[CH["attenuation_across_+8"]], 0.0, atol=1e-6)  # 8 px off a 3 px tube
     assert seq[CH["progress"]][0] == 0.0 and seq[CH["progress"]][-1] == 1.0
     assert seq[CH["from_source"]][0] == 0.0 and seq[CH["to_target"]][-1] <= 2 / 256  # sampled every 2 px
-    assert not seq[CH["junction"]].any()
+    assert not seq[CH["junction"]].any() and not seq[CH["shared"]].any()  # no other candidate given
     kink = np.concatenate([straight[:30], np.stack([np.arange(32, 62), np.full(30, 39)], 1)])  # a right angle
     seq = route_sequence(kink, np.array([[32.0, 39.0]]), maps, kink[0], kink[-1])
     assert seq[CH["turn_3"]].max() == pytest.approx(1.0, abs=0.05)  # 1 - cos 90 degrees at the corner
     assert seq[CH["junction"]].max() == pytest.approx(1.0)
+
+
+def test_shared_channel_marks_where_other_candidates_run_along():
+    image, mask = _tube_image()
+    maps = evidence_maps(image, mask)
+    route = np.stack([np.full(60, 32), np.arange(10, 70)], 1)
+    same = route.copy()
+    parallel = route + [1, 0]  # one row over: within the 1.5 px radius
+    apart = np.concatenate([route[:30], route[30:] + [6, 0]])  # leaves the route half-way
+    seq = route_sequence(route, np.zeros((0, 2)), maps, route[0], route[-1], [same, parallel, apart])
+    shared = seq[CH["shared"]]
+    np.testing.assert_allclose(shared[:14], 1.0)  # all three run along the first half
+    np.testing.assert_allclose(shared[16:], 2 / 3)  # the third left it
 
 
 def _toy_queries(n=80, seed=0):
@@ -93,6 +106,12 @@ def test_fit_verifier_learns_an_evidence_pattern_and_saves(tmp_path):
         again.score_sequences(test_seqs[0], test_feats[0]), verifier.score_sequences(test_seqs[0], test_feats[0])
     )
     assert again.k == 4 and again.meta["queries"] == 160
+    pair = fit_verifier(seqs, feats, labels, k=4, epochs=2, hidden=8, ensemble=2)
+    assert len(pair.nets) == 2 and pair.meta["ensemble"] == 2
+    each = [RouteVerifier(**{**vars(pair), "nets": [n]}).score_sequences(seqs[0], feats[0]) for n in pair.nets]
+    np.testing.assert_allclose(pair.score_sequences(seqs[0], feats[0]), np.mean(each, axis=0), rtol=1e-5, atol=1e-6)
+    pair.save(tmp_path / "pair.pt")
+    assert len(RouteVerifier.load(tmp_path / "pair.pt").nets) == 2
     with pytest.raises(ValueError, match="nothing to fit"):
         fit_verifier([seqs[0]], [feats[0]], [[True] * 4], k=4)
     with pytest.raises(ValueError, match="features"):
@@ -156,6 +175,7 @@ def test_reasoner_loads_the_route_verifier_beside_its_weights(tmp_path):
     (folder / VERIFIER_FILE).write_bytes(b"not a torch file")
     with pytest.raises(RunError, match=VERIFIER_FILE):
         Reasoner.from_run(folder)
+    assert Reasoner.from_run(folder, choosers=False).verifier is None  # fitting a new one does not read it
 
 
 def test_pipeline_and_table3_refuse_gat_verified_without_a_verifier():
@@ -203,6 +223,8 @@ def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():
     cropped = candidate_sequences(routes, graph, image, case.source_rc, case.target_rc)
     maps = evidence_maps(image, graph.mask)
     junctions = junction_positions(graph)
-    for r, got in zip(routes, cropped):
-        want = route_sequence(r.pixel_path, junctions, maps, case.source_rc, case.target_rc)
+    paths = [r.pixel_path for r in routes]
+    for i, (r, got) in enumerate(zip(routes, cropped)):
+        others = paths[:i] + paths[i + 1 :]
+        want = route_sequence(r.pixel_path, junctions, maps, case.source_rc, case.target_rc, others)
         np.testing.assert_allclose(got, want, atol=1e-5)

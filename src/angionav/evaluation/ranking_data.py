@@ -137,13 +137,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--epochs", type=int, default=30, help="verifier: passes over the cases (default 30)")
     parser.add_argument("--seed", type=int, default=0, help="verifier: seed of its initialisation and order")
     parser.add_argument(
+        "--ensemble", type=int, default=1, help="verifier: networks fitted (seeds seed, seed + 1, ...), averaged"
+    )
+    parser.add_argument(
         "--holdout", nargs="*", default=[], help="case sets to score the fitted model on (not fitted on)"
     )
     parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json or .pt)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
-        reasoner = _load_reasoner(args.reasoning_run)
+        reasoner = _load_reasoner(args.reasoning_run, choosers=False)  # it fits them: older files are not read
         cases = [c for spec in args.case_sets for c in read_case_set(spec)]
         held = [c for spec in args.holdout for c in read_case_set(spec)]
         records = collect(cases, reasoner, args.k, sequences=args.verifier)
@@ -156,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 k=args.k,
                 epochs=args.epochs,
                 seed=args.seed,
+                ensemble=args.ensemble,
             )
         else:
             model = fit_ranker([r["feats"] for r in records], [r["ok"] for r in records], k=args.k, l2=args.l2)
@@ -171,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         case_sets=list(args.case_sets),
         reasoning_run=str(args.reasoning_run),
         reasoning_config_hash=getattr(reasoner, "config_hash", ""),
-        **({"epochs": args.epochs, "seed": args.seed} if args.verifier else {"l2": args.l2}),
+        **({"epochs": args.epochs, "seed": args.seed, "ensemble": args.ensemble} if args.verifier else {"l2": args.l2}),
         **{f"fit_{key}": int(value) for key, value in stats.items()},
         **({"holdout_sets": list(args.holdout)} if held_records else {}),
         **{f"holdout_{key}": int(value) for key, value in held_stats.items()},

@@ -582,11 +582,11 @@ def _load_route_mapper(path):
         raise PlanningRequestError(f"table3.route_run: {err}") from None
 
 
-def _load_reasoner(path):
+def _load_reasoner(path, choosers: bool = True):
     from angionav.reasoning.loading import Reasoner
     from angionav.runs import open_run
 
-    rsn = Reasoner.from_run(path)
+    rsn = Reasoner.from_run(path, choosers=choosers)
     rsn.config_hash = open_run(path, kind="reasoning").config_hash
     return rsn
 

@@ -7,9 +7,12 @@ the route has changed vessel, a kink inside a merged band, an attenuation step w
 phantom, like an X-ray, adds the attenuation of overlapping vessels: a crossing is darker than either vessel).
 ``RouteVerifier`` reads a candidate as a sequence sampled every ``STEP_PX`` pixels along its skeleton path
 (``route_sequence``: the channels of ``SEQUENCE_CHANNELS``, from ``evidence_maps`` of the image and the mask), runs
-a small dilated 1D convolution over it, pools it, and adds a linear term over the ranker's ``ROUTE_FEATURES``. A
-softmax over one query's candidates (a conditional logit) is fitted (``fit_verifier``) to each candidate's
-topological path success (the Table III metric) on phantom seeds no GAT was trained on and no table reports.
+a small dilated 1D convolution over it, pools it, and adds a linear term over the ranker's ``ROUTE_FEATURES``. One
+channel (``shared``) marks where the query's other candidates run along the route, so the network can tell the
+stretches where candidates differ (where the choice is made) from those they share. A softmax over one query's
+candidates (a conditional logit) is fitted (``fit_verifier``) to each candidate's topological path success (the
+Table III metric) on phantom seeds no GAT was trained on and no table reports; an ensemble of such networks
+(several seeds) averages their scores.
 The planner ``gat_verified`` (``planners.plan_routes``) returns the candidate the verifier scores highest.
 
 The evidence maps, all at the graph's own grid:
@@ -46,7 +49,10 @@ SEQUENCE_CHANNELS = (
     "progress",  # arc position along the route, 0 at the source, 1 at the target
     "to_target",  # Euclidean distance to the target / 256 px
     "from_source",  # Euclidean distance from the source / 256 px
+    "shared",  # share of the query's other candidates that pass within SHARED_RADIUS_PX (0 for a lone route)
 )
+SHARED_RADIUS_PX = 1.5
+"""A sample point is on another candidate when that candidate's skeleton path passes within this distance."""
 _BACKGROUND_SIGMA_PX = 8.0
 _DENSITY_WINDOW_PX = 9
 CROP_MARGIN_PX = int(4.0 * _BACKGROUND_SIGMA_PX + 0.5) + max(abs(o) for o in PERP_OFFSETS_PX) + 2
@@ -102,10 +108,13 @@ def route_sequence(
     maps: EvidenceMaps,
     source_rc: Sequence[float],
     target_rc: Sequence[float],
+    others: Sequence[np.ndarray] = (),
 ) -> np.ndarray:
     """(len(SEQUENCE_CHANNELS), L) float32 sequence of a route's (N, 2) (row, col) skeleton path.
 
     ``junction_rc``: (J, 2) positions of the graph's junction nodes (degree >= 3); may be empty.
+    ``others``: the skeleton paths of the other candidates of the same query (the ``shared`` channel: where
+    they run along this one, the candidates agree, and the conditional logit compares them where they differ).
     """
     path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
     p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
@@ -133,7 +142,18 @@ def route_sequence(
     channels.append(np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n))
     channels.append(np.linalg.norm(p - np.asarray(target_rc, float), axis=1) / 256.0)
     channels.append(np.linalg.norm(p - np.asarray(source_rc, float), axis=1) / 256.0)
+    channels.append(_shared(p, others))
     return np.stack(channels).astype(np.float32)
+
+
+def _shared(points: np.ndarray, others: Sequence[np.ndarray]) -> np.ndarray:
+    """Per point, the share of ``others`` (skeleton paths) that pass within ``SHARED_RADIUS_PX``."""
+    from scipy.spatial import cKDTree
+
+    if not len(others):
+        return np.zeros(len(points))
+    near = [cKDTree(np.asarray(o, np.float64).reshape(-1, 2)).query(points)[0] <= SHARED_RADIUS_PX for o in others]
+    return np.mean(near, axis=0)
 
 
 def junction_positions(graph) -> np.ndarray:
@@ -148,7 +168,8 @@ def junction_positions(graph) -> np.ndarray:
 def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, target_rc) -> list[np.ndarray]:
     """``route_sequence`` of each candidate route (``PlannedRoute``) on ``graph`` (its mask) and ``image``.
 
-    The evidence maps are computed on the candidates' bounding box plus ``CROP_MARGIN_PX`` only.
+    The evidence maps are computed on the candidates' bounding box plus ``CROP_MARGIN_PX`` only; each
+    candidate's ``shared`` channel is taken against all the others given.
     """
     if not routes:
         return []
@@ -158,7 +179,11 @@ def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, t
     window = (max(int(lo[0]), 0), min(int(hi[0]), h), max(int(lo[1]), 0), min(int(hi[1]), w))
     maps = evidence_maps(image, graph.mask, window)
     junctions = junction_positions(graph)
-    return [route_sequence(r.pixel_path, junctions, maps, source_rc, target_rc) for r in routes]
+    paths = [np.asarray(r.pixel_path) for r in routes]
+    return [
+        route_sequence(path, junctions, maps, source_rc, target_rc, paths[:i] + paths[i + 1 :])
+        for i, path in enumerate(paths)
+    ]
 
 
 def _network(channels: int, features: int, hidden: int):
@@ -192,9 +217,10 @@ def _network(channels: int, features: int, hidden: int):
 
 @dataclass
 class RouteVerifier:
-    """A fitted verifier: its network, the normalisation of its inputs and the candidates it ranks (``k``)."""
+    """A fitted verifier: its networks (an ensemble: their scores are averaged), the normalisation of its inputs
+    and the candidates it ranks (``k``)."""
 
-    net: object
+    nets: list
     seq_mean: np.ndarray
     seq_std: np.ndarray
     feat_mean: np.ndarray
@@ -223,8 +249,9 @@ class RouteVerifier:
             return np.zeros(0)
         if feats.shape != (len(seqs), len(ROUTE_FEATURES)):
             raise ValueError(f"features {feats.shape} do not match {len(seqs)} candidates x {len(ROUTE_FEATURES)}")
+        batch = self._batch(seqs, feats)
         with torch.no_grad():
-            return self.net(*self._batch(seqs, feats)).double().numpy()
+            return torch.stack([net(*batch) for net in self.nets]).mean(0).double().numpy()
 
     def score(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> np.ndarray:
         """Scores of candidate routes (cheapest first) planned with ``scores`` on ``graph`` of ``image``."""
@@ -241,7 +268,7 @@ class RouteVerifier:
 
         torch.save(
             dict(
-                state_dict={k: v.detach().cpu() for k, v in self.net.state_dict().items()},
+                state_dicts=[{k: v.detach().cpu() for k, v in net.state_dict().items()} for net in self.nets],
                 seq_mean=self.seq_mean.tolist(),
                 seq_std=self.seq_std.tolist(),
                 feat_mean=self.feat_mean.tolist(),
@@ -267,11 +294,13 @@ class RouteVerifier:
         doc = torch.load(path, map_location="cpu", weights_only=True)
         if tuple(doc["channels"]) != SEQUENCE_CHANNELS or tuple(doc["features"]) != ROUTE_FEATURES:
             raise ValueError(f"{path}: the verifier's inputs are not this version's SEQUENCE_CHANNELS / ROUTE_FEATURES")
-        net = _network(len(SEQUENCE_CHANNELS), len(ROUTE_FEATURES), int(doc["hidden"]))
-        net.load_state_dict({k: v.float() for k, v in doc["state_dict"].items()})
-        net.eval()
+        nets = []
+        for state in doc["state_dicts"]:
+            nets.append(_network(len(SEQUENCE_CHANNELS), len(ROUTE_FEATURES), int(doc["hidden"])))
+            nets[-1].load_state_dict({k: v.float() for k, v in state.items()})
+            nets[-1].eval()
         arr = {key: np.asarray(doc[key], np.float64) for key in ("seq_mean", "seq_std", "feat_mean", "feat_std")}
-        return cls(net, k=int(doc["k"]), hidden=int(doc["hidden"]), meta=dict(doc.get("meta", {})), **arr)
+        return cls(nets, k=int(doc["k"]), hidden=int(doc["hidden"]), meta=dict(doc.get("meta", {})), **arr)
 
 
 def _query_loss(s, query, ok, n_queries: int):
@@ -296,14 +325,15 @@ def fit_verifier(
     weight_decay: float = 1e-3,
     hidden: int = 32,
     seed: int = 0,
+    ensemble: int = 1,
 ) -> RouteVerifier:
     """Fit a RouteVerifier on queries (per query: candidate sequences, (K, F) route features, K outcomes).
 
     Only a query's first ``k`` candidates count; queries whose candidates are all correct or all wrong carry no
     information and are skipped. AdamW with a one-cycle learning rate, ``epochs`` passes over the queries.
+    ``ensemble``: how many networks to fit (seeds ``seed``, ``seed + 1``, ...; one normalisation), whose scores
+    the verifier averages.
     """
-    import torch
-
     use = [
         i
         for i, y in enumerate(labels)
@@ -311,21 +341,37 @@ def fit_verifier(
     ]
     if not use:
         raise ValueError("no query has both a correct and a wrong candidate: nothing to fit")
+    if ensemble < 1:
+        raise ValueError(f"ensemble must be at least 1, got {ensemble}")
     all_f = np.concatenate([np.asarray(feats[i][:k], np.float64) for i in use])
     all_s = np.concatenate([s for i in use for s in sequences[i][:k]], axis=1).astype(np.float64)
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
     verifier = RouteVerifier(
-        _network(all_s.shape[0], all_f.shape[1], hidden),
+        [],
         all_s.mean(1),
         all_s.std(1) + 1e-6,
         all_f.mean(0),
         all_f.std(0) + 1e-6,
         k=k,
         hidden=hidden,
-        meta=dict(queries=len(use), epochs=epochs, seed=seed),
+        meta=dict(queries=len(use), epochs=epochs, seed=seed, ensemble=ensemble),
     )
-    net = verifier.net
+    for member in range(ensemble):
+        verifier.nets.append(
+            _fit_network(
+                verifier, sequences, feats, labels, use, epochs, batch_queries, lr, weight_decay, seed + member
+            )
+        )
+    return verifier
+
+
+def _fit_network(verifier, sequences, feats, labels, use, epochs, batch_queries, lr, weight_decay, seed):
+    """One network of ``fit_verifier``, fitted on the queries ``use`` with ``verifier``'s normalisation."""
+    import torch
+
+    k = verifier.k
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    net = _network(len(verifier.seq_mean), len(verifier.feat_mean), verifier.hidden)
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
     per_epoch = (len(use) + batch_queries - 1) // batch_queries
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, lr, total_steps=epochs * per_epoch)
@@ -345,7 +391,7 @@ def fit_verifier(
             opt.step()
             sched.step()
     net.eval()
-    return verifier
+    return net
 
 
 __all__ = [

@@ -77,11 +77,17 @@ class Reasoner:
 
     @classmethod
     def from_run(
-        cls, path: str | Path, device: str | None = "cpu", patch_weights: str | Path | None = None
+        cls,
+        path: str | Path,
+        device: str | None = "cpu",
+        patch_weights: str | Path | None = None,
+        choosers: bool = True,
     ) -> Reasoner:
         """Rebuild from a reasoning run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``).
 
         ``patch_weights``: local ResNet-18 weights of the patch embedder (default: the run's own).
+        ``choosers``: also load the route ranker and verifier beside the weights (False when fitting new ones:
+        a file left by an older version is then not read).
         Raises:
             angionav.errors.RunError: missing, unreadable, non-finite or non-reasoning run (one line).
         """
@@ -106,7 +112,7 @@ class Reasoner:
                 raise RunError(f"reasoning run {run.dir} is incomplete ({one_line(exc)})") from None
         ranker = None
         ranker_path = Path(run.dir) / RANKER_FILE
-        if ranker_path.is_file():
+        if choosers and ranker_path.is_file():
             from angionav.errors import RunError, one_line
             from angionav.planning.ranking import RouteRanker
 
@@ -116,7 +122,7 @@ class Reasoner:
                 raise RunError(f"reasoning run {run.dir} has an unreadable {RANKER_FILE} ({one_line(exc)})") from None
         verifier = None
         verifier_path = Path(run.dir) / VERIFIER_FILE
-        if verifier_path.is_file():
+        if choosers and verifier_path.is_file():
             from angionav.errors import RunError, one_line
             from angionav.planning.verifier import RouteVerifier
 
