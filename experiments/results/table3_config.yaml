@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: d6a957c
+commit: 67a24bd
 config:
   paths:
     arcade: ../shared/data/arcade
