@@ -113,8 +113,9 @@ def route_sequence(
     """(len(SEQUENCE_CHANNELS), L) float32 sequence of a route's (N, 2) (row, col) skeleton path.
 
     ``junction_rc``: (J, 2) positions of the graph's junction nodes (degree >= 3); may be empty.
-    ``others``: the skeleton paths of the other candidates of the same query (the ``shared`` channel: where
-    they run along this one, the candidates agree, and the conditional logit compares them where they differ).
+    ``others``: the skeleton paths of the other candidates of the same query, or their ``scipy.spatial.cKDTree``
+    (the ``shared`` channel: where they run along this one, the candidates agree, and the conditional logit
+    compares them where they differ).
     """
     path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
     p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
@@ -147,13 +148,17 @@ def route_sequence(
 
 
 def _shared(points: np.ndarray, others: Sequence[np.ndarray]) -> np.ndarray:
-    """Per point, the share of ``others`` (skeleton paths) that pass within ``SHARED_RADIUS_PX``."""
-    from scipy.spatial import cKDTree
-
+    """Per point, the share of ``others`` (skeleton paths or their trees) that pass within ``SHARED_RADIUS_PX``."""
     if not len(others):
         return np.zeros(len(points))
-    near = [cKDTree(np.asarray(o, np.float64).reshape(-1, 2)).query(points)[0] <= SHARED_RADIUS_PX for o in others]
+    near = [_tree(o).query(points, distance_upper_bound=SHARED_RADIUS_PX + 1e-9)[0] <= SHARED_RADIUS_PX for o in others]
     return np.mean(near, axis=0)
+
+
+def _tree(path):
+    from scipy.spatial import cKDTree
+
+    return path if isinstance(path, cKDTree) else cKDTree(np.asarray(path, np.float64).reshape(-1, 2))
 
 
 def junction_positions(graph) -> np.ndarray:
@@ -180,10 +185,33 @@ def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, t
     maps = evidence_maps(image, graph.mask, window)
     junctions = junction_positions(graph)
     paths = [np.asarray(r.pixel_path) for r in routes]
-    return [
-        route_sequence(path, junctions, maps, source_rc, target_rc, paths[:i] + paths[i + 1 :])
-        for i, path in enumerate(paths)
-    ]
+    seqs = [route_sequence(path, junctions, maps, source_rc, target_rc) for path in paths]
+    for seq, shared in zip(seqs, _shared_on_pixels(paths, window)):
+        seq[SEQUENCE_CHANNELS.index("shared")] = shared
+    return seqs
+
+
+def _shared_on_pixels(paths: Sequence[np.ndarray], window: tuple[int, int, int, int]) -> list[np.ndarray]:
+    """``_shared`` of each path against the others, for paths of integer pixels inside ``window``.
+
+    Between integer pixels, a distance of at most ``SHARED_RADIUS_PX`` (1.5) means 8-connected neighbours, so each
+    path marks its 3 x 3 neighbourhoods on a count raster once, instead of a tree query per pair of candidates.
+    """
+    r0, r1, c0, c1 = window
+    count = np.zeros((r1 - r0 + 2, c1 - c0 + 2), np.int32)  # one pixel of border for the neighbourhoods
+    offsets = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
+    cells = []
+    for path in paths:
+        rc = np.asarray(path, np.int64).reshape(-1, 2) - (r0 - 1, c0 - 1)
+        near = (rc[:, None, :] + offsets[None]).reshape(-1, 2)
+        count.flat[np.unique(near[:, 0] * count.shape[1] + near[:, 1])] += 1
+        cells.append(rc)
+    others = max(len(paths) - 1, 1)
+    out = []
+    for rc in cells:
+        q = rc[::STEP_PX] if len(rc) >= 3 * STEP_PX else rc
+        out.append((count[q[:, 0], q[:, 1]] - 1) / others)  # less the path's own mark
+    return out
 
 
 def _network(channels: int, features: int, hidden: int):
