@@ -113,9 +113,8 @@ def route_sequence(
     """(len(SEQUENCE_CHANNELS), L) float32 sequence of a route's (N, 2) (row, col) skeleton path.
 
     ``junction_rc``: (J, 2) positions of the graph's junction nodes (degree >= 3); may be empty.
-    ``others``: the skeleton paths of the other candidates of the same query, or their ``scipy.spatial.cKDTree``
-    (the ``shared`` channel: where they run along this one, the candidates agree, and the conditional logit
-    compares them where they differ).
+    ``others``: the skeleton paths of the other candidates of the same query (the ``shared`` channel: where they
+    run along this one, the candidates agree, and the conditional logit compares them where they differ).
     """
     path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
     p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
@@ -148,17 +147,13 @@ def route_sequence(
 
 
 def _shared(points: np.ndarray, others: Sequence[np.ndarray]) -> np.ndarray:
-    """Per point, the share of ``others`` (skeleton paths or their trees) that pass within ``SHARED_RADIUS_PX``."""
-    if not len(others):
-        return np.zeros(len(points))
-    near = [_tree(o).query(points, distance_upper_bound=SHARED_RADIUS_PX + 1e-9)[0] <= SHARED_RADIUS_PX for o in others]
-    return np.mean(near, axis=0)
-
-
-def _tree(path):
+    """Per point, the share of ``others`` (skeleton paths) that pass within ``SHARED_RADIUS_PX``."""
     from scipy.spatial import cKDTree
 
-    return path if isinstance(path, cKDTree) else cKDTree(np.asarray(path, np.float64).reshape(-1, 2))
+    if not len(others):
+        return np.zeros(len(points))
+    near = [cKDTree(np.asarray(o, np.float64).reshape(-1, 2)).query(points)[0] <= SHARED_RADIUS_PX for o in others]
+    return np.mean(near, axis=0)
 
 
 def junction_positions(graph) -> np.ndarray:
