@@ -118,6 +118,49 @@ def test_fit_verifier_learns_an_evidence_pattern_and_saves(tmp_path):
         verifier.score_sequences(test_seqs[0], test_feats[0][:, :3])
 
 
+def _plain_scores(verifier, seqs, feats):
+    """Each sequence through the network on its own, with the convolutions' zero padding (no packing, no keep)."""
+    import torch
+
+    net = verifier.nets[0]
+    out = []
+    with torch.no_grad():
+        for s, f in zip(seqs, feats):
+            x = torch.as_tensor((s - verifier.seq_mean[:, None]) / verifier.seq_std[:, None], dtype=torch.float32)
+            z = net.conv(x[None])
+            ff = torch.as_tensor((f[None] - verifier.feat_mean) / verifier.feat_std, dtype=torch.float32)
+            out.append(float(net.head(torch.cat([z.max(2).values, z.mean(2)], 1))[0, 0] + net.linear(ff)[0, 0]))
+    return np.array(out)
+
+
+def test_a_candidates_score_does_not_depend_on_the_candidates_batched_with_it(monkeypatch):
+    import angionav.planning.verifier as verifier_module
+
+    seqs, feats, labels = _toy_queries(40)
+    verifier = fit_verifier(seqs, feats, labels, k=4, epochs=2, hidden=8)
+    rng = np.random.default_rng(3)
+    batch = [rng.normal(size=(len(SEQUENCE_CHANNELS), n)) for n in (5, 300, 37, 1, 90)]  # very unequal lengths
+    f = rng.normal(size=(len(batch), len(ROUTE_FEATURES)))
+    together = verifier.score_sequences(batch, f)
+    alone = np.array([verifier.score_sequences([s], f[i : i + 1])[0] for i, s in enumerate(batch)])
+    np.testing.assert_allclose(together, alone, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(together, _plain_scores(verifier, batch, f), rtol=1e-5, atol=1e-5)
+    monkeypatch.setattr(verifier_module, "_PACK_ROW", 64)  # several rows, one wider than the row for the 300
+    np.testing.assert_allclose(verifier.score_sequences(batch, f), together, rtol=1e-5, atol=1e-5)
+
+
+def test_a_verifier_of_the_older_padded_layout_is_refused(tmp_path):
+    import torch
+
+    seqs, feats, labels = _toy_queries(20)
+    fit_verifier(seqs, feats, labels, k=4, epochs=1, hidden=8).save(tmp_path / "v.pt")
+    doc = torch.load(tmp_path / "v.pt", weights_only=True)
+    del doc["layout"]
+    torch.save(doc, tmp_path / "old.pt")
+    with pytest.raises(ValueError, match="older verifier .*refit"):
+        RouteVerifier.load(tmp_path / "old.pt")
+
+
 class _PickLongest(RouteVerifier):
     """A verifier that prefers the candidate with the most junctions near it (a stand-in with a known choice)."""
 
@@ -206,6 +249,26 @@ def test_ranking_data_fits_a_verifier_on_phantom_seeds(tmp_path, capsys):
     verifier = RouteVerifier.load(out)
     assert verifier.k == 4 and verifier.meta["case_sets"] == ["phantom-seeds:52000:6"]
     assert verifier.meta["holdout_cases"] >= 1
+
+
+def test_ranking_data_fits_on_graphs_of_ground_truth_and_predicted_masks(tmp_path, capsys):
+    from angionav.evaluation.ranking_data import main
+
+    out = tmp_path / "route_verifier.pt"
+    args = ["models/phantom_gat", "phantom-seeds:52000:4", "--k", "4", "--verifier", "--epochs", "1", "--out", str(out)]
+    assert main([*args, "--masks", "predicted"]) == 1
+    assert "error: --masks predicted needs --segmentation-run" in capsys.readouterr().out
+    rc = main(
+        [*args, "--masks", "ground_truth", "predicted", "--segmentation-run", "models/phantom_scarunet512"]
+        + ["--holdout", "phantom-seeds:53000:2"]
+    )
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "held out, ground_truth:" in text and "held out, predicted:" in text
+    meta = RouteVerifier.load(out).meta
+    assert meta["masks"] == ["ground_truth", "predicted"]
+    assert meta["segmentation_run"] == "models/phantom_scarunet512"
+    assert meta["holdout_cases"] == meta["holdout_ground_truth_cases"] + meta["holdout_predicted_cases"]
 
 
 def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():

@@ -20,6 +20,10 @@ scored with the fitted model without being fitted on (their counts go into the s
     python -m angionav.evaluation.ranking_data models/phantom_gat phantom-seeds:52000:800 phantom-seeds:51000:150 \
         phantom-seeds:55000:1200 --k 10 --verifier --holdout phantom-seeds:53000:200 \
         --out models/phantom_gat/route_verifier.pt
+
+``--masks ground_truth predicted --segmentation-run models/phantom_scarunet512`` collects every case twice: on the
+graph of its ground-truth mask and on the graph of the mask the segmenter predicts from the image (as Table III's
+``masks=predicted``), so that the verifier also learns from candidates along spurious or broken edges.
 """
 
 from __future__ import annotations
@@ -35,10 +39,19 @@ from angionav.planning import PlanningError
 
 
 def collect(
-    cases: Sequence, reasoner, k: int, max_point_distance_px: float = 15.0, sequences: bool = False
+    cases: Sequence,
+    reasoner,
+    k: int,
+    max_point_distance_px: float = 15.0,
+    sequences: bool = False,
+    segmenter=None,
 ) -> list[dict]:
-    """Per crossing case: dict(case, feats (K', F), ok (K',) bool, costs), with ``sequences`` also seqs (the K'
-    candidates' ``planning.verifier.route_sequence``); cases the pipeline refuses are skipped."""
+    """Per crossing case: dict(case, masks, feats (K', F), ok (K',) bool, costs), with ``sequences`` also seqs (the
+    K' candidates' ``planning.verifier.route_sequence``); cases the pipeline refuses are skipped.
+
+    ``segmenter``: None plans on the case's ground-truth mask; a ``Segmenter`` lets it segment the image first (the
+    graph of a predicted mask, as Table III's ``masks=predicted``), so that the candidates include routes along
+    spurious or broken edges and the verifier learns to judge them."""
     from angionav.evaluation import table3 as t3
     from angionav.evaluation.route_metrics import join_ends
     from angionav.pipeline import Pipeline
@@ -49,7 +62,8 @@ def collect(
 
     options = t3.planner_options("conf/planner", ["gat_transitions"]).get("gat_transitions", {})
     options.pop("snap_tolerance_px", None)
-    pipe = Pipeline(None, dict(reasoner.graph_cfg), reasoner, planner="gat_transitions")
+    pipe = Pipeline(segmenter, dict(reasoner.graph_cfg), reasoner, planner="gat_transitions")
+    source = "ground_truth" if segmenter is None else "predicted"
     records = []
     found: dict = {}
 
@@ -79,7 +93,7 @@ def collect(
                 inputs.image,
                 case.source_rc[::-1],
                 case.target_rc[::-1],
-                mask=inputs.mask,
+                mask=inputs.mask if segmenter is None else None,
                 spacing=inputs.spacing,
                 scores_fn=scores_of,
                 route_fn=keep_candidates,
@@ -92,7 +106,7 @@ def collect(
             for r in routes
         ]
         feats = route_features(routes, result.graph, found["scores"], found["scores"].transition_geometry)
-        records.append(dict(case=case.id, feats=feats, ok=ok, costs=[r.cost for r in routes]))
+        records.append(dict(case=case.id, masks=source, feats=feats, ok=ok, costs=[r.cost for r in routes]))
         if sequences:
             records[-1]["seqs"] = found["seqs"]
     return records
@@ -122,7 +136,7 @@ def summary(records: list[dict], ranker=None) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from angionav.evaluation.table3 import _load_reasoner, read_case_set
+    from angionav.evaluation.table3 import _load_reasoner, _load_segmenter, read_case_set
     from angionav.planning.ranking import fit_ranker
     from angionav.planning.verifier import fit_verifier
 
@@ -142,15 +156,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--holdout", nargs="*", default=[], help="case sets to score the fitted model on (not fitted on)"
     )
+    parser.add_argument(
+        "--masks",
+        nargs="+",
+        choices=("ground_truth", "predicted"),
+        default=["ground_truth"],
+        help="graphs of the cases' ground-truth masks, of masks --segmentation-run predicts, or both (each case "
+        "once per source; default ground_truth)",
+    )
+    parser.add_argument("--segmentation-run", help="segmentation run or shipped model for --masks predicted")
     parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json or .pt)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:
+        masks = list(dict.fromkeys(args.masks))
+        if "predicted" in masks and not args.segmentation_run:
+            raise ValueError("--masks predicted needs --segmentation-run (e.g. models/phantom_scarunet512)")
         reasoner = _load_reasoner(args.reasoning_run, choosers=False)  # it fits them: older files are not read
+        segmenters = {
+            source: _load_segmenter(args.segmentation_run) if source == "predicted" else None for source in masks
+        }
         cases = [c for spec in args.case_sets for c in read_case_set(spec)]
         held = [c for spec in args.holdout for c in read_case_set(spec)]
-        records = collect(cases, reasoner, args.k, sequences=args.verifier)
-        held_records = collect(held, reasoner, args.k, sequences=args.verifier) if held else []
+        records, held_records = [], []
+        for segmenter in segmenters.values():
+            records += collect(cases, reasoner, args.k, sequences=args.verifier, segmenter=segmenter)
+            if held:
+                held_records += collect(held, reasoner, args.k, sequences=args.verifier, segmenter=segmenter)
         if args.verifier:
             model = fit_verifier(
                 [r["seqs"] for r in records],
@@ -170,18 +202,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     stats = summary(records, model)
     held_stats = summary(held_records, model) if held_records else {}
+    by_source = {
+        source: summary([r for r in held_records if r["masks"] == source], model)
+        for source in masks
+        if len(masks) > 1 and any(r["masks"] == source for r in held_records)
+    }
     model.meta = dict(
         model.meta or {},
         case_sets=list(args.case_sets),
         reasoning_run=str(args.reasoning_run),
         reasoning_config_hash=getattr(reasoner, "config_hash", ""),
+        masks=masks,
+        **({"segmentation_run": str(args.segmentation_run)} if "predicted" in masks else {}),
         **({"epochs": args.epochs, "seed": args.seed, "ensemble": args.ensemble} if args.verifier else {"l2": args.l2}),
         **{f"fit_{key}": int(value) for key, value in stats.items()},
         **({"holdout_sets": list(args.holdout)} if held_records else {}),
         **{f"holdout_{key}": int(value) for key, value in held_stats.items()},
+        **{f"holdout_{src}_{key}": int(value) for src, st in by_source.items() for key, value in st.items()},
     )
     model.save(args.out)
-    for name, st in (("fitted", stats), ("held out", held_stats)):
+    for name, st in (
+        ("fitted", stats),
+        ("held out", held_stats),
+        *((f"held out, {k}", v) for k, v in by_source.items()),
+    ):
         if st:
             print(
                 f"{name}: {st['cases']} cases: first candidate {st['first']}, "

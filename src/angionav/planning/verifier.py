@@ -209,12 +209,26 @@ def _shared_on_pixels(paths: Sequence[np.ndarray], window: tuple[int, int, int, 
     return out
 
 
+LAYOUT = "packed-masked"
+"""How the networks read a batch: each layer's output is zero off the sequences, so a candidate's score does not
+depend on the candidates batched with it (files of the older, padded layout are refused: refit them)."""
+_PACK_GAP = 12
+"""Zeros between packed sequences: the widest half window of a layer (kernel 7, dilation 4)."""
+_PACK_ROW = 2048
+"""Samples per row of a packed batch (a few long rows convolve faster than one very long one)."""
+
+
 def _network(channels: int, features: int, hidden: int):
     import torch
     from torch import nn
 
     class VerifierNet(nn.Module):
-        """Dilated 1D convolutions over a route sequence, max- and mean-pooled, plus a linear term on features."""
+        """Dilated 1D convolutions over route sequences, max- and mean-pooled, plus a linear term on features.
+
+        The sequences of a batch come packed into rows (``RouteVerifier._batch``), ``_PACK_GAP`` zeros apart;
+        every layer's output is zeroed off the sequences (``keep``), so each sequence is convolved as if alone,
+        zero-padded, and nothing is computed for padding.
+        """
 
         def __init__(self) -> None:
             super().__init__()
@@ -229,8 +243,15 @@ def _network(channels: int, features: int, hidden: int):
             self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
             self.linear = nn.Linear(features, 1)
 
-        def forward(self, seq: torch.Tensor, valid: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
-            z = self.conv(seq)
+        def forward(
+            self, packed: torch.Tensor, keep: torch.Tensor, index: torch.Tensor, valid: torch.Tensor, feats
+        ) -> torch.Tensor:
+            h = packed
+            for layer in self.conv:
+                h = layer(h)
+                if isinstance(layer, nn.ReLU):
+                    h = h * keep
+            z = h.transpose(0, 1).reshape(h.shape[1], -1)[:, index].transpose(0, 1)  # (N, hidden, L), padded
             top = z.masked_fill(~valid[:, None], -1e4).max(2).values
             mean = (z * valid[:, None]).sum(2) / valid.sum(1, keepdim=True).clamp(min=1)
             return self.head(torch.cat([top, mean], 1))[:, 0] + self.linear(feats)[:, 0]
@@ -253,16 +274,38 @@ class RouteVerifier:
     meta: dict = field(default_factory=dict)
 
     def _batch(self, seqs: Sequence[np.ndarray], feats: np.ndarray):
+        """The networks' inputs: the normalised sequences packed, in order, into rows of ``_PACK_ROW`` samples (or
+        the longest sequence's length and two gaps), ``_PACK_GAP`` zeros before, between and after them: ``packed``
+        (R, C, W); ``keep`` (R, 1, W) marks their samples; ``index`` (N, L) gives each sequence's samples in the
+        flattened rows (padded with 0, a gap), ``valid`` (N, L) which are real."""
         import torch
 
-        length = max(s.shape[1] for s in seqs)
-        x = np.zeros((len(seqs), len(SEQUENCE_CHANNELS), length), np.float32)
-        valid = np.zeros((len(seqs), length), bool)
-        for i, s in enumerate(seqs):
-            x[i, :, : s.shape[1]] = (s - self.seq_mean[:, None]) / self.seq_std[:, None]
-            valid[i, : s.shape[1]] = True
+        lengths = [s.shape[1] for s in seqs]
+        width = max(_PACK_ROW, max(lengths) + 2 * _PACK_GAP)
+        starts, row, at = [], 0, _PACK_GAP
+        for n in lengths:
+            if at + n + _PACK_GAP > width:
+                row, at = row + 1, _PACK_GAP
+            starts.append(row * width + at)
+            at += n + _PACK_GAP
+        x = np.zeros((row + 1, len(SEQUENCE_CHANNELS), width), np.float32)
+        keep = np.zeros((row + 1, 1, width), np.float32)
+        index = np.zeros((len(seqs), max(lengths)), np.int64)
+        valid = np.zeros((len(seqs), max(lengths)), bool)
+        for i, (s, start, n) in enumerate(zip(seqs, starts, lengths)):
+            r, c = divmod(start, width)
+            x[r, :, c : c + n] = (s - self.seq_mean[:, None]) / self.seq_std[:, None]
+            keep[r, 0, c : c + n] = 1.0
+            index[i, :n] = np.arange(start, start + n)
+            valid[i, :n] = True
         f = (np.asarray(feats, np.float64) - self.feat_mean) / self.feat_std
-        return torch.from_numpy(x), torch.from_numpy(valid), torch.as_tensor(f, dtype=torch.float32)
+        return (
+            torch.from_numpy(x),
+            torch.from_numpy(keep),
+            torch.from_numpy(index),
+            torch.from_numpy(valid),
+            torch.as_tensor(f, dtype=torch.float32),
+        )
 
     def score_sequences(self, seqs: Sequence[np.ndarray], feats: np.ndarray) -> np.ndarray:
         """Scores of candidates given their sequences and (K, len(ROUTE_FEATURES)) route features."""
@@ -300,6 +343,7 @@ class RouteVerifier:
                 hidden=int(self.hidden),
                 channels=list(SEQUENCE_CHANNELS),
                 features=list(ROUTE_FEATURES),
+                layout=LAYOUT,
                 meta=dict(self.meta),
             ),
             path,
@@ -310,13 +354,18 @@ class RouteVerifier:
         """Read a saved verifier (tensors and plain values only: ``torch.load(weights_only=True)``).
 
         Raises:
-            ValueError: the file was fitted to other sequence channels or route features than this version's.
+            ValueError: the file was fitted to other sequence channels or route features than this version's, or by
+                a version whose networks read batches otherwise (``LAYOUT``).
         """
         import torch
 
         doc = torch.load(path, map_location="cpu", weights_only=True)
         if tuple(doc["channels"]) != SEQUENCE_CHANNELS or tuple(doc["features"]) != ROUTE_FEATURES:
             raise ValueError(f"{path}: the verifier's inputs are not this version's SEQUENCE_CHANNELS / ROUTE_FEATURES")
+        if doc.get("layout") != LAYOUT:
+            raise ValueError(
+                f"{path}: fitted by an older verifier (batch layout {doc.get('layout', 'padded')}): refit it"
+            )
         nets = []
         for state in doc["state_dicts"]:
             nets.append(_network(len(SEQUENCE_CHANNELS), len(ROUTE_FEATURES), int(doc["hidden"])))
