@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 67a24bd
+commit: 04cb6d2
 config:
   paths:
     arcade: ../shared/data/arcade
