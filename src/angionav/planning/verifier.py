@@ -244,16 +244,16 @@ def _network(channels: int, features: int, hidden: int):
             self.linear = nn.Linear(features, 1)
 
         def forward(
-            self, packed: torch.Tensor, keep: torch.Tensor, index: torch.Tensor, valid: torch.Tensor, feats
+            self, packed: torch.Tensor, keep: torch.Tensor, index: torch.Tensor, lengths: torch.Tensor, feats
         ) -> torch.Tensor:
             h = packed
             for layer in self.conv:
                 h = layer(h)
                 if isinstance(layer, nn.ReLU):
                     h = h * keep
-            z = h.transpose(0, 1).reshape(h.shape[1], -1)[:, index].transpose(0, 1)  # (N, hidden, L), padded
-            top = z.masked_fill(~valid[:, None], -1e4).max(2).values
-            mean = (z * valid[:, None]).sum(2) / valid.sum(1, keepdim=True).clamp(min=1)
+            z = h.transpose(0, 1).reshape(h.shape[1], -1)[:, index].t()  # (samples, hidden), sequence by sequence
+            top = torch.segment_reduce(z, "max", lengths=lengths, axis=0)
+            mean = torch.segment_reduce(z, "mean", lengths=lengths, axis=0)
             return self.head(torch.cat([top, mean], 1))[:, 0] + self.linear(feats)[:, 0]
 
     return VerifierNet()
@@ -274,14 +274,15 @@ class RouteVerifier:
     meta: dict = field(default_factory=dict)
 
     def _batch(self, seqs: Sequence[np.ndarray], feats: np.ndarray):
-        """The networks' inputs: the normalised sequences packed, in order, into rows of ``_PACK_ROW`` samples (or
-        the longest sequence's length and two gaps), ``_PACK_GAP`` zeros before, between and after them: ``packed``
-        (R, C, W); ``keep`` (R, 1, W) marks their samples; ``index`` (N, L) gives each sequence's samples in the
-        flattened rows (padded with 0, a gap), ``valid`` (N, L) which are real."""
+        """The networks' inputs: the normalised sequences packed, in order, into rows of at most about ``_PACK_ROW``
+        samples (at least the longest sequence's length and two gaps), ``_PACK_GAP`` zeros before, between and after
+        them: ``packed`` (R, C, W); ``keep`` (R, 1, W) marks their samples; ``index`` (sum of lengths,) gives the
+        sequences' samples, one sequence after the other, in the flattened rows; ``lengths`` (N,) their lengths."""
         import torch
 
         lengths = [s.shape[1] for s in seqs]
-        width = max(_PACK_ROW, max(lengths) + 2 * _PACK_GAP)
+        total = sum(lengths) + _PACK_GAP * (len(lengths) + 1)
+        width = max(-(-total // -(-total // _PACK_ROW)), max(lengths) + 2 * _PACK_GAP)  # rows about equally full
         starts, row, at = [], 0, _PACK_GAP
         for n in lengths:
             if at + n + _PACK_GAP > width:
@@ -290,20 +291,17 @@ class RouteVerifier:
             at += n + _PACK_GAP
         x = np.zeros((row + 1, len(SEQUENCE_CHANNELS), width), np.float32)
         keep = np.zeros((row + 1, 1, width), np.float32)
-        index = np.zeros((len(seqs), max(lengths)), np.int64)
-        valid = np.zeros((len(seqs), max(lengths)), bool)
-        for i, (s, start, n) in enumerate(zip(seqs, starts, lengths)):
+        for s, start, n in zip(seqs, starts, lengths):
             r, c = divmod(start, width)
             x[r, :, c : c + n] = (s - self.seq_mean[:, None]) / self.seq_std[:, None]
             keep[r, 0, c : c + n] = 1.0
-            index[i, :n] = np.arange(start, start + n)
-            valid[i, :n] = True
+        index = np.concatenate([np.arange(start, start + n) for start, n in zip(starts, lengths)])
         f = (np.asarray(feats, np.float64) - self.feat_mean) / self.feat_std
         return (
             torch.from_numpy(x),
             torch.from_numpy(keep),
             torch.from_numpy(index),
-            torch.from_numpy(valid),
+            torch.as_tensor(lengths, dtype=torch.int64),
             torch.as_tensor(f, dtype=torch.float32),
         )
 
