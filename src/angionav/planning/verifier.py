@@ -11,8 +11,9 @@ a small dilated 1D convolution over it, pools it, and adds a linear term over th
 channel (``shared``) marks where the query's other candidates run along the route, so the network can tell the
 stretches where candidates differ (where the choice is made) from those they share. A softmax over one query's
 candidates (a conditional logit) is fitted (``fit_verifier``) to each candidate's topological path success (the
-Table III metric) on phantom seeds no GAT was trained on and no table reports; an ensemble of such networks
-(several seeds) averages their scores.
+Table III metric) on phantom seeds no GAT was trained on and no table reports (on the graphs of their ground-truth
+masks and, with ``ranking_data --masks``, of predicted masks); an ensemble of such networks (several seeds) averages
+their scores.
 The planner ``gat_verified`` (``planners.plan_routes``) returns the candidate the verifier scores highest.
 
 The evidence maps, all at the graph's own grid:
@@ -227,7 +228,7 @@ def _network(channels: int, features: int, hidden: int):
 
         The sequences of a batch come packed into rows (``RouteVerifier._batch``), ``_PACK_GAP`` zeros apart;
         every layer's output is zeroed off the sequences (``keep``), so each sequence is convolved as if alone,
-        zero-padded, and nothing is computed for padding.
+        zero-padded, and only the gaps, not a padded block per sequence, are computed beside the samples.
         """
 
         def __init__(self) -> None:
