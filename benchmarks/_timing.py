@@ -1,4 +1,5 @@
-"""The one timing helper of every benchmark: wall-clock and process-CPU time of a call, and interleaved rounds.
+"""The one timing helper of every benchmark: wall-clock and process-CPU time of a call, and interleaved rounds;
+and ``write_rows``, the CSV writer of their results.
 
 ``time.perf_counter`` gives the wall time, ``time.process_time`` the CPU time of this process (what a call
 costs one core, whatever the machine's load). ``sync`` (e.g. ``torch.cuda.synchronize``) runs before the clock
@@ -8,9 +9,11 @@ starts and before it stops, so that asynchronous GPU work is counted. Benchmarks
 
 from __future__ import annotations
 
+import csv
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 
@@ -59,3 +62,14 @@ def interleaved(
             wall[name].append(t.wall_s)
             cpu[name].append(t.cpu_s)
     return wall, cpu
+
+
+def write_rows(rows: list[dict], path: str | Path) -> Path:
+    """Write result rows as CSV (the header: every key, in order of first appearance), creating the folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(dict.fromkeys(k for row in rows for k in row)))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path

@@ -15,7 +15,6 @@ the ratios to it: (tracking + control) / frame period below 1 is real time.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import time
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import write_rows
 
 from angionav.evaluation.closed_loop import closed_loop_cases, true_junction_branches
 from angionav.sim.config import CLOSED_LOOP_SEED_START, ControllerConfig, RenderConfig, WireConfig
@@ -112,12 +112,7 @@ def main() -> None:
                 "torch": torch.__version__,
             }
         )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    out = write_rows(rows, args.out)
     for r in rows:
         print(
             f"{r['stage']:>22} ({r['clock']:>4}): median {r['median_ms']:6.2f} ms, p95 {r['p95_ms']:6.2f} ms, "

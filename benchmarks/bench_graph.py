@@ -18,7 +18,6 @@ skeletonize; ``ratio_graph`` compares what follows the skeleton: (ours_full - ou
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import warnings
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from _timing import timed as _timed
+from _timing import write_rows
 
 from angionav.graph import build_vessel_graph
 from angionav.graph.skeleton import close_mask, skeleton_of
@@ -131,11 +131,7 @@ def bench_patches(items, repeats: int) -> list[dict]:
 
 
 def write(rows: list[dict], path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_rows(rows, path)
     print(f"wrote {path.relative_to(ROOT)}")
 
 

@@ -18,7 +18,6 @@ interleaved rounds by ``angionav.evaluation.speed.compare_fps``, with the larges
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import tempfile
 import threading
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 import torch
-from _timing import timed
+from _timing import timed, write_rows
 
 os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 OUT = Path(__file__).resolve().parents[1] / "experiments" / "benchmarks"
@@ -211,12 +210,7 @@ def time_export(args, device: torch.device, label: str) -> list[dict]:
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, path)
     print(f"wrote {path}")
 
 

@@ -17,13 +17,13 @@ same image, both measured in the same run.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
+from _timing import write_rows
 
 os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,11 +112,7 @@ def main() -> None:
             if key.endswith("_ms") or key in ("pipeline_over_segmentation", "total_over_torch"):
                 med[key] = round(float(np.nanmedian([r[key] for r in mine])), 3)
         rows.append(med)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    with open(OUT, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, OUT)
     print(f"wrote {OUT}")
 
 

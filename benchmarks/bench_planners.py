@@ -23,14 +23,13 @@ geodesic distance maps, with "route_map_inference+search" their sum with the sea
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 from pathlib import Path
 
 import numpy as np
 import torch
-from _timing import timed
+from _timing import timed, write_rows
 
 from angionav.graph import build_vessel_graph
 from angionav.planning import PLANNERS, PlanningError, plan_route, score_graph
@@ -166,12 +165,7 @@ def main() -> None:
                     omp_threads=os.environ.get("OMP_NUM_THREADS", ""),
                 )
             )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    out = write_rows(rows, args.out)
     for r in rows:
         print(
             f"{r['dataset']:8s} {r['what']:22s} median {r['median_ms']:7.2f} ms  p90 {r['p90_ms']:7.2f} ms  "

@@ -18,14 +18,13 @@ The paper reports 58 FPS for SCAR-UNet and 68 FPS for U-Net on a GPU at 512x512:
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import platform
 import statistics
 from pathlib import Path
 
 import torch
-from _timing import interleaved
+from _timing import interleaved, write_rows
 from torch.utils.flop_counter import FlopCounterMode
 
 from angionav.segmentation.scarunet import SCARUNet
@@ -115,11 +114,7 @@ def main() -> None:
             "torch": torch.__version__,
             "machine": platform.machine(),
         })  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with args.out.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, args.out)
     for row in rows:
         print(
             f"{row['model']:22s} median {row['median_s']:.3f} s  min {row['min_s']:.3f} s  FPS ratio to U-Net: "

@@ -14,13 +14,11 @@ samples, 90th percentile about 380, at most 600 as there); the values are noise,
 from __future__ import annotations
 
 import argparse
-import csv
 import platform
-from pathlib import Path
 
 import numpy as np
 import torch
-from _timing import interleaved
+from _timing import interleaved, write_rows
 
 from angionav.planning.ranking import ROUTE_FEATURES
 from angionav.planning.verifier import SEQUENCE_CHANNELS, RouteVerifier, _network
@@ -100,13 +98,7 @@ def main() -> None:
             )
         )
         print(f"{what:9s} packed {packed:8.2f} ms  padded {padded:8.2f} ms  padded / packed {padded / packed:.2f}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    print(f"-> {out}")
+    print(f"-> {write_rows(rows, args.out)}")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ import sys
 from conftest import REPO
 
 sys.path.insert(0, str(REPO / "benchmarks"))
-from _timing import interleaved, timed  # noqa: E402
+from _timing import interleaved, timed, write_rows  # noqa: E402
 
 
 def test_timed_returns_the_result_and_syncs_around_the_call():
@@ -27,3 +27,12 @@ def test_interleaved_runs_every_callable_once_per_round_alternating_the_order():
     order.clear()
     interleaved(fns, rounds=2)
     assert order == list("abcabc")
+
+
+def test_write_rows_creates_the_folder_and_heads_every_key_in_order(tmp_path):
+    import csv
+
+    out = write_rows([{"a": 1, "b": 2}, {"a": 3, "c": 4}], tmp_path / "new" / "rows.csv")
+    assert out == tmp_path / "new" / "rows.csv"
+    with out.open() as fh:
+        assert list(csv.DictReader(fh)) == [{"a": "1", "b": "2", "c": ""}, {"a": "3", "b": "", "c": "4"}]
