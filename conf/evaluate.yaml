@@ -4,6 +4,7 @@
 #   python evaluate.py table=sweep  runs=runs/loss_sweep_cpu
 #   python evaluate.py table=table3     (phantom crossing cases, ground-truth masks, the shipped phantom GAT)
 #   python evaluate.py table=table3 table3.masks=[ground_truth,predicted] table3.segmentation_run=RUN [+table3.cases.arcade=FILE]
+#   python evaluate.py table=junctions  (configuration accuracy and crossing precision / recall of the scorers)
 # Writes <out_dir>/<name or table>.csv and .tex (booktabs); table3 also <name>_cases.csv (per case) and
 # <name>_config.yaml (the command and this resolved config).
 defaults:
@@ -13,7 +14,7 @@ defaults:
   - _self_
 
 runs: null                 # run dirs, globs or sweep dirs: one string or a list [a,b]
-table: table1              # table1 | table2 | sweep | table3 | closed_loop
+table: table1              # table1 | table2 | sweep | table3 | junctions | closed_loop
 name: null                 # output file stem; null: the table name
 split: val                 # val | test (a datamodule's test may be another split: ARCADE's is val)
 checkpoint: best           # best | last | a path to a .ckpt
@@ -48,6 +49,12 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
   graph: ${graph}          # the graph group: settings over the reasoning run's (null keys: the run's), as plan.py
   gaps: null               # null: off; else as plan.py's gaps, e.g. 'table3.gaps={enabled: true}'
+
+junctions:                 # table=junctions: arguments of angionav.evaluation.junction_eval.evaluate_junctions
+  cases: ${table3.cases.phantom}      # phantom case file (its images' graphs) or phantom-seeds:FIRST:COUNT
+  reasoning_run: ${table3.reasoning_run}
+  max_images: null         # only the first N images
+  graph: ${graph}          # as table3.graph
 
 hydra:
   run:

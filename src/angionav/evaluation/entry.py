@@ -20,7 +20,7 @@ from angionav.runs import RunError
 log = logging.getLogger(__name__)
 
 SEGMENTATION_TABLES = ("table1", "table2", "sweep")
-TABLES = (*SEGMENTATION_TABLES, "table3", "closed_loop")
+TABLES = (*SEGMENTATION_TABLES, "table3", "junctions", "closed_loop")
 
 
 class EvaluationConfigError(ValueError):
@@ -49,6 +49,21 @@ def _table3(cfg: DictConfig) -> tuple[Path, Path]:
     paths = write_table3(rows, name, cfg.out_dir)
     pd.DataFrame([{**r, "commit": commit} for r in per_case]).to_csv(
         Path(cfg.out_dir) / f"{name}_cases.csv", index=False
+    )
+    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit)
+    return paths
+
+
+def _junctions(cfg: DictConfig) -> tuple[Path, Path]:
+    from angionav.evaluation.junction_eval import evaluate_junctions, write_junctions
+
+    opts = OmegaConf.to_container(cfg.junctions, resolve=True)
+    commit = git_commit(Path(angionav.__file__).resolve().parent)
+    rows, records = evaluate_junctions(**opts)
+    name = cfg.get("name") or "junctions"
+    paths = write_junctions([{**row, "commit": commit} for row in rows], name, cfg.out_dir)
+    pd.DataFrame([{**r, "commit": commit} for r in records]).to_csv(
+        Path(cfg.out_dir) / f"{name}_groups.csv", index=False
     )
     write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit)
     return paths
@@ -85,6 +100,8 @@ def run(cfg: DictConfig) -> tuple[Path, Path]:
         raise EvaluationConfigError(f"unknown table '{cfg.table}': choose one of {', '.join(TABLES)}")
     if cfg.table == "table3":
         return _table3(cfg)
+    if cfg.table == "junctions":  # what a transition scorer says at each junction (angionav.evaluation.junction_eval)
+        return _junctions(cfg)
     if cfg.table == "closed_loop":  # the simulated robot following each planner's route (angionav.sim)
         from angionav.evaluation.closed_loop import evaluate_closed_loop
 
