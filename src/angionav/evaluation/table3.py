@@ -600,7 +600,12 @@ def read_case_set(spec: str | Path) -> list[Case]:
 
     text = str(spec)
     if not text.startswith(SEED_CASES):
-        return read_cases(text)
+        try:
+            return read_cases(text)
+        except (ValueError, OSError) as exc:  # a missing or malformed case file: the user's request, in one line
+            from angionav.errors import one_line
+
+            raise PlanningRequestError(one_line(exc)) from None
     try:
         first, count = (int(x) for x in text[len(SEED_CASES) :].split(":"))
     except ValueError:
