@@ -96,6 +96,7 @@ BAD_FILES = {
     "bomb_14000": (lambda d: _png_header_only(d / "bomb.png", 14000, 14000), "14000x14000 pixels"),
     "bomb_8000": (lambda d: _png_header_only(d / "big.png", 8000, 8000), "more than the limit of 50 MP"),
     "dicom_no_pixels": (lambda d: _dicom_without_pixels(d / "nopix.dcm"), "has no pixel data"),
+    "dicom_garbage": (lambda d: (d / "junk.dcm").write_bytes(b"DICM" * 100) and d / "junk.dcm", "has no pixel data"),
     "tiff_corrupt": (
         lambda d: (d / "bad.tif").write_bytes(b"II*\x00" + b"\x07" * 60) and d / "bad.tif",
         "could not decode TIFF",
@@ -119,6 +120,20 @@ def _nan_tiff(path: Path) -> Path:
     a[3, 3] = np.nan
     Image.fromarray(a, mode="F").save(path)
     return path
+
+
+def test_a_garbled_dicom_is_one_line_without_pydicoms_warnings(world, capsys, caplog) -> None:
+    """pydicom both warns and logs the quirks of a garbled file ("Expected implicit VR ..."); the user sees the
+    one error line only."""
+    import logging
+    import warnings
+
+    path = BAD_FILES["dicom_garbage"][0](world["dir"])
+    with warnings.catch_warnings(record=True) as seen, caplog.at_level(logging.WARNING):
+        warnings.simplefilter("always")
+        assert_refused(world, args(world, image=path), capsys, "has no pixel data")
+    assert not [w for w in seen if "pydicom" in str(w.filename)], [str(w.message) for w in seen]
+    assert not [r for r in caplog.records if r.name.startswith("pydicom")]
 
 
 @pytest.mark.parametrize("kind", sorted(BAD_FILES))

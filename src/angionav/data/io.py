@@ -12,6 +12,8 @@ The map between an image's grid and the model's input grid is in :mod:`angionav.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -282,6 +284,21 @@ def dicom_spacing(ds) -> tuple[tuple[float, float] | None, str]:
     return None, "none"
 
 
+@contextlib.contextmanager
+def _quiet_pydicom():
+    """pydicom's warnings and log records off while it reads a file (it both warns and logs a file's format
+    quirks; a file it cannot read still raises, and that becomes the one error line)."""
+    logger = logging.getLogger("pydicom")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        logger.setLevel(level)
+
+
 def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PIXELS) -> LoadedImage:
     import pydicom
     from pydicom.pixels import (
@@ -292,7 +309,8 @@ def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PI
     )
 
     try:
-        ds = pydicom.dcmread(path, force=True)
+        with _quiet_pydicom():  # its format quirks ("Expected implicit VR, ...") are not the user's error lines
+            ds = pydicom.dcmread(path, force=True)
     except Exception as exc:  # pydicom raises many types for a damaged file
         raise InputImageError(f"could not read DICOM file ({one_line(exc)}): {path}") from None
     if "PixelData" not in ds:
@@ -307,10 +325,11 @@ def _load_dicom(path: str | Path, frame: int | None, limit: int = DEFAULT_MAX_PI
     check_size(cols, rows, limit, path)
     index = _frame_index(n_frames, frame, path)
     try:  # one frame decoded at a time (pydicom.pixels runs the installed decoder plugins)
-        if index is None:
-            means = [float(np.mean(f)) for f in iter_pixels(ds)]
-            index = int(np.argmin(means))
-        pixels = pixel_array(ds, index=index) if n_frames > 1 else pixel_array(ds)
+        with _quiet_pydicom():
+            if index is None:
+                means = [float(np.mean(f)) for f in iter_pixels(ds)]
+                index = int(np.argmin(means))
+            pixels = pixel_array(ds, index=index) if n_frames > 1 else pixel_array(ds)
     except Exception as exc:
         raise InputImageError(
             f"could not decode DICOM pixel data (truncated, or an unsupported compression: {one_line(exc)}): {path}"
