@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from planning_graphs import crossing_graph
 
-from angionav.evaluation.junction_eval import SCORERS, heuristic_probabilities, summarise
+from angionav.evaluation.junction_eval import SCORERS, graph_junctions, heuristic_probabilities, summarise
 from angionav.graph.build import transition_pairs
 
 REPO = Path(__file__).resolve().parents[1]
@@ -107,3 +107,34 @@ def test_junction_table_refuses_cases_without_a_phantom_truth(tmp_path, capsys):
         entry.main(cfg)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "missing required key 'source'" in err[0]
+
+
+@pytest.mark.skipif(not CASES.exists(), reason="the held-out phantom case file is not in this checkout")
+def test_per_group_configurations_agree_with_configuration_accuracy():
+    """On a held-out phantom graph with noisy continuation scores (the truth with a fifth of the pairs flipped), the
+    per-group records give, kind by kind, the counts of ``route_metrics.configuration_accuracy`` (an independent
+    count over the transition rows)."""
+    from angionav.evaluation.route_metrics import configuration_accuracy
+    from angionav.evaluation.table3 import cluster_kinds, phantom_sample
+    from angionav.graph import build_vessel_graph
+    from angionav.graph.labels import label_phantom
+    from angionav.planning.cases import load_inputs, read_cases
+    from angionav.planning.scores import GraphScores
+
+    case = read_cases(CASES)[0]
+    inputs = load_inputs(case, CASES.parent, None)
+    graph = build_vessel_graph(inputs.mask, inputs.spacing, image=inputs.image)
+    sample, tags = phantom_sample(case), case.meta.get("crossing_tags")
+    lab = label_phantom(graph, sample)
+    rng = np.random.default_rng(0)
+    truth = np.asarray(lab.transition_label, float)
+    p = np.where(rng.uniform(size=len(truth)) < 0.2, 1.0 - truth, truth)
+    trans = {(int(g), int(a), int(b)): float(q) for (g, a, b), q in zip(lab.transitions, p)}
+    scores = GraphScores(np.ones(graph.num_edges), transition_prob=trans)
+    records = graph_junctions(graph, sample, scores, tags)
+    want = configuration_accuracy(lab.transitions, p, lab.transition_label, cluster_kinds(graph, sample, tags))
+    assert sum(r["pairs"] for r in records) == len(lab.transitions) and len(records) > 3
+    for kind, (ok, n) in want.items():
+        mine = [r for r in records if kind in ("all", r["kind"])]
+        assert (sum(r["gat_config"] for r in mine), len(mine)) == (ok, n), kind
+    assert 0 < want["all"][0] < want["all"][1]  # noisy scores get some groups right, not all

@@ -8,7 +8,8 @@ and the truth of each pair of its arms (``graph.labels.label_phantom``: 1 when o
 other):
 
 * **configuration**: every pair of the group's arms is predicted continue / switch (p >= 0.5) as the truth says
-  (``route_metrics.configuration_accuracy``); **pairs**: the share of single pairs predicted right.
+  (as ``route_metrics.configuration_accuracy`` counts it, here kept per group for the per-group CSV; a test checks
+  that the two agree); **pairs**: the share of single pairs predicted right.
 * **crossing call**: whether the scorer calls the group an apparent crossing; crossing precision and recall count
   the groups whose truth kind is a crossing (X-type or side-by-side: positive) or a bifurcation (negative); "other"
   groups (tubes that touch in 3D, a vessel's kink, spurious junctions) are left out of them. (A call read off the
