@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 from planning_graphs import crossing_graph
 
-from angionav.evaluation.junction_eval import SCORERS, graph_junctions, heuristic_probabilities, summarise
+from angionav.evaluation.junction_eval import (
+    CONFIGURED,
+    SCORERS,
+    graph_junctions,
+    heuristic_probabilities,
+    summarise,
+)
 from angionav.graph.build import transition_pairs
 
 REPO = Path(__file__).resolve().parents[1]
@@ -36,8 +42,9 @@ def test_geometric_rules_pair_the_straight_arms_of_a_crossing():
 def _record(kind, truth_ok, cross_call, pairs=3, pairs_ok=3):
     rec = dict(kind=kind, pairs=pairs)
     for name in SCORERS:
-        rec[f"{name}_config"] = truth_ok if name != "truth" else True
-        rec[f"{name}_pairs_ok"] = pairs_ok if name != "truth" else pairs
+        if name in CONFIGURED:
+            rec[f"{name}_config"] = truth_ok if name != "truth" else True
+            rec[f"{name}_pairs_ok"] = pairs_ok if name != "truth" else pairs
         rec[f"{name}_crossing"] = cross_call
     rec["truth_crossing"] = kind.startswith("crossing")
     return rec
@@ -60,6 +67,8 @@ def test_summary_counts_configurations_per_kind_and_leaves_other_groups_out_of_t
     # called: crossing-x (right) and bifurcation (wrong); "other" is not judged
     assert (gat["crossing_precision_successes"], gat["crossing_precision_n"]) == (1, 2)
     assert (gat["crossing_recall_successes"], gat["crossing_recall_n"]) == (1, 2)
+    aware = rows["crossing_aware"]  # crossing calls only: no configuration cells
+    assert aware["config_all_n"] == 0 and aware["pairs_n"] == 0 and aware["crossing_recall_n"] == 2
 
 
 @pytest.mark.skipif(not CASES.exists(), reason="the held-out phantom case file is not in this checkout")

@@ -21,7 +21,9 @@ probability 1/2, seeded by the image); a trivial baseline (every pair continues,
 the geometric rules of the heuristic planner (``planning.heuristic.JunctionRules``: at a rule-3 crossing its
 straight pairing, elsewhere every pair whose turn is under 90 deg continues; its crossing call is rule 3); the GAT
 (its continuation scores ``GraphScores.transition_prob``; its crossing call the node-type head, the mean "apparent
-crossing" probability of the group's nodes >= 0.5).
+crossing" probability of the group's nodes >= 0.5); and, crossing calls only, the clusters of the ``crossing_aware``
+planner (``graph.crossings.crossing_clusters`` with the planner's settings, which join the halves of a crossing
+across a bridge of up to 80 px: a group is called a crossing when the cluster holding its nodes is one).
 
     python evaluate.py table=junctions    # -> experiments/results/junctions.csv / .tex (+ _config.yaml)
 """
@@ -33,13 +35,16 @@ import logging
 import numpy as np
 
 KINDS = ("crossing-x", "crossing-side", "bifurcation", "other")
-SCORERS = ("truth", "chance", "trivial", "heuristic", "gat")
+SCORERS = ("truth", "chance", "trivial", "heuristic", "gat", "crossing_aware")
+CONFIGURED = SCORERS[:-1]
+"""The scorers that predict every pair (the crossing-aware clusters make crossing calls only)."""
 LABELS = {
     "truth": "Truth (sanity: 100 %)",
     "chance": "Chance (p uniform; crossing call a coin)",
     "trivial": "Every pair continues; every junction a crossing (trivial)",
     "heuristic": "Geometric rules (heuristic planner; crossing: rule 3)",
     "gat": "GAT (continuation scores; crossing: node-type head)",
+    "crossing_aware": "Crossing-aware clusters (crossing_aware planner; crossing calls only)",
 }
 STRAIGHT_DEG = 90.0
 """Outside rule-3 crossings the geometric rules let a pair continue when its turn is under this."""
@@ -60,6 +65,15 @@ def heuristic_probabilities(graph, transitions: np.ndarray) -> tuple[np.ndarray,
     return prob, calls
 
 
+def _crossing_aware_calls(graph) -> list[bool]:
+    """Per group of ``graph``: whether the crossing-aware cluster that holds its nodes is a crossing."""
+    from angionav.planning.planners import CROSSING_CLUSTERS, crossing_routing
+
+    _, cc = crossing_routing(graph, **CROSSING_CLUSTERS)
+    cluster_of = {n: c for c, grp in enumerate(cc.groups) for n in grp.nodes}
+    return [cc.is_crossing(cluster_of.get(grp.nodes[0], -1)) for grp in graph.groups]
+
+
 def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dict]:
     """Per junction group of ``graph`` (of a phantom ``sample``): its kind and, per scorer, whether its
     configuration is right (``<scorer>_config``), its pairs right / in all (``<scorer>_pairs_ok`` / ``pairs``) and
@@ -73,6 +87,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
     kinds = cluster_kinds(graph, sample, tags)
     rng = np.random.default_rng(seed)
     heur, heur_calls = heuristic_probabilities(graph, trans)
+    aware = _crossing_aware_calls(graph)
     prob = {
         "truth": truth.astype(float),
         "chance": rng.uniform(size=len(trans)),
@@ -87,7 +102,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
             continue
         arms = {int(a) for a in trans[rows, 1:].ravel()}
         rec = dict(group=g, kind=kinds.get(g, "other"), arms=len(arms), pairs=len(rows))
-        for name, p in prob.items():
+        for name, p in prob.items():  # CONFIGURED, in order
             right = (p[rows] >= 0.5) == truth[rows]
             rec[f"{name}_config"] = bool(right.all())
             rec[f"{name}_pairs_ok"] = int(right.sum())
@@ -98,6 +113,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
             trivial_crossing=True,
             heuristic_crossing=heur_calls[g],
             gat_crossing=bool(node_p is not None and node_p >= 0.5),
+            crossing_aware_crossing=aware[g],
         )
         out.append(rec)
     return out
@@ -111,10 +127,12 @@ def summarise(records: list[dict]) -> list[dict]:
     rows = []
     for name in SCORERS:
         row = dict(method=LABELS[name], scorer=name)
+        configured = name in CONFIGURED
         for kind in (*KINDS, "all"):
-            mine = [r for r in records if kind in ("all", r["kind"])]
+            mine = [r for r in records if kind in ("all", r["kind"])] if configured else []
             _put_rate(row, f"config_{kind}", sum(r[f"{name}_config"] for r in mine), len(mine))
-        _put_rate(row, "pairs", sum(r[f"{name}_pairs_ok"] for r in records), sum(r["pairs"] for r in records))
+        mine = records if configured else []
+        _put_rate(row, "pairs", sum(r[f"{name}_pairs_ok"] for r in mine), sum(r["pairs"] for r in mine))
         judged = [r for r in records if r["kind"] != "other"]
         called = [r for r in judged if r[f"{name}_crossing"]]
         actual = [r for r in judged if r["kind"].startswith("crossing")]
