@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=junctions
-commit: 5fc6e9b
+commit: ddc03ad
 config:
   paths:
     arcade: ../shared/data/arcade
