@@ -36,7 +36,7 @@ import numpy as np
 
 KINDS = ("crossing-x", "crossing-side", "bifurcation", "other")
 SCORERS = ("truth", "chance", "trivial", "heuristic", "gat", "crossing_aware")
-CONFIGURED = SCORERS[:-1]
+CONFIGURED = ("truth", "chance", "trivial", "heuristic", "gat")
 """The scorers that predict every pair (the crossing-aware clusters make crossing calls only)."""
 LABELS = {
     "truth": "Truth (sanity: 100 %)",
@@ -102,7 +102,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
             continue
         arms = {int(a) for a in trans[rows, 1:].ravel()}
         rec = dict(group=g, kind=kinds.get(g, "other"), arms=len(arms), pairs=len(rows))
-        for name, p in prob.items():  # CONFIGURED, in order
+        for name, p in prob.items():  # the CONFIGURED scorers
             right = (p[rows] >= 0.5) == truth[rows]
             rec[f"{name}_config"] = bool(right.all())
             rec[f"{name}_pairs_ok"] = int(right.sum())
