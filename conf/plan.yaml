@@ -43,6 +43,7 @@ uncertain_margin: 0.15      # in [0, 0.5]: flag a crossing whose probability is 
 max_image_pixels: 50000000  # largest width x height decoded (checked from the header first), image and mask
 tile_size: null             # null: whole-image segmentation; else Gaussian-blended tiles of this side (model grid)
 runtime: torch              # torch | onnxruntime (CPU, about 2x faster: the model folder's model.onnx; 'bench' extra)
+tta: none                   # segmentation test-time augmentation: none | flips (4 passes) | dihedral (8 passes)
 gaps:                       # routes over a broken mask (angionav.graph.gaps); lengths in image pixels
   enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
   extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px

@@ -14,6 +14,7 @@ threshold: null             # mask = prob >= threshold; null: the model's own
 input_size: null            # model grid side; null: the model's training size (native models: the image's own)
 tile_size: null             # null: whole-image inference; else Gaussian-blended tiles of this side
 runtime: torch              # torch | onnxruntime (CPU, about 2x faster: the model folder's model.onnx; 'bench' extra)
+tta: none                   # none | flips (mean over 4 flips: 4x the time) | dihedral (8 symmetries of the square: 8x)
 frame: null                 # frame of multi-frame files; null picks the darkest
 save_prob: false            # also write the probability map
 prob_format: png            # png (16-bit, prob * 65535) | npy (float32)

@@ -10,8 +10,8 @@ from angionav.data.phantom.generate import generate_phantom
 from angionav.evaluation import route_metrics
 from angionav.planning import GraphScores, PlanningError, plan_route
 from angionav.reasoning import route_map as rm
-from angionav.reasoning.route_map import dihedral
 from angionav.reasoning.route_training import route_loss
+from angionav.symmetry import dihedral
 
 
 def test_cover_margin_is_the_metric_s():

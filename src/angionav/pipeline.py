@@ -322,7 +322,12 @@ class Pipeline:
         device = str(cfg.get("device") or "cpu")
         seg = (
             Segmenter.from_run(
-                cfg.segmentation_run, device, cfg.get("threshold"), cfg.get("tile_size"), cfg.get("runtime") or "torch"
+                cfg.segmentation_run,
+                device,
+                cfg.get("threshold"),
+                cfg.get("tile_size"),
+                cfg.get("runtime") or "torch",
+                cfg.get("tta") or "none",
             )
             if cfg.get("segmentation_run")
             else None

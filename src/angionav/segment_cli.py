@@ -89,7 +89,12 @@ def run(cfg: DictConfig) -> int:
 
             torch.set_num_threads(int(cfg.num_threads))
         segmenter = Segmenter.from_run(
-            cfg.segmentation_run, str(cfg.device), cfg.threshold, cfg.tile_size, cfg.get("runtime") or "torch"
+            cfg.segmentation_run,
+            str(cfg.device),
+            cfg.threshold,
+            cfg.tile_size,
+            cfg.get("runtime") or "torch",
+            cfg.get("tta") or "none",
         )
     except AngionavError as err:
         fail(str(err))

@@ -106,6 +106,7 @@ class PlanSchema:
     max_image_pixels: int = DEFAULT_MAX_IMAGE_PIXELS
     tile_size: Optional[int] = None
     runtime: str = "torch"
+    tta: str = "none"
     gaps: GapsSchema = field(default_factory=GapsSchema)
     planner: PlannerSchema = field(default_factory=PlannerSchema)
     graph: PlanGraphSchema = field(default_factory=PlanGraphSchema)

@@ -28,6 +28,7 @@ def evaluate_native(
     max_images: int | None = None,
     tile_size: int | None = None,
     progress: bool = True,
+    tta: str = "none",
 ) -> dict:
     """Scores of ``model`` (a path, or a loaded Segmenter) on ARCADE ``split`` at native resolution; per-image
     lists under ``per_image``."""
@@ -36,7 +37,7 @@ def evaluate_native(
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
     from angionav.segmentation.inference import Segmenter
 
-    seg = model if isinstance(model, Segmenter) else Segmenter.from_run(model, "cpu", tile_size=tile_size)
+    seg = model if isinstance(model, Segmenter) else Segmenter.from_run(model, "cpu", tile_size=tile_size, tta=tta)
     names = list_arcade_names(root, split)[: max_images or None]
     tp = fp = fn = 0
     per: dict[str, list] = {"name": [], "dice_img": [], "cldice": [], "betti0": [], "hd95": []}
@@ -55,6 +56,7 @@ def evaluate_native(
         "split": split,
         "n_images": len(names),
         "threshold": seg.threshold,
+        "tta": seg.tta,
         "model_grid": "native" if seg.input_size is None else seg.input_size,
         "dice": M.dice_from_counts(tp, fp, fn),
         "precision": M.precision_from_counts(tp, fp, fn),
@@ -76,12 +78,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="val")
     parser.add_argument("--max-images", type=int, default=None)
     parser.add_argument("--tile-size", type=int, default=None)
+    parser.add_argument("--tta", default="none", help="test-time augmentation: none | flips | dihedral")
     parser.add_argument("--out", default=None, help="write the scores (with per-image lists) as JSON here")
     args = parser.parse_args(argv)
     from angionav.errors import AngionavError
 
     try:
-        scores = evaluate_native(args.model, args.root, args.split, args.max_images, args.tile_size)
+        scores = evaluate_native(args.model, args.root, args.split, args.max_images, args.tile_size, tta=args.tta)
     except AngionavError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -25,6 +25,8 @@ import numpy as np
 import torch
 from skimage.graph import MCP_Geometric
 
+from angionav.symmetry import symmetric_mean
+
 OUTSIDE_COST = 20.0
 """Cost per pixel outside the mask of the geodesic distance channels (a gap in the mask is crossed, at a price)."""
 DISTANCE_CLIP = 2.0
@@ -114,18 +116,6 @@ def phantom_route_samples(
     )
 
 
-def dihedral(x: torch.Tensor, k: int, flip: bool) -> torch.Tensor:
-    """One of the eight symmetries of the square on the last two axes: ``k`` quarter turns, then a flip."""
-    x = torch.rot90(x, k, (-2, -1))
-    return x.flip(-1) if flip else x
-
-
-def dihedral_inverse(x: torch.Tensor, k: int, flip: bool) -> torch.Tensor:
-    """The inverse of ``dihedral(., k, flip)``."""
-    x = x.flip(-1) if flip else x
-    return torch.rot90(x, -k, (-2, -1))
-
-
 def route_pixel_costs(edge_paths: list[np.ndarray], prob: np.ndarray) -> list[np.ndarray]:
     """Per edge, (K,) cost 1 - p + ON_ROUTE_COST of each skeleton pixel under a route probability map ``prob``
     (on the graph's grid)."""
@@ -159,14 +149,8 @@ class RouteMapper:
         ``tta`` the mean over the eight symmetries of the square (the network's training augmentation)."""
         x = torch.from_numpy(route_inputs(image, mask, source_rc, target_rc, self.size))[None]
         x = x.to(next(self.net.parameters()).device)
-        if self.tta:
-            sym = [(k, f) for k in range(4) for f in (False, True)]
-            batch = torch.cat([dihedral(x, k, f) for k, f in sym])
-            logits = self.net(batch)
-            p = torch.stack([dihedral_inverse(torch.sigmoid(logits[i : i + 1]), k, f) for i, (k, f) in enumerate(sym)])
-            p = p.mean(0).float().cpu().numpy()[0, 0]
-        else:
-            p = torch.sigmoid(self.net(x)).float().cpu().numpy()[0, 0]
+        p = symmetric_mean(lambda y: torch.sigmoid(self.net(y)), x, "dihedral" if self.tta else "none")
+        p = p.float().cpu().numpy()[0, 0]
         h, w = np.shape(image)
         return cv2.resize(p, (w, h), interpolation=cv2.INTER_LINEAR)
 
@@ -178,8 +162,6 @@ __all__ = [
     "COVER_MARGIN_PX",
     "ROUTE_SIZE",
     "RouteMapper",
-    "dihedral",
-    "dihedral_inverse",
     "geodesic_distance",
     "phantom_route_samples",
     "route_cover",

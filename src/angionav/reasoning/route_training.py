@@ -27,7 +27,8 @@ from torch.utils.data import Dataset
 
 from angionav.data.datamodule import PHANTOM_SEED_OFFSETS, ResumableTrainingData, make_loader
 from angionav.optim import configure_optimizers
-from angionav.reasoning.route_map import ROUTE_SIZE, dihedral, phantom_route_samples
+from angionav.reasoning.route_map import ROUTE_SIZE, phantom_route_samples
+from angionav.symmetry import dihedral
 
 CACHE_VERSION = 1
 log = logging.getLogger(__name__)

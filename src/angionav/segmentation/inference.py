@@ -11,6 +11,7 @@ from omegaconf import OmegaConf
 
 from angionav.errors import ConfigError, one_line
 from angionav.runs import open_run
+from angionav.symmetry import TTA_CHOICES, symmetric_mean
 
 
 def resolve_device(device: str | None) -> torch.device:
@@ -44,6 +45,9 @@ class Segmenter:
             weight (``monai.inferers.sliding_window_inference``, mode "gaussian", as nnU-Net), for images
             larger than memory allows; a multiple of ``size_multiple``.
         tile_overlap: fraction of a tile shared with its neighbour.
+        tta: test-time augmentation, a key of ``angionav.symmetry.TTA_CHOICES``: "none"; "flips" (the mean
+            probability over the image and its left-right, up-down and both flips: 4 passes); "dihedral" (the eight
+            symmetries of the square, quarter turns too: 8 passes). The training augmentation has all of them.
     """
 
     net: torch.nn.Module  # or an onnx_runtime.OnnxNet (called the same way)
@@ -54,6 +58,7 @@ class Segmenter:
     run_id: str = ""
     tile_size: int | None = None
     tile_overlap: float = 0.25
+    tta: str = "none"
 
     @classmethod
     def from_run(
@@ -63,16 +68,20 @@ class Segmenter:
         threshold: float | None = None,
         tile_size: int | None = None,
         runtime: str = "torch",
+        tta: str | None = "none",
     ) -> Segmenter:
         """Load from a segmentation run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``);
         ``threshold`` overrides the run's tau. ``runtime``: "torch", or "onnxruntime" (CPU only; the folder's
-        ``model.onnx``, else exported once in memory: ``angionav.onnx_runtime``). Raises ``RunError`` for a
-        reasoning run."""
+        ``model.onnx``, else exported once in memory: ``angionav.onnx_runtime``); ``tta``: see the class (None:
+        "none"). Raises ``RunError`` for a reasoning run, ``ConfigError`` for an unknown runtime or tta."""
         from angionav.onnx_runtime import RUNTIMES, OnnxNet
 
         runtime = str(runtime or "torch")
         if runtime not in RUNTIMES:
             raise ConfigError(f"runtime={runtime}: use one of {', '.join(RUNTIMES)}")
+        tta = str(tta or "none")
+        if tta not in TTA_CHOICES:
+            raise ConfigError(f"tta={tta}: use one of {', '.join(TTA_CHOICES)}")
         dev = resolve_device(device)
         if runtime == "onnxruntime" and dev.type != "cpu":
             raise ConfigError(f"runtime=onnxruntime runs on the CPU only (device={device}): use runtime=torch")
@@ -94,11 +103,16 @@ class Segmenter:
             dev,
             run.id,
             None if tile_size is None else int(tile_size),
+            tta=tta,
         )
 
-    def _probs(self, x: torch.Tensor) -> torch.Tensor:
+    def _net_probs(self, x: torch.Tensor) -> torch.Tensor:
         out = self.net(x)
         return torch.sigmoid(out["main"] if isinstance(out, dict) else out)
+
+    def _probs(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 1, H, W) image batch -> probabilities, averaged over the ``tta`` symmetries (of each tile, when tiled)."""
+        return symmetric_mean(self._net_probs, x, self.tta)
 
     @torch.no_grad()
     def predict_probs(self, image: np.ndarray) -> np.ndarray:
