@@ -1,7 +1,8 @@
 """The package's imports point only down the data's path: no cycle, no arrow from a lower layer to a higher one.
 
 Every ``import`` of ``src/angionav`` (module level, inside functions and under ``TYPE_CHECKING`` alike) is read
-with ``ast``. Layers, lowest first (docs/design.md): leaves (the package's __init__, errors, config, runs, optim)
+with ``ast``. Layers, lowest first (docs/design.md): leaves (the package's __init__, errors, config, runs, optim,
+onnx_runtime, symmetry)
 -> data, visualize -> graph, segmentation -> planning, reasoning -> pipeline -> evaluation -> train -> demo. An import may go to its own layer
 or a lower one; modules of one layer never import each other in a loop.
 """
@@ -22,6 +23,7 @@ LAYERS: list[tuple[str, ...]] = [
         "angionav.runs",
         "angionav.optim",
         "angionav.onnx_runtime",
+        "angionav.symmetry",
     ),  # "angionav": __init__
     ("angionav.data", "angionav.visualize"),
     ("angionav.graph", "angionav.segmentation"),

@@ -269,6 +269,13 @@ def test_ranking_data_fits_on_graphs_of_ground_truth_and_predicted_masks(tmp_pat
     assert meta["masks"] == ["ground_truth", "predicted"]
     assert meta["segmentation_run"] == "models/phantom_scarunet512"
     assert meta["holdout_cases"] == meta["holdout_ground_truth_cases"] + meta["holdout_predicted_cases"]
+    # more case sets on ground-truth graphs only: their cases are added once, without segmenting them
+    rc = main([*args, "--ground-truth-case-sets", "phantom-seeds:52004:4"])
+    assert rc == 0, capsys.readouterr().out
+    more = RouteVerifier.load(out).meta
+    assert more["ground_truth_case_sets"] == ["phantom-seeds:52004:4"] and more["masks"] == ["ground_truth"]
+    alone = main([*args, "--out", str(tmp_path / "alone.pt")])
+    assert alone == 0 and more["fit_cases"] > RouteVerifier.load(tmp_path / "alone.pt").meta["fit_cases"]
 
 
 def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():

@@ -165,6 +165,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "once per source; default ground_truth)",
     )
     parser.add_argument("--segmentation-run", help="segmentation run or shipped model for --masks predicted")
+    parser.add_argument(
+        "--ground-truth-case-sets",
+        nargs="*",
+        default=[],
+        help="more case sets to fit on, on the graphs of their ground-truth masks only (whatever --masks says; "
+        "no segmentation, so several times cheaper to collect)",
+    )
     parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json or .pt)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -177,12 +184,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             source: _load_segmenter(args.segmentation_run) if source == "predicted" else None for source in masks
         }
         cases = [c for spec in args.case_sets for c in read_case_set(spec)]
+        gt_cases = [c for spec in args.ground_truth_case_sets for c in read_case_set(spec)]
         held = [c for spec in args.holdout for c in read_case_set(spec)]
         records, held_records = [], []
         for segmenter in segmenters.values():
             records += collect(cases, reasoner, args.k, sequences=args.verifier, segmenter=segmenter)
             if held:
                 held_records += collect(held, reasoner, args.k, sequences=args.verifier, segmenter=segmenter)
+        records += collect(gt_cases, reasoner, args.k, sequences=args.verifier) if gt_cases else []
         if args.verifier:
             model = fit_verifier(
                 [r["seqs"] for r in records],
@@ -210,6 +219,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     model.meta = dict(
         model.meta or {},
         case_sets=list(args.case_sets),
+        **({"ground_truth_case_sets": list(args.ground_truth_case_sets)} if args.ground_truth_case_sets else {}),
         reasoning_run=str(args.reasoning_run),
         reasoning_config_hash=getattr(reasoner, "config_hash", ""),
         masks=masks,
