@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -78,3 +80,25 @@ def test_an_unknown_augmentation_is_a_one_line_config_error(tmp_path):
     with pytest.raises(ConfigError, match="tta=rotate: use one of none, flips, dihedral"):
         Segmenter.from_run(folder, tta="rotate")
     assert Segmenter.from_run(folder, tta="flips").tta == "flips"
+
+
+def test_plan_and_segment_configs_hand_tta_to_the_segmenter(tmp_path, capsys):
+    import cv2
+    from hydra import compose, initialize_config_dir
+    from test_native import _model_folder
+
+    import segment
+    from angionav.pipeline import Pipeline
+
+    folder = _model_folder(tmp_path)
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((32, 32), np.uint8))
+    conf = str(Path(__file__).resolve().parents[1] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base="1.3"):
+        plan = compose("plan", [f"segmentation_run={folder}", "reasoning_run=null", "planner=dijkstra", "tta=flips"])
+        default = compose("plan", [f"segmentation_run={folder}", "reasoning_run=null", "planner=dijkstra"])
+        seg_cfg = compose("segment", [f"segmentation_run={folder}", f"input={tmp_path / 'a.png'}", "tta=bogus"])
+    assert Pipeline.from_config(plan).segmenter.tta == "flips"
+    assert Pipeline.from_config(default).segmenter.tta == "none"
+    with pytest.raises(SystemExit):
+        segment.run(seg_cfg)
+    assert "tta=bogus: use one of none, flips, dihedral" in capsys.readouterr().err

@@ -327,7 +327,7 @@ class Pipeline:
                 cfg.get("threshold"),
                 cfg.get("tile_size"),
                 cfg.get("runtime") or "torch",
-                cfg.get("tta") or "none",
+                cfg.get("tta"),
             )
             if cfg.get("segmentation_run")
             else None

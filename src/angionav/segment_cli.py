@@ -94,7 +94,7 @@ def run(cfg: DictConfig) -> int:
             cfg.threshold,
             cfg.tile_size,
             cfg.get("runtime") or "torch",
-            cfg.get("tta") or "none",
+            cfg.get("tta"),
         )
     except AngionavError as err:
         fail(str(err))
