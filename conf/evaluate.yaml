@@ -48,7 +48,8 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
   graph: ${graph}          # the graph group: settings over the reasoning run's (null keys: the run's), as plan.py
-  gaps: null               # null: off; else as plan.py's gaps, e.g. 'table3.gaps={enabled: true}'
+  gaps: {enabled: true}    # as plan.py's gaps (unset keys: GapSettings' defaults, which are plan.yaml's); they act on
+                           # predicted masks only (gaps.given_masks false); null: off (the tables before 2026-12-24)
 
 junctions:                 # table=junctions: arguments of angionav.evaluation.junction_eval.evaluate_junctions
   cases: ${table3.cases.phantom}      # phantom case file (its images' graphs) or phantom-seeds:FIRST:COUNT

@@ -19,6 +19,7 @@ from angionav.graph import (
 )
 from angionav.graph.features import edge_geometry, radius_at
 from angionav.graph.skeleton import close_mask, skeleton_of
+from angionav.planning import plan_route
 
 
 def draw(size: int, lines: list[tuple[tuple[int, int], tuple[int, int]]], thickness: int = 5) -> np.ndarray:
@@ -104,6 +105,46 @@ def test_oblique_cross_forms_one_group_with_one_bridge() -> None:
     assert transition_pairs(g).shape == (6, 3)
     # A tighter bridge limit splits the cluster into two single-junction groups.
     assert len(build_vessel_graph(oblique_cross(40), cluster_max_length=5.0).groups) == 2
+
+
+def test_long_edge_back_into_a_cluster_is_a_way_through_not_a_bridge() -> None:
+    # Two tubes 18 px apart, joined by a short bar near the top (a 17 px bridge: one cluster) and again at their
+    # tips by a U (a 157 px edge between the same two junctions), as two branches that meet where they end.
+    m = np.zeros((128, 96), np.uint8)
+    cv2.line(m, (38, 6), (38, 90), 1, 5)
+    cv2.line(m, (56, 6), (56, 90), 1, 5)
+    cv2.line(m, (38, 30), (56, 30), 1, 5)
+    cv2.ellipse(m, (47, 90), (9, 14), 0, 0, 180, 1, 5)
+    g = build_vessel_graph(m.astype(bool), cluster_max_length=20.0)
+    (grp,) = g.groups
+    lengths = g.edge_features["length"]
+    (bridge,) = grp.internal_edges
+    assert lengths[bridge] < 20.0
+    (u_edge,) = [e for e in grp.external_edges if lengths[e] > 100]  # the U: a way out of the cluster and back
+    assert set(g.edges[u_edge]) == set(grp.nodes)
+    assert g.edge_features["is_bridge"][u_edge] == 0.0
+    assert any(u_edge in row[1:] for row in transition_pairs(g).tolist())
+    # A point at the bottom of the U snaps onto it and is reached (a bridge could not be snapped to).
+    route = plan_route(g, (8, 38), (104, 47), planner="dijkstra")
+    assert np.linalg.norm(route.pixel_path[-1] - np.array([104, 47])) <= 3
+    assert route.pixel_path[:, 0].max() >= 100
+
+
+def test_only_an_edge_that_leaves_the_cluster_is_a_way_through() -> None:
+    from planning_graphs import make_graph
+
+    from angionav.graph.build import junction_groups
+
+    # Junctions A (20, 20) and B (20, 30), stems up from each; between them a straight 10 px bridge, a 16 px arc
+    # that bulges 6 px (the far side of a small hole: still a bridge) and a U that reaches 30 px down.
+    g = make_graph(
+        [(20, 20), (20, 30), (2, 20), (2, 30)],
+        [(0, 2, []), (1, 3, []), (0, 1, []), (0, 1, [(26, 25)]), (0, 1, [(50, 20), (50, 30)])],
+        shape=(64, 64),
+    )
+    (grp,) = junction_groups(g, cluster_max_length=14.0)
+    assert sorted(grp.internal_edges) == [2, 3]
+    assert sorted(grp.external_edges) == [0, 1, 4]
 
 
 def test_bridge_grows_as_crossing_angle_shrinks() -> None:

@@ -51,6 +51,16 @@ def test_graph_group_reaches_train_figures_and_plan_without_plus() -> None:
     )
 
 
+def test_table3_gaps_are_plan_py_gaps() -> None:
+    """Table III's pipelines repair a predicted mask as plan.py does by default (one set of gap settings)."""
+    from angionav.graph.gaps import GapSettings
+
+    plan = OmegaConf.to_container(_compose("plan", []).gaps, resolve=True)
+    table3 = OmegaConf.to_container(_compose("evaluate", []).table3.gaps, resolve=True)
+    assert GapSettings.from_dict(table3) == GapSettings.from_dict(plan)
+    assert plan["enabled"] and not plan["given_masks"]  # so ground-truth masks are planned on as given
+
+
 def test_paths_group_sets_every_data_root() -> None:
     arcade = _compose("train", ["data=arcade", "paths.arcade=/data/arc"])
     assert arcade.data.root == "/data/arc"

@@ -101,13 +101,23 @@ def build_vessel_graph(
     return graph
 
 
+def _reach_px(path: np.ndarray, nodes_rc: np.ndarray) -> float:
+    """How far (px) a pixel path gets from the nearest of the given nodes."""
+    d = np.linalg.norm(np.asarray(path, float)[:, None, :] - np.asarray(nodes_rc, float)[None], axis=2)
+    return float(d.min(axis=1).max())
+
+
 def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[JunctionGroup]:
     """Group junction nodes joined by short edges (arc length <= ``cluster_max_length`` px).
 
     Every junction node is in exactly one group; internal edges join two different nodes of the group
-    (the bridges), external edges have one end in the group. A self-loop at a group node is external: a
-    route can leave into the loop and come back, so it is a way through like any branch. Groups are
-    ordered by their smallest node index.
+    by at most ``cluster_max_length`` px (the bridges), external edges have one end in the group. A self-loop
+    at a group node is external: a route can leave into the loop and come back, so it is a way through like
+    any branch. So is an edge between two nodes of one group that gets farther than ``cluster_max_length``
+    from every node of the group (a vessel that leaves the cluster and returns to it, e.g. two branches that meet
+    again at their tips): it is not a bridge, and points on it can be snapped to and routed along. A longer
+    edge that stays close (the far side of a small hole in the mask) is a bridge like the short one beside it.
+    Groups are ordered by their smallest node index.
     """
     junc = np.flatnonzero(graph.node_kind == JUNCTION)
     if len(junc) == 0:
@@ -126,9 +136,12 @@ def junction_groups(graph: VesselGraph, cluster_max_length: float) -> list[Junct
     groups = []
     for lab in np.unique(label):  # labels are numbered by first appearance, i.e. smallest node
         nodes = [int(n) for n in junc[label == lab]]
-        loop = e[:, 0] == e[:, 1]
-        internal = np.flatnonzero((gu == lab) & (gv == lab) & ~loop)
-        external = np.flatnonzero(((gu == lab) ^ (gv == lab)) | ((gu == lab) & loop))
+        both = (gu == lab) & (gv == lab)
+        out_and_back = both & (e[:, 0] == e[:, 1])  # a self-loop at a group node
+        for k in np.flatnonzero(both & ~short & (e[:, 0] != e[:, 1])):  # a long edge between two group nodes
+            out_and_back[k] = _reach_px(graph.edge_paths[k], graph.node_rc[nodes]) > cluster_max_length
+        internal = np.flatnonzero(both & ~out_and_back)
+        external = np.flatnonzero(((gu == lab) ^ (gv == lab)) | out_and_back)
         groups.append(JunctionGroup(nodes, [int(x) for x in internal], [int(x) for x in external]))
     return groups
 
