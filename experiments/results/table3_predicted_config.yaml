@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: 04cb6d2
+commit: f405951
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -139,4 +139,18 @@ config:
       encoder: null
       spacing: null
       code_version: null
-    gaps: null
+    gaps:
+      enabled: true
+  junctions:
+    cases: experiments/cases/phantom_crossings_test.jsonl
+    reasoning_run: models/phantom_gat
+    max_images: null
+    graph:
+      closing_shape: null
+      closing_radius: null
+      min_spur_length: null
+      cluster_max_length: null
+      patch_sizes: null
+      encoder: null
+      spacing: null
+      code_version: null
