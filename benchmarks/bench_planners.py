@@ -9,8 +9,11 @@ and the ratio to Dijkstra, plus "GAT inference + search" (the paper's real-time 
 search.
 
 ``gat_verified`` (when the reasoning model has a ``route_verifier.pt``) is timed per query with everything it
-does: its ``verifier.k`` candidate routes, their route features, the evidence maps of the image and the verifier's
-forward pass.
+does per query: its ``verifier.k`` candidate routes, their route features, their sequences and the verifier's
+forward pass; the evidence maps are computed once per graph and image, over the mask's bounding box
+("verifier_maps", with "gat_inference+verifier_maps" the per-graph total), and reused by its queries.
+"gat_verified_maps_per_query" times it with the maps computed per query round its candidates
+(``RouteVerifier.cache_maps = False``, as before the maps were cached), side by side.
 
 With ``--route-run`` (a route-map model, ``reasoning.route_map``) also the ``route_map`` planner: its map is
 computed per query (it depends on the source and target: "route_map_inference", the network and its two
@@ -89,6 +92,9 @@ def main() -> None:
                 "crossing_clusters+search",
                 "route_map_inference",
                 "route_map_inference+search",
+                "verifier_maps",
+                "gat_inference+verifier_maps",
+                "gat_verified_maps_per_query",
             )
         }
         sizes = []
@@ -104,6 +110,16 @@ def main() -> None:
 
             clusters = time_ms(lambda: crossing_clusters(graph), args.repeats)
             times["crossing_clusters"] += clusters
+            if getattr(rsn, "verifier", None) is not None:
+                from angionav.planning import verifier as V
+
+                def graph_maps():
+                    V._MAPS.clear()
+                    return V.image_evidence(graph, inputs.image)
+
+                maps = time_ms(graph_maps, args.repeats)
+                times["verifier_maps"] += maps
+                times["gat_inference+verifier_maps"] += [x + float(np.median(maps)) for x in infer]
             for case in mine:
                 mapped = None
                 if mapper is not None:
@@ -123,7 +139,7 @@ def main() -> None:
                     if planner == "route_map" and mapped is None:
                         continue
                     extra = {"ranker": rsn.ranker} if planner == "gat_ranked" else {}  # none: gat_ranked is skipped
-                    if planner == "gat_verified":  # its evidence maps are computed per query, inside the timing
+                    if planner == "gat_verified":  # its evidence maps: once per graph (warmed by the call below)
                         extra = {"verifier": getattr(rsn, "verifier", None), "image": inputs.image}
                     given = mapped if planner == "route_map" else scores
                     try:
@@ -136,6 +152,15 @@ def main() -> None:
                         ),
                         args.repeats,
                     )
+                    if planner == "gat_verified":
+                        extra["verifier"].cache_maps = False
+                        times["gat_verified_maps_per_query"] += time_ms(
+                            lambda: plan_route(
+                                graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra
+                            ),
+                            args.repeats,
+                        )
+                        extra["verifier"].cache_maps = True
                     if planner == "route_map":
                         times["route_map_inference+search"] += [x + float(np.median(mapped_ms)) for x in t]
                     times[planner] += t

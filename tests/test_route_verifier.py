@@ -290,7 +290,10 @@ def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():
     graph = build_vessel_graph(mask, (1.0, 1.0))
     routes = plan_routes(graph, case.source_rc, case.target_rc, planner="dijkstra", snap_tolerance_px=30)
     routes += plan_routes(graph, case.source_rc, case.target_rc, planner="heuristic", k=3, snap_tolerance_px=30)
-    cropped = candidate_sequences(routes, graph, image, case.source_rc, case.target_rc)
+    cropped = candidate_sequences(routes, graph, image, case.source_rc, case.target_rc, cache=False)
+    cached = candidate_sequences(routes, graph, image, case.source_rc, case.target_rc)  # the whole image's maps
+    for a, b in zip(cropped, cached):
+        np.testing.assert_allclose(a, b, atol=1e-5)
     maps = evidence_maps(image, graph.mask)
     junctions = junction_positions(graph)
     paths = [r.pixel_path for r in routes]
@@ -298,3 +301,23 @@ def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():
         others = paths[:i] + paths[i + 1 :]
         want = route_sequence(r.pixel_path, junctions, maps, case.source_rc, case.target_rc, others)
         np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+def test_image_evidence_is_computed_once_per_graph_and_image():
+    import gc
+
+    from planning_graphs import make_graph
+
+    from angionav.planning import verifier as V
+
+    image, mask = _tube_image()
+    graph = make_graph([(32, 4), (32, 90)], [(0, 1, [])], shape=mask.shape)
+    first = V.image_evidence(graph, image)
+    assert V.image_evidence(graph, image.copy()) is first  # same bytes: the maps are reused
+    other = V.image_evidence(graph, image * 0.5)  # another image: computed anew
+    assert other is not first
+    np.testing.assert_allclose(other.radius, first.radius)
+    key = id(graph)
+    del graph
+    gc.collect()
+    assert key not in V._MAPS  # gone with its graph

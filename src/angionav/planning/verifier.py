@@ -25,6 +25,8 @@ The evidence maps, all at the graph's own grid:
 
 from __future__ import annotations
 
+import hashlib
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -166,19 +168,56 @@ def junction_positions(graph) -> np.ndarray:
     return rc[degree >= 3]
 
 
-def candidate_sequences(routes: Sequence, graph, image: np.ndarray, source_rc, target_rc) -> list[np.ndarray]:
+_MAPS: dict[int, tuple[weakref.ref, str, EvidenceMaps]] = {}
+
+
+def _digest(image: np.ndarray) -> str:
+    arr = np.ascontiguousarray(image)
+    return hashlib.sha1(str((arr.shape, arr.dtype.str)).encode() + arr.tobytes()).hexdigest()
+
+
+def _window(rows: np.ndarray, cols: np.ndarray, shape) -> tuple[int, int, int, int]:
+    """(row0, row1, col0, col1): the pixels' bounding box plus ``CROP_MARGIN_PX``, inside ``shape``."""
+    h, w = shape[:2]
+    m = CROP_MARGIN_PX
+    return (
+        max(int(rows.min()) - m, 0),
+        min(int(rows.max()) + m + 1, h),
+        max(int(cols.min()) - m, 0),
+        min(int(cols.max()) + m + 1, w),
+    )
+
+
+def image_evidence(graph, image: np.ndarray) -> EvidenceMaps:
+    """``evidence_maps`` of ``image`` on ``graph``'s mask, over the mask's bounding box plus ``CROP_MARGIN_PX`` (every
+    candidate runs on the mask's skeleton, so its samples equal those of maps of the whole image), computed once
+    per graph and image: the queries on one graph share them (kept while the graph object lives; another image is
+    computed anew)."""
+    key, digest = id(graph), _digest(image)
+    hit = _MAPS.get(key)
+    if hit is not None and hit[0]() is graph and hit[1] == digest:
+        return hit[2]
+    rows, cols = np.nonzero(graph.mask)
+    window = _window(rows, cols, np.shape(image)) if len(rows) else None
+    maps = evidence_maps(image, graph.mask, window)
+    _MAPS[key] = (weakref.ref(graph, lambda _ref, k=key: _MAPS.pop(k, None)), digest, maps)
+    return maps
+
+
+def candidate_sequences(
+    routes: Sequence, graph, image: np.ndarray, source_rc, target_rc, cache: bool = True
+) -> list[np.ndarray]:
     """``route_sequence`` of each candidate route (``PlannedRoute``) on ``graph`` (its mask) and ``image``.
 
-    The evidence maps are computed on the candidates' bounding box plus ``CROP_MARGIN_PX`` only; each
-    candidate's ``shared`` channel is taken against all the others given.
+    The evidence maps are those of the mask's bounding box, computed once per graph and image (``image_evidence``),
+    or with ``cache=False`` on the candidates' bounding box plus ``CROP_MARGIN_PX`` only (the same values there);
+    each candidate's ``shared`` channel is taken against all the others given.
     """
     if not routes:
         return []
     pts = np.concatenate([np.asarray(r.pixel_path, dtype=np.int64).reshape(-1, 2) for r in routes])
-    h, w = np.asarray(image).shape[:2]
-    lo, hi = pts.min(0) - CROP_MARGIN_PX, pts.max(0) + CROP_MARGIN_PX + 1
-    window = (max(int(lo[0]), 0), min(int(hi[0]), h), max(int(lo[1]), 0), min(int(hi[1]), w))
-    maps = evidence_maps(image, graph.mask, window)
+    window = _window(pts[:, 0], pts[:, 1], np.shape(image))
+    maps = image_evidence(graph, image) if cache else evidence_maps(image, graph.mask, window)
     junctions = junction_positions(graph)
     paths = [np.asarray(r.pixel_path) for r in routes]
     seqs = [route_sequence(path, junctions, maps, source_rc, target_rc) for path in paths]
@@ -273,6 +312,9 @@ class RouteVerifier:
     k: int = 10
     hidden: int = 32
     meta: dict = field(default_factory=dict)
+    cache_maps: bool = True
+    """Compute the evidence maps once per graph and image (``image_evidence``) rather than per query round its
+    candidates (the same values; a run-time choice, not saved: per query it is faster after the graph's first)."""
 
     def _batch(self, seqs: Sequence[np.ndarray], feats: np.ndarray):
         """The networks' inputs: the normalised sequences packed, in order, into rows of at most about ``_PACK_ROW``
@@ -321,7 +363,8 @@ class RouteVerifier:
     def score(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> np.ndarray:
         """Scores of candidate routes (cheapest first) planned with ``scores`` on ``graph`` of ``image``."""
         feats = route_features(routes, graph, scores, scores.transition_geometry)
-        return self.score_sequences(candidate_sequences(routes, graph, image, source_rc, target_rc), feats)
+        seqs = candidate_sequences(routes, graph, image, source_rc, target_rc, cache=self.cache_maps)
+        return self.score_sequences(seqs, feats)
 
     def choose(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> int:
         """Index of the chosen candidate (0 when there is none)."""
