@@ -115,6 +115,20 @@ def test_trained_model_path_segments_and_resizes(tmp_path: Path) -> None:
     # Lengths come out in the image's own pixels although the graph lives on the 64x64 grid:
     # (9, 50) -> the branching point (50, 50) -> (77, 10) along straight vessels.
     assert result.length == pytest.approx(41 + np.hypot(77 - 50, 50 - 10), rel=0.1)
+    # The record names what made the route: a segmented mask, the segmenter's run and settings.
+    settings = json.loads(js.read_text())["settings"]
+    assert settings["mask"] == "segmented" and settings["reasoning_run"] is None
+    assert settings["segmentation"] == {
+        "run_id": seg.run_id,
+        "threshold": 0.5,
+        "input_size": 64,
+        "tile_size": None,
+        "tta": "none",
+        "runtime": "torch",
+    }
+    assert seg.run_id and settings["gaps"]["enabled"] is False and settings["graph"]["min_spur_length"] == 10.0
+    given = Pipeline(seg, {}, planner="dijkstra").plan(img_file, (9, 50), (77, 10), mask=mask)
+    assert given.to_json()["settings"]["mask"] == "given" and given.to_json()["settings"]["segmentation"] is None
 
 
 def test_decisions_are_reported_and_flagged(tmp_path: Path) -> None:

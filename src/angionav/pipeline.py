@@ -9,6 +9,7 @@ with a one-line message; ``write_outputs`` writes the overlay PNG and the JSON r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from dataclasses import dataclass, field
@@ -113,6 +114,9 @@ class PipelineResult:
         off_mask: the route's stretches over gap edges or point extensions (``angionav.graph.gaps``), each
             {"kind", "mean_prob", "length_px" (image pixels), "rc" ((K, 2) image pixels)}.
         gap_edges: gap edges added to the graph (used by the route or not).
+        settings: what made the route (``Pipeline.settings``): the mask's origin, the segmenter's run id, threshold,
+            tiling, test-time augmentation and runtime, the reasoning run's id, the planner's options, the gap and
+            graph settings.
     """
 
     source: str
@@ -134,6 +138,7 @@ class PipelineResult:
     timings: dict[str, float] = field(default_factory=dict)
     off_mask: list[dict] = field(default_factory=list)
     gap_edges: int = 0
+    settings: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
         """The JSON record: points as [x, y] image pixels, lengths in ``length_unit``."""
@@ -179,6 +184,7 @@ class PipelineResult:
                 for p in self.off_mask
             ],
             "gap_edges_in_graph": self.gap_edges,
+            "settings": self.settings,
             "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
         }
 
@@ -473,6 +479,31 @@ class Pipeline:
             kinds = np.where(kinds > 0, kinds, link_kinds)
         return painted, kinds, probs, len(bridges)
 
+    def settings(self, mask_given: bool) -> dict:
+        """The settings a route was made with (JSON-ready): "mask" ("given" or "segmented"), "segmentation" (the
+        segmenter's run id, threshold, tile size, tta and runtime; None for a given mask), "reasoning_run" (its id,
+        for the gat planners), "planner_options", "gaps" (``GapSettings``) and "graph" (the build settings)."""
+        seg = self.segmenter
+        segmentation = None
+        if seg is not None and not mask_given:
+            segmentation = {
+                "run_id": seg.run_id,
+                "threshold": float(seg.threshold),
+                "input_size": seg.input_size,
+                "tile_size": seg.tile_size,
+                "tta": seg.tta,
+                "runtime": "onnxruntime" if type(seg.net).__name__ == "OnnxNet" else "torch",
+            }
+        uses_reasoner = self.planner.startswith("gat") and self.reasoner is not None
+        return {
+            "mask": "given" if mask_given else "segmented",
+            "segmentation": segmentation,
+            "reasoning_run": getattr(self.reasoner, "run_id", "") if uses_reasoner else None,
+            "planner_options": {k: v for k, v in self.planner_options.items() if _plain(v)},
+            "gaps": dataclasses.asdict(self.gaps),
+            "graph": {k: v for k, v in self._build_kwargs.items() if _plain(v)},
+        }
+
     def _cached(self, key: tuple, arrays: tuple[np.ndarray, ...], make):
         """``make()``, or its value from ``graph_cache`` when ``key`` and the bytes of ``arrays`` were seen
         before (the last few kept)."""
@@ -669,7 +700,15 @@ class Pipeline:
             timings=timings,
             off_mask=off_mask,
             gap_edges=n_gaps,
+            settings=self.settings(mask_given=mask is not None),
         )
+
+
+def _plain(value) -> bool:
+    """A JSON-ready setting: None, a bool, number or string, or a list / tuple of them."""
+    if isinstance(value, (list, tuple)):
+        return all(_plain(v) for v in value)
+    return value is None or isinstance(value, (bool, int, float, str))
 
 
 def safe_stem(name: str, max_length: int = 120) -> str:
