@@ -48,6 +48,7 @@ table3:                    # table=table3: arguments of angionav.evaluation.tabl
   planner_conf: conf/planner   # folder of <planner>.yaml whose options go to the planners (as plan.py)
   max_point_distance_px: 15.0  # as plan.py: a source/target farther from the mask fails the case
   graph: ${graph}          # the graph group: settings over the reasoning run's (null keys: the run's), as plan.py
+  tta: none                # predicted masks: the segmenter's test-time augmentation, as plan.py's tta (none | flips | dihedral)
   gaps: {enabled: true}    # as plan.py's gaps (unset keys: GapSettings' defaults, which are plan.yaml's); they act on
                            # predicted masks only (gaps.given_masks false); null: off (the tables before 2026-12-24)
 

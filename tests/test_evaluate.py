@@ -306,10 +306,14 @@ def test_table3_on_ground_truth_and_predicted_masks(sweep, three_cases, tmp_path
                 "table3.sanity=false",
                 "table3.ceilings=false",
                 f"table3.segmentation_run={unet_run}",
+                "table3.tta=flips",
             ],
         )
     entry.main(cfg)
     table = pd.read_csv(tmp_path / "results" / "table3.csv")
+    # The predicted rows name the segmenter's test-time augmentation, and so does the caption.
+    assert table["segmentation_tta"].fillna("").tolist() == ["", "", "flips", "flips"]
+    assert "segmentation test-time augmentation flips" in (tmp_path / "results" / "table3.tex").read_text()
     per_case = pd.read_csv(tmp_path / "results" / "table3_cases.csv")
     assert table[["masks", "planner"]].values.tolist() == [
         ["ground_truth", "dijkstra"],
@@ -337,9 +341,9 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
     loaded = []
     real = T._load_segmenter
 
-    def recording(run):
+    def recording(run, tta="none"):
         loaded.append(run)
-        return real(run)
+        return real(run, tta)
 
     monkeypatch.setattr(T, "_load_segmenter", recording)
     cases = {"phantom": three_cases, "other": three_cases, "again": three_cases}

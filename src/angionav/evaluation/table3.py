@@ -546,10 +546,13 @@ def run_cases(
 
 
 def _provenance(run, prefix: str) -> dict[str, str]:
-    return {
+    out = {
         f"{prefix}_run": getattr(run, "run_id", "") if run is not None else "",
         f"{prefix}_config_hash": getattr(run, "config_hash", "") if run is not None else "",
     }
+    if prefix == "segmentation":  # how it was run: test-time augmentation
+        out["segmentation_tta"] = getattr(run, "tta", "") if run is not None else ""
+    return out
 
 
 def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, Any]:
@@ -564,11 +567,11 @@ def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, An
     return {d: segmentation_run for d in datasets}
 
 
-def _load_segmenter(path):
+def _load_segmenter(path, tta: str = "none"):
     from angionav.runs import open_run
     from angionav.segmentation.inference import Segmenter
 
-    seg = Segmenter.from_run(path)
+    seg = Segmenter.from_run(path, tta=tta)
     seg.config_hash = open_run(path, kind="segmentation").config_hash
     return seg
 
@@ -640,6 +643,7 @@ def evaluate_table3(
     sanity: bool = True,
     ceilings: bool = True,
     route_run: str | Path | None = None,
+    tta: str = "none",
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
@@ -652,7 +656,9 @@ def evaluate_table3(
     planner options without touching the held-out cases).
     ``gaps``: gap edges and point extensions for every pipeline (as plan.py's ``gaps``), None: off.
     ``route_run``: the route-map model of the ``route_map`` planner (its row's ``reasoning_run``).
-    Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run`` and their config hashes.
+    ``tta``: the segmenters' test-time augmentation on predicted masks (as plan.py's ``tta``).
+    Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run``, their config hashes and
+    ``segmentation_tta``.
     """
     if not cases:
         raise PlanningRequestError(
@@ -683,7 +689,9 @@ def evaluate_table3(
     chosen_sets = {dataset: read_case_set(path)[: max_cases or None] for dataset, path in cases.items()}
     reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
     mapper = _load_route_mapper(route_run) if "route_map" in planners else None
-    loaded = {run: _load_segmenter(run) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
+    loaded = (
+        {run: _load_segmenter(run, tta) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
+    )
     options = planner_options(planner_conf, PLANNERS)
     rows: list[dict[str, Any]] = []
     per_case: list[dict[str, Any]] = []

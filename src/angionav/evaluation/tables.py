@@ -163,6 +163,9 @@ def describe_provenance(rows: Sequence[Row]) -> str:
                 f"{label}{'s' if len(runs) > 1 else ''} "
                 + ", ".join(f"{run} (config {h})" if h else run for run, h in runs)
             )
+    tta = sorted({str(r["segmentation_tta"]) for r in rows if r.get("segmentation_tta") not in (None, "", "none")})
+    if tta:
+        parts.append("segmentation test-time augmentation " + ", ".join(tta))
     return ("Produced by " + "; ".join(parts) + ".") if parts else ""
 
 
