@@ -26,7 +26,7 @@ from angionav.graph.build import build_vessel_graph
 from angionav.graph.graph_data import VesselData, graph_to_data, patch_feature_names
 from angionav.graph.labels import label_arcade, label_phantom
 
-CODE_VERSION = "graph-v5"
+CODE_VERSION = "graph-v6"
 """Bump when graph construction, features or labels change meaning: every cache is then rebuilt."""
 
 SOURCES = ("phantom", "arcade")
