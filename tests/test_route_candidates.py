@@ -172,6 +172,19 @@ def test_gat_ranked_returns_the_rankers_choice():
     assert worst.edges == [E_LM, E_LCX_P, E_LAD_D]  # a ranker that likes unlikely continuations takes the switch
     with pytest.raises(PlanningError, match="route ranker"):
         plan_route(graph, SRC, TGT, planner="gat_ranked", scores=scores)
+    # The chosen route is smoothed as gat_transitions smooths its own (only the returned routes are).
+    from angionav.planning.planners import plan_routes
+    from angionav.planning.smoothing import smooth_path
+
+    for sigma in (2.0, 4.0):
+        both = plan_routes(
+            graph, SRC, TGT, planner="gat_ranked", scores=scores, ranker=_ranker("rank", -1.0), k=2,
+            smoothing_sigma_px=sigma,
+        )  # fmt: skip
+        plain = plan_routes(graph, SRC, TGT, planner="gat_transitions", scores=scores, k=2, smoothing_sigma_px=sigma)
+        for got, want in zip(both, plain):
+            np.testing.assert_allclose(got.smoothed_path, want.smoothed_path)
+            np.testing.assert_allclose(got.smoothed_path, smooth_path(got.pixel_path, graph.mask, sigma))
 
 
 def test_gat_ranked_options_are_valid_planner_options():

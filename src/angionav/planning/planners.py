@@ -369,17 +369,26 @@ def _chosen_first(
         raise PlanningError(f"planner '{planner}' needs model scores (scores=score_graph(model, graph, data))")
     if planner == "gat_verified" and image is None:
         raise PlanningError("planner 'gat_verified' needs the image (image=, on the graph's grid)")
+    sigma = float(options.get("smoothing_sigma_px", 2.0))  # plan_routes' default
     cands = plan_routes(
-        graph, source_rc, target_rc, planner="gat_transitions", scores=scores, k=max(model.k, 1), **options
+        graph,
+        source_rc,
+        target_rc,
+        planner="gat_transitions",
+        scores=scores,
+        k=max(model.k, 1),
+        **{**options, "smoothing_sigma_px": 0.0},  # the chooser reads the skeleton paths: smooth only those returned
     )
     if planner == "gat_ranked":
         best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
     else:
         best = verifier.choose(cands, graph, scores, image, source_rc, target_rc)
     order = [best] + [i for i in range(len(cands)) if i != best]
-    for i in order:
-        cands[i].planner = planner
-    return [cands[i] for i in order][: max(k, 1)]
+    chosen = [cands[i] for i in order][: max(k, 1)]
+    for route in chosen:
+        route.planner = planner
+        route.smoothed_path = smooth_path(route.pixel_path, graph.mask, sigma)
+    return chosen
 
 
 def _finish(sg, src, tgt, graph, steps, cost, rules, scores, cc, planner, smoothing_sigma_px) -> PlannedRoute:
