@@ -546,13 +546,10 @@ def run_cases(
 
 
 def _provenance(run, prefix: str) -> dict[str, str]:
-    out = {
+    return {
         f"{prefix}_run": getattr(run, "run_id", "") if run is not None else "",
         f"{prefix}_config_hash": getattr(run, "config_hash", "") if run is not None else "",
     }
-    if prefix == "segmentation":  # how it was run: test-time augmentation
-        out["segmentation_tta"] = getattr(run, "tta", "") if run is not None else ""
-    return out
 
 
 def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, Any]:
@@ -726,7 +723,10 @@ def evaluate_table3(
                     graph_cfg=graph,
                     gaps=gaps,
                 )
-                seg = _provenance(segmenter, "segmentation")
+                seg = {
+                    **_provenance(segmenter, "segmentation"),
+                    "segmentation_tta": segmenter.tta if segmenter is not None else "",  # how it was run
+                }
                 rsn = _provenance(variant.reasoner, "reasoning")
                 rmap = _provenance(variant.route_mapper, "reasoning")
                 none = _provenance(None, "reasoning")
