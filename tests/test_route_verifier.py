@@ -43,6 +43,25 @@ def test_evidence_maps_measure_the_chord_and_the_radius():
         evidence_maps(image, mask[:10])
 
 
+@pytest.mark.parametrize("shape", [(512, 512), (61, 203), (20, 9)])
+def test_evidence_maps_equal_their_definition_in_scipy(shape):
+    """The OpenCV filters give the maps the module docstring defines (scipy.ndimage's Gaussian, truncated at 4
+    sigma, and uniform filter, both with 'reflect' borders, and its exact Euclidean distance transform), also on
+    crops smaller than the Gaussian's kernel."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(0)
+    mask = ndimage.binary_opening(rng.random(shape) < 0.6, iterations=1)
+    image = np.clip(0.8 - 0.3 * mask + 0.05 * rng.standard_normal(shape), 0.0, 1.0)
+    maps = evidence_maps(image, mask)
+    att = -np.log(np.clip(image, 1e-3, None))
+    off = (~mask).astype(np.float64)
+    background = ndimage.gaussian_filter(att * off, 8.0) / np.maximum(ndimage.gaussian_filter(off, 8.0), 1e-3)
+    np.testing.assert_allclose(maps.attenuation, att - background, atol=1e-5)
+    np.testing.assert_allclose(maps.radius, ndimage.distance_transform_edt(mask), atol=1e-5)
+    np.testing.assert_allclose(maps.density, ndimage.uniform_filter(mask.astype(np.float64), 9), atol=1e-12)
+
+
 def test_route_sequence_of_a_straight_route_and_of_a_kink():
     image, mask = _tube_image()
     maps = evidence_maps(image, mask)

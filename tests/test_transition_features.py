@@ -89,3 +89,25 @@ def test_the_continuation_head_reads_the_junction_geometry_when_asked():
     plain = GATReasoner().eval()
     plain(data)
     assert not any(k.startswith("pair_norm") for k in plain.state_dict())  # old models load unchanged
+
+
+def test_widths_are_the_masks_distance_transform_beside_the_junction():
+    """abs_log_width_ratio and width_rel_sum read the mask's exact distance transform (scipy's, as the definition)
+    on each arm's 3rd-15th pixel from its junction node: a 2 px branch off a 6 px vessel."""
+    from scipy import ndimage
+
+    mask = _tubes([[(128, 10), (128, 246)]], radius=6) | _tubes([[(128, 128), (20, 128)]], radius=2)
+    graph = build_vessel_graph(mask)
+    trans = graph_to_data(graph).transitions.numpy()
+    feats = transition_geometry(graph, trans)
+    radius = ndimage.distance_transform_edt(mask)
+    checked = 0
+    for (g, a, b), f in zip(trans.tolist(), feats):
+        nodes = set(graph.groups[g].nodes)
+        width = {}
+        for e in (a, b):
+            path = graph.edge_paths[e] if int(graph.edges[e][0]) in nodes else graph.edge_paths[e][::-1]
+            width[e] = float(np.median(radius[path[3:16, 0], path[3:16, 1]]))
+        assert f[_column("abs_log_width_ratio")] == pytest.approx(abs(np.log(width[a] / width[b])), rel=1e-6)
+        checked += 1
+    assert checked >= 3 and feats[:, _column("abs_log_width_ratio")].max() > np.log(2.0)  # thin into thick

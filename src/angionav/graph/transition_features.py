@@ -22,11 +22,10 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-from scipy import ndimage as ndi
 
 from angionav.graph.build import transition_pairs
 from angionav.graph.crossings import travel_turn
-from angionav.graph.features import branch_direction
+from angionav.graph.features import branch_direction, radius_at
 from angionav.graph.types import VesselGraph
 
 TRANSITION_FEATURES = (
@@ -62,7 +61,20 @@ def transition_geometry(graph: VesselGraph, transitions: np.ndarray | None = Non
     out = np.zeros((len(trans), len(TRANSITION_FEATURES)), dtype=np.float32)
     if len(trans) == 0:
         return out
-    radius = ndi.distance_transform_edt(np.asarray(graph.mask, dtype=bool))
+    parts = {}  # (group, arm): the arm's 3rd-15th pixels from its junction node, where its local width is read
+    for g in sorted({int(x) for x in trans[:, 0]}):
+        grp = graph.groups[g]
+        nodes = set(grp.nodes)
+        for e in set(grp.external_edges):
+            u, v = (int(x) for x in graph.edges[e])
+            path = graph.edge_paths[e] if u in nodes else graph.edge_paths[e][::-1]
+            parts[(g, e)] = path[3:16] if len(path) > 6 else path
+    # the mask's distance transform at those pixels only (``features.radius_at``: the same values as a whole
+    # ``distance_transform_edt``, at a fraction of its time on a 512 px mask)
+    sizes = [len(part) for part in parts.values()]
+    pixels = np.concatenate([np.asarray(part).reshape(-1, 2) for part in parts.values()]) if parts else np.zeros((0, 2))
+    radius = np.split(radius_at(graph.mask, pixels.astype(np.int64)), np.cumsum(sizes)[:-1]) if parts else []
+    part_radius = dict(zip(parts, radius))
     per_group: dict[int, tuple] = {}
 
     def group_geometry(g: int):
@@ -77,9 +89,8 @@ def transition_geometry(graph: VesselGraph, transitions: np.ndarray | None = Non
             node = u if u in nodes else v
             near[e] = branch_direction(graph, e, node)
             far[e] = branch_direction(graph, e, node, pixels=20, skip=10)
-            path = graph.edge_paths[e] if u == node else graph.edge_paths[e][::-1]
-            part = path[3:16] if len(path) > 6 else path
-            width[e] = float(np.median(radius[part[:, 0], part[:, 1]])) if len(part) else 1.0
+            r = part_radius[(g, e)]
+            width[e] = float(np.median(r)) if len(r) else 1.0
         turn = {(a, b): _turn(near[a], near[b]) for a in arms for b in arms if a != b}
         partner, pairing_turn = _best_pairing(arms, turn) if len(arms) == 4 else ({}, np.pi)
         rc = graph.node_rc[grp.nodes].astype(float)

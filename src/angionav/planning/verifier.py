@@ -31,6 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
@@ -57,6 +58,7 @@ SEQUENCE_CHANNELS = (
 SHARED_RADIUS_PX = 1.5
 """A sample point is on another candidate when that candidate's skeleton path passes within this distance."""
 _BACKGROUND_SIGMA_PX = 8.0
+_GAUSS_KSIZE = 2 * int(4.0 * _BACKGROUND_SIGMA_PX + 0.5) + 1
 _DENSITY_WINDOW_PX = 9
 CROP_MARGIN_PX = int(4.0 * _BACKGROUND_SIGMA_PX + 0.5) + max(abs(o) for o in PERP_OFFSETS_PX) + 2
 """Margin round the candidates' bounding box inside which ``candidate_sequences`` computes the evidence maps: the
@@ -90,15 +92,27 @@ def evidence_maps(image: np.ndarray, mask: np.ndarray, window: tuple[int, int, i
         image, mask, origin = image[r0:r1, c0:c1], mask[r0:r1, c0:c1], (r0, c0)
     att = -np.log(np.clip(image, 1e-3, None))
     off = (~mask).astype(np.float64)
-    background = ndimage.gaussian_filter(att * off, _BACKGROUND_SIGMA_PX) / np.maximum(
-        ndimage.gaussian_filter(off, _BACKGROUND_SIGMA_PX), 1e-3
-    )
+    background = _gaussian(att * off) / np.maximum(_gaussian(off), 1e-3)
     return EvidenceMaps(
         attenuation=att - background,
-        radius=ndimage.distance_transform_edt(mask),
-        density=ndimage.uniform_filter(mask.astype(np.float64), _DENSITY_WINDOW_PX),
+        radius=cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64),
+        density=cv2.blur(
+            mask.astype(np.float64), (_DENSITY_WINDOW_PX, _DENSITY_WINDOW_PX), borderType=cv2.BORDER_REFLECT
+        ),
         origin=origin,
     )
+
+
+def _gaussian(values: np.ndarray) -> np.ndarray:
+    """``scipy.ndimage.gaussian_filter(values, _BACKGROUND_SIGMA_PX)`` (its kernel, truncated at 4 sigma, and its
+    'reflect' border) with OpenCV in float32: about four times faster, within 1e-5 of it (tested)."""
+    blurred = cv2.GaussianBlur(
+        np.ascontiguousarray(values, dtype=np.float32),
+        (_GAUSS_KSIZE, _GAUSS_KSIZE),
+        _BACKGROUND_SIGMA_PX,
+        borderType=cv2.BORDER_REFLECT,
+    )
+    return blurred.astype(np.float64)
 
 
 def _sample(values: np.ndarray, rc: np.ndarray) -> np.ndarray:
@@ -119,16 +133,39 @@ def route_sequence(
     ``others``: the skeleton paths of the other candidates of the same query (the ``shared`` channel: where they
     run along this one, the candidates agree, and the conditional logit compares them where they differ).
     """
+    points = _route_points(pixel_path)
+    (sampled,) = _map_samples(maps, [points])
+    return _sequence(points[0], sampled, junction_rc, source_rc, target_rc, _shared(points[0], others))
+
+
+def _route_points(pixel_path: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A route's sample points (every ``STEP_PX`` pixels of its path, or every pixel of a short one) and the unit
+    vector across the route at each."""
     path = np.asarray(pixel_path, dtype=np.float64).reshape(-1, 2)
     p = path[::STEP_PX] if len(path) >= 3 * STEP_PX else path
-    shift = np.asarray(maps.origin, dtype=np.float64)
-    n = len(p)
-    d = np.gradient(p, axis=0) if n > 1 else np.zeros_like(p)
+    d = np.gradient(p, axis=0) if len(p) > 1 else np.zeros_like(p)
     d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-6)
-    across = np.stack([-d[:, 1], d[:, 0]], 1)
-    q = p - shift  # on the maps' grid
-    channels = [_sample(maps.attenuation, q), _sample(maps.radius, q) / 5.0, _sample(maps.density, q)]
-    channels += [_sample(maps.attenuation, q + o * across) for o in PERP_OFFSETS_PX]
+    return p, np.stack([-d[:, 1], d[:, 0]], 1)
+
+
+def _map_samples(maps: EvidenceMaps, points: Sequence[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+    """Per route (``_route_points``), its (3 + len(PERP_OFFSETS_PX), L) samples of the maps: attenuation, radius,
+    density, then the attenuation across the route; one interpolation per map for all the routes."""
+    if not points:
+        return []
+    sizes = [len(p) for p, _ in points]
+    q = np.concatenate([p for p, _ in points]) - np.asarray(maps.origin, dtype=np.float64)  # on the maps' grid
+    across = np.concatenate([a for _, a in points])
+    att = _sample(maps.attenuation, np.concatenate([q] + [q + o * across for o in PERP_OFFSETS_PX]))
+    att = att.reshape(1 + len(PERP_OFFSETS_PX), -1)
+    rows = np.vstack([att[:1], _sample(maps.radius, q)[None] / 5.0, _sample(maps.density, q)[None], att[1:]])
+    return np.split(rows, np.cumsum(sizes)[:-1], axis=1)
+
+
+def _sequence(p, sampled, junction_rc, source_rc, target_rc, shared) -> np.ndarray:
+    """The sequence of ``route_sequence`` from a route's sample points, their ``_map_samples`` and ``shared``."""
+    n = len(p)
+    channels = list(sampled)
     idx = np.arange(n)
     for h in TURN_HALF_WINDOWS:
         u = p - p[np.clip(idx - h, 0, n - 1)]
@@ -145,7 +182,7 @@ def route_sequence(
     channels.append(np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n))
     channels.append(np.linalg.norm(p - np.asarray(target_rc, float), axis=1) / 256.0)
     channels.append(np.linalg.norm(p - np.asarray(source_rc, float), axis=1) / 256.0)
-    channels.append(_shared(p, others))
+    channels.append(shared)
     return np.stack(channels).astype(np.float32)
 
 
@@ -220,10 +257,11 @@ def candidate_sequences(
     maps = image_evidence(graph, image) if cache else evidence_maps(image, graph.mask, window)
     junctions = junction_positions(graph)
     paths = [np.asarray(r.pixel_path) for r in routes]
-    seqs = [route_sequence(path, junctions, maps, source_rc, target_rc) for path in paths]
-    for seq, shared in zip(seqs, _shared_on_pixels(paths, window)):
-        seq[SEQUENCE_CHANNELS.index("shared")] = shared
-    return seqs
+    points = [_route_points(path) for path in paths]
+    return [
+        _sequence(p, sampled, junctions, source_rc, target_rc, shared)
+        for (p, _), sampled, shared in zip(points, _map_samples(maps, points), _shared_on_pixels(paths, window))
+    ]
 
 
 def _shared_on_pixels(paths: Sequence[np.ndarray], window: tuple[int, int, int, int]) -> list[np.ndarray]:
@@ -234,12 +272,13 @@ def _shared_on_pixels(paths: Sequence[np.ndarray], window: tuple[int, int, int, 
     """
     r0, r1, c0, c1 = window
     count = np.zeros((r1 - r0 + 2, c1 - c0 + 2), np.int32)  # one pixel of border for the neighbourhoods
+    flat = count.reshape(-1)  # a view
     offsets = np.array([(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
     cells = []
     for path in paths:
         rc = np.asarray(path, np.int64).reshape(-1, 2) - (r0 - 1, c0 - 1)
         near = (rc[:, None, :] + offsets[None]).reshape(-1, 2)
-        count.flat[np.unique(near[:, 0] * count.shape[1] + near[:, 1])] += 1
+        flat[near[:, 0] * count.shape[1] + near[:, 1]] += 1  # a repeated index is raised once: one mark per path
         cells.append(rc)
     others = max(len(paths) - 1, 1)
     out = []
