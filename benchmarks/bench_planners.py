@@ -15,6 +15,11 @@ forward pass; the evidence maps are computed once per graph and image, over the 
 "gat_verified_maps_per_query" times it with the maps computed per query round its candidates
 (``RouteVerifier.cache_maps = False``, as before the maps were cached), side by side.
 
+Every planner's query is timed as the graph's first: what the planners derive from the scores and keep for the
+next query on the graph (``GraphScores._memo``: continuation costs, crossing probabilities) is cleared before
+each call. "gat_ranked_warm" and "gat_verified_warm" time the same queries with it kept, as for a second query
+on the same graph (plan.py with several targets, or replanning in the closed loop).
+
 With ``--route-run`` (a route-map model, ``reasoning.route_map``) also the ``route_map`` planner: its map is
 computed per query (it depends on the source and target: "route_map_inference", the network and its two
 geodesic distance maps, with "route_map_inference+search" their sum with the search).
@@ -95,6 +100,8 @@ def main() -> None:
                 "verifier_maps",
                 "gat_inference+verifier_maps",
                 "gat_verified_maps_per_query",
+                "gat_ranked_warm",
+                "gat_verified_warm",
             )
         }
         sizes = []
@@ -146,20 +153,18 @@ def main() -> None:
                         plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra)
                     except PlanningError:
                         continue
-                    t = time_ms(
-                        lambda: plan_route(
-                            graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra
-                        ),
-                        args.repeats,
-                    )
+
+                    def query(cold=True):
+                        if cold and given is not None:
+                            given._memo.clear()  # as the graph's first query: nothing derived from the scores kept
+                        return plan_route(graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra)
+
+                    t = time_ms(query, args.repeats)
+                    if planner in ("gat_ranked", "gat_verified"):
+                        times[f"{planner}_warm"] += time_ms(lambda: query(cold=False), args.repeats)
                     if planner == "gat_verified":
                         extra["verifier"].cache_maps = False
-                        times["gat_verified_maps_per_query"] += time_ms(
-                            lambda: plan_route(
-                                graph, case.source_rc, case.target_rc, planner=planner, scores=given, **extra
-                            ),
-                            args.repeats,
-                        )
+                        times["gat_verified_maps_per_query"] += time_ms(query, args.repeats)
                         extra["verifier"].cache_maps = True
                     if planner == "route_map":
                         times["route_map_inference+search"] += [x + float(np.median(mapped_ms)) for x in t]

@@ -21,6 +21,7 @@ from planning_graphs import (
 
 from angionav.graph.types import JunctionGroup
 from angionav.planning import GraphScores, PlanningError, plan_route
+from angionav.planning.planners import plan_routes
 
 SRC, TGT = (2, 32), (58, 42)  # ostium and LAD end of crossing_graph
 TRUE_EDGES = [E_LM, E_LAD_P, E_LAD_D]
@@ -93,6 +94,22 @@ def test_gat_transitions_with_inverted_scores_switches():
         crossing_graph(), SRC, TGT, planner="gat_transitions", scores=crossing_scores(straight=0.05, switch=0.95)
     )
     assert route.edges == SHORTCUT_EDGES
+
+
+def test_scores_reused_across_queries_plan_as_fresh_ones():
+    """GraphScores keep the continuation costs and crossing probabilities a query derived (``_memo``) for the next
+    query on the graph: the routes, costs and decisions are those planned with fresh scores."""
+    graph, shared = crossing_graph(), crossing_scores()
+    for _ in range(2):
+        for planner in ("gat_transitions", "gat"):
+            for k in (1, 3):
+                if planner == "gat" and k > 1:
+                    continue
+                got = plan_routes(graph, SRC, TGT, planner=planner, scores=shared, k=k)
+                want = plan_routes(crossing_graph(), SRC, TGT, planner=planner, scores=crossing_scores(), k=k)
+                assert [(r.edges, r.cost, r.decisions) for r in got] == [(r.edges, r.cost, r.decisions) for r in want]
+    assert shared._memo  # filled by the first query
+    assert shared.crossing_probability([CROSS]) == pytest.approx(0.9)
 
 
 def test_gat_planners_need_scores():

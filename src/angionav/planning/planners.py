@@ -101,11 +101,16 @@ def _edge_costs(
 
 
 def _transition_cost_fn(scores: GraphScores):
+    memo = scores._memo.setdefault("neg_log_q", {})  # the same continuations recur in every query on a graph
+
     def cost(group: int, a: int, b: int) -> float:
-        q = scores.transition_prob.get((group, a, b))
-        if q is None:
-            raise ValueError(f"scores have no continuation probability for group {group}, edges {a} -> {b}")
-        return -float(np.log(np.clip(q, _EPS, 1 - _EPS)))
+        key = (group, a, b)
+        if key not in memo:
+            q = scores.transition_prob.get(key)
+            if q is None:
+                raise ValueError(f"scores have no continuation probability for group {group}, edges {a} -> {b}")
+            memo[key] = -float(np.log(np.clip(q, _EPS, 1 - _EPS)))
+        return memo[key]
 
     return cost
 

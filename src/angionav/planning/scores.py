@@ -34,11 +34,20 @@ class GraphScores:
     edge_cost: np.ndarray | None = None
     transition_geometry: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
     pixel_cost: list[np.ndarray] | None = None
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """Values derived from the scores, kept for the next query on the same graph (a planner asks for the same
+    junction groups' values once per candidate route); a scores object is not changed after it is made."""
 
     def crossing_probability(self, nodes: list[int]) -> float | None:
         """Mean probability that the given nodes (one junction group) are an apparent crossing."""
         if self.node_type_prob is None or not nodes:
             return None
+        key = ("crossing", tuple(nodes))
+        if key not in self._memo:
+            self._memo[key] = self._crossing_probability(nodes)
+        return self._memo[key]
+
+    def _crossing_probability(self, nodes: list[int]) -> float:
         return float(np.mean(self.node_type_prob[nodes, self.crossing_class]))
 
 
