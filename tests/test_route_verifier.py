@@ -340,31 +340,3 @@ def test_image_evidence_is_computed_once_per_graph_and_image():
     del graph
     gc.collect()
     assert key not in V._MAPS  # gone with its graph
-
-
-def test_an_ensemble_scores_as_the_mean_of_its_networks():
-    """``score_sequences`` runs the ensemble's networks as one stacked / grouped convolution: the mean of each
-    network's own forward pass."""
-    import torch
-
-    from angionav.planning.verifier import _network
-
-    torch.manual_seed(0)
-    rng = np.random.default_rng(0)
-    nets = [_network(len(SEQUENCE_CHANNELS), len(ROUTE_FEATURES), 32).eval() for _ in range(3)]
-    verifier = RouteVerifier(
-        nets,
-        np.zeros(len(SEQUENCE_CHANNELS)),
-        np.ones(len(SEQUENCE_CHANNELS)),
-        np.zeros(len(ROUTE_FEATURES)),
-        np.ones(len(ROUTE_FEATURES)),
-    )
-    seqs = [rng.standard_normal((len(SEQUENCE_CHANNELS), n)).astype(np.float32) for n in (5, 80, 900, 1500, 31)]
-    feats = rng.standard_normal((len(seqs), len(ROUTE_FEATURES)))
-    batch = verifier._batch(seqs, feats)
-    with torch.no_grad():
-        each = torch.stack([net(*batch) for net in nets]).mean(0).double().numpy()
-    np.testing.assert_allclose(verifier.score_sequences(seqs, feats), each, atol=1e-5, rtol=1e-5)
-    one = RouteVerifier(nets[:1], *(getattr(verifier, k) for k in ("seq_mean", "seq_std", "feat_mean", "feat_std")))
-    with torch.no_grad():
-        np.testing.assert_allclose(one.score_sequences(seqs, feats), nets[0](*batch).double().numpy(), atol=1e-5)

@@ -338,34 +338,6 @@ def _network(channels: int, features: int, hidden: int):
     return VerifierNet()
 
 
-def _ensemble_scores(nets, packed, keep, index, lengths, feats):
-    """The mean of ``nets``' scores (``VerifierNet.forward``) with each layer of all the networks run as one
-    convolution: the first layer's filters stacked, the others grouped (one group per network). The same
-    arithmetic as one call per network, a third fewer milliseconds for three networks (float32 sums in another
-    order: within 1e-5 of the mean of the calls, tested)."""
-    import torch
-    import torch.nn.functional as F
-
-    convs = [layer for layer in nets[0].conv if isinstance(layer, torch.nn.Conv1d)]
-    h = packed
-    for i, first in enumerate(convs):
-        members = [[layer for layer in net.conv if isinstance(layer, torch.nn.Conv1d)][i] for net in nets]
-        weight = torch.cat([m.weight for m in members], 0)
-        bias = torch.cat([m.bias for m in members], 0)
-        groups = 1 if i == 0 else len(nets)
-        h = F.relu(F.conv1d(h, weight, bias, padding=first.padding, dilation=first.dilation, groups=groups)) * keep
-    z = h.transpose(0, 1).reshape(h.shape[1], -1)[:, index].t()  # (samples, hidden x networks)
-    top = torch.segment_reduce(z, "max", lengths=lengths, axis=0)
-    mean = torch.segment_reduce(z, "mean", lengths=lengths, axis=0)
-    width = h.shape[1] // len(nets)
-    out = [
-        net.head(torch.cat([top[:, j * width : (j + 1) * width], mean[:, j * width : (j + 1) * width]], 1))[:, 0]
-        + net.linear(feats)[:, 0]
-        for j, net in enumerate(nets)
-    ]
-    return torch.stack(out).mean(0)
-
-
 @dataclass
 class RouteVerifier:
     """A fitted verifier: its networks (an ensemble: their scores are averaged), the normalisation of its inputs
@@ -425,7 +397,7 @@ class RouteVerifier:
             raise ValueError(f"features {feats.shape} do not match {len(seqs)} candidates x {len(ROUTE_FEATURES)}")
         batch = self._batch(seqs, feats)
         with torch.no_grad():
-            return _ensemble_scores(self.nets, *batch).double().numpy()
+            return torch.stack([net(*batch) for net in self.nets]).mean(0).double().numpy()
 
     def score(self, routes: Sequence, graph, scores, image: np.ndarray, source_rc, target_rc) -> np.ndarray:
         """Scores of candidate routes (cheapest first) planned with ``scores`` on ``graph`` of ``image``."""
