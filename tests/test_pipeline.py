@@ -116,8 +116,10 @@ def test_trained_model_path_segments_and_resizes(tmp_path: Path) -> None:
     # (9, 50) -> the branching point (50, 50) -> (77, 10) along straight vessels.
     assert result.length == pytest.approx(41 + np.hypot(77 - 50, 50 - 10), rel=0.1)
     # The record names what made the route: a segmented mask, the segmenter's run and settings.
-    settings = json.loads(js.read_text())["settings"]
+    record = json.loads(js.read_text())
+    settings = record["settings"]
     assert settings["mask"] == "segmented" and settings["reasoning_run"] is None
+    assert record["choice_probability"] is None  # dijkstra chooses among no candidates
     assert settings["segmentation"] == {
         "run_id": seg.run_id,
         "threshold": 0.5,

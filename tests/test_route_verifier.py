@@ -201,6 +201,13 @@ def test_gat_verified_returns_the_verifiers_choice():
     routes = plan_routes(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=pick, image=image, k=4)
     assert len(routes) == len(cands) == 2 and routes[0].edges == cands[want].edges  # the graph has two routes
     assert {tuple(r.edges) for r in routes} <= {tuple(c.edges) for c in cands}
+    # each route carries the chooser's softmax probability over the candidates; the chosen one has the largest
+    s = pick.score(cands, graph, scores, image, SRC, TGT)
+    p = np.exp(s - s.max()) / np.exp(s - s.max()).sum()
+    assert route.choice_probability == pytest.approx(p[want])
+    assert sum(r.choice_probability for r in routes) == pytest.approx(1.0)
+    assert routes[0].choice_probability == max(r.choice_probability for r in routes)
+    assert cands[0].choice_probability is None  # gat_transitions has no chooser
     for missing in ({"verifier": None, "image": image}, {"verifier": pick, "image": None}):
         with pytest.raises(PlanningError, match="gat_verified"):
             plan_route(graph, SRC, TGT, planner="gat_verified", scores=scores, **missing)

@@ -152,6 +152,9 @@ class PipelineResult:
             "spacing_mm": None if self.spacing is None else list(self.spacing),
             "spacing_source": self.spacing_source,
             "planner": self.route.planner,
+            "choice_probability": (
+                None if self.route.choice_probability is None else round(self.route.choice_probability, 4)
+            ),
             "source_xy": xy(self.source_rc),
             "target_xy": xy(self.target_rc),
             "length": round(self.length, 3),

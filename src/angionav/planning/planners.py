@@ -68,6 +68,11 @@ class PlannedRoute:
             edge_out, probability (model continuation or edge probability, None without scores),
             is_crossing_predicted (node-type head when scored, else the crossing rule).
         source_snap_px, target_snap_px: distance (px) from the given points to the snapped pixels.
+        choice_probability: ``gat_ranked`` / ``gat_verified``: the chooser's probability for this route among its
+            candidates (the softmax of its scores: the conditional logit it was fitted as); None for the other
+            planners. The ranker's is roughly calibrated, the verifier's overconfident, though it still ranks
+            routes (README, "Route choice probability": on validation cases, verifier routes at 0.99 or more were
+            topologically correct 80-85 % of the time, those under 0.9 about 40 %).
     """
 
     planner: str
@@ -80,6 +85,7 @@ class PlannedRoute:
     decisions: list[dict] = field(default_factory=list)
     source_snap_px: float = 0.0
     target_snap_px: float = 0.0
+    choice_probability: float | None = None
 
 
 def _edge_costs(
@@ -385,14 +391,21 @@ def _chosen_first(
         **{**options, "smoothing_sigma_px": 0.0},  # the chooser reads the skeleton paths: smooth only those returned
     )
     if planner == "gat_ranked":
-        best = ranker.choose(route_features(cands, graph, scores, scores.transition_geometry))
+        s = ranker.score(route_features(cands, graph, scores, scores.transition_geometry))
     else:
-        best = verifier.choose(cands, graph, scores, image, source_rc, target_rc)
+        s = verifier.score(cands, graph, scores, image, source_rc, target_rc)
+    s = np.asarray(s, dtype=np.float64)
+    best = int(np.argmax(s)) if len(s) else 0  # ties: the cheaper, earlier candidate (as the choosers' choose)
+    p = np.exp(s - s.max()) if len(s) else np.zeros(0)
+    p = p / p.sum() if len(p) else p
     order = [best] + [i for i in range(len(cands)) if i != best]
-    chosen = [cands[i] for i in order][: max(k, 1)]
-    for route in chosen:
+    chosen = []
+    for i in order[: max(k, 1)]:
+        route = cands[i]
         route.planner = planner
         route.smoothed_path = smooth_path(route.pixel_path, graph.mask, sigma)
+        route.choice_probability = float(p[i]) if len(p) else None
+        chosen.append(route)
     return chosen
 
 
