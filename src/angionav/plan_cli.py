@@ -216,6 +216,8 @@ def run(cfg: DictConfig) -> int:
             f"p={c.probability:.2f}"
             for c in flagged
         )
+        if result.route.choice_probability is not None:
+            note += f"; chooser p={result.route.choice_probability:.2f}"
         print(
             f"{case['label']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
             f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}"
