@@ -347,3 +347,73 @@ def test_image_evidence_is_computed_once_per_graph_and_image():
     del graph
     gc.collect()
     assert key not in V._MAPS  # gone with its graph
+
+
+def test_fit_temperature_recovers_the_temperature_that_made_the_outcomes():
+    """Queries whose chosen candidate is right with probability softmax(s / 4).max(): the fit finds T near 4, and
+    the choice probabilities it gives match the hit rate; the choice is the same at any temperature."""
+    from angionav.planning.verifier import choice_probabilities, fit_temperature
+
+    rng = np.random.default_rng(0)
+    scores = [rng.normal(0.0, 8.0, size=10) for _ in range(3000)]
+    truth = [choice_probabilities(s, 4.0).max() for s in scores]
+    right = rng.random(len(scores)) < np.array(truth)
+    t = fit_temperature(scores, right)
+    assert t == pytest.approx(4.0, rel=0.15)
+    p = np.array([choice_probabilities(s, t).max() for s in scores])
+    assert p.mean() == pytest.approx(right.mean(), abs=0.03)
+    assert all(np.argmax(choice_probabilities(s, t)) == np.argmax(s) for s in scores[:50])
+    assert choice_probabilities(np.array([1.0, 1.0])).tolist() == [0.5, 0.5]
+    with pytest.raises(ValueError, match="outcomes"):
+        fit_temperature(scores[:3], right[:2])
+
+
+def test_reasoner_reads_the_verifiers_temperature_beside_it(tmp_path):
+    import json
+
+    from angionav.errors import RunError
+    from angionav.reasoning.loading import CALIBRATION_FILE, VERIFIER_FILE, Reasoner
+
+    folder = tmp_path / "gat"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "models" / "phantom_gat", folder)
+    (folder / CALIBRATION_FILE).unlink(missing_ok=True)
+    seqs, feats, labels = _toy_queries(8)
+    fit_verifier(seqs, feats, labels, k=3, epochs=1, hidden=4).save(folder / VERIFIER_FILE)
+    assert Reasoner.from_run(folder).verifier.temperature == 1.0  # no calibration: the fitted softmax
+    (folder / CALIBRATION_FILE).write_text(json.dumps({"temperature": 6.5}))
+    assert Reasoner.from_run(folder).verifier.temperature == 6.5
+    for bad in ("{}", '{"temperature": -1}', "not json"):
+        (folder / CALIBRATION_FILE).write_text(bad)
+        with pytest.raises(RunError, match=CALIBRATION_FILE):
+            Reasoner.from_run(folder)
+
+
+def test_a_temperature_changes_the_probability_not_the_choice():
+    graph, scores = crossing_graph(), crossing_scores()
+    image = np.where(graph.mask, 0.5, 0.9)
+    pick = _PickLongest()
+    sharp = plan_routes(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=pick, image=image, k=4)
+    pick.temperature = 50.0
+    soft = plan_routes(graph, SRC, TGT, planner="gat_verified", scores=scores, verifier=pick, image=image, k=4)
+    assert [r.edges for r in soft] == [r.edges for r in sharp]
+    assert 0.5 <= soft[0].choice_probability < sharp[0].choice_probability
+
+
+def test_ranking_data_calibrates_the_shipped_verifier(tmp_path, capsys):
+    import json
+
+    from angionav.evaluation.ranking_data import main
+
+    out = tmp_path / "route_verifier_calibration.json"
+    rc = main(["models/phantom_gat", "phantom-seeds:53000:3", "--calibrate", "--holdout", "phantom-seeds:53003:2"]
+              + ["--out", str(out)])  # fmt: skip
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    doc = json.loads(out.read_text())
+    assert doc["temperature"] > 0 and "temperature" in text
+    fit = doc["fit"]["all_calibrated"]
+    assert fit["routes"] >= 1 and sum(b["routes"] for b in fit["bins"]) == fit["routes"]
+    assert doc["holdout"]["ground_truth_uncalibrated"]["routes"] >= 1
+    assert main(["models/phantom_gat", "phantom-seeds:53000:1", "--calibrate", "--masks", "predicted"]
+                + ["--out", str(out)]) == 1  # fmt: skip
+    assert "--segmentation-run" in capsys.readouterr().out

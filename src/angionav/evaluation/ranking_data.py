@@ -24,6 +24,15 @@ scored with the fitted model without being fitted on (their counts go into the s
 ``--masks ground_truth predicted --segmentation-run models/phantom_scarunet512`` collects every case twice: on the
 graph of its ground-truth mask and on the graph of the mask the segmenter predicts from the image (as Table III's
 ``masks=predicted``), so that the verifier also learns from candidates along spurious or broken edges.
+
+With ``--calibrate`` it fits nothing new to the routes: it scores the case sets' candidates with the model's
+shipped verifier and fits the temperature of its route choice probability (``planning.verifier.fit_temperature``),
+written as JSON (``route_verifier_calibration.json`` beside the verifier, where ``Reasoner`` reads it), with how
+often the chosen routes were right at each probability, on those cases and on ``--holdout`` ones:
+
+    python -m angionav.evaluation.ranking_data models/phantom_gat phantom-seeds:53000:100 --calibrate \
+        --holdout phantom-seeds:53100:100 --masks ground_truth predicted \
+        --segmentation-run models/phantom_scarunet512 --out models/phantom_gat/route_verifier_calibration.json
 """
 
 from __future__ import annotations
@@ -135,6 +144,60 @@ def summary(records: list[dict], ranker=None) -> dict:
     return out
 
 
+CALIBRATION_BINS = (0.0, 0.5, 0.7, 0.9, 0.99, 1.0)
+"""Choice-probability bins of the calibration report (the last one closed)."""
+
+
+def reliability(probabilities: Sequence[float], correct: Sequence[bool]) -> list[dict]:
+    """Per ``CALIBRATION_BINS`` bin: its range, the chosen routes in it, how many were right, their mean probability."""
+    p, y = np.asarray(probabilities, dtype=np.float64), np.asarray(correct, dtype=bool)
+    rows = []
+    for i, (lo, hi) in enumerate(zip(CALIBRATION_BINS[:-1], CALIBRATION_BINS[1:])):
+        inside = (p >= lo) & ((p < hi) if i < len(CALIBRATION_BINS) - 2 else (p <= hi))
+        rows.append(
+            dict(
+                range=[lo, hi],
+                routes=int(inside.sum()),
+                correct=int(y[inside].sum()),
+                mean_probability=round(float(p[inside].mean()), 4) if inside.any() else None,
+            )
+        )
+    return rows
+
+
+def calibrate(verifier, records: list[dict], held_records: list[dict]) -> dict:
+    """The calibration document of ``--calibrate``: the temperature fitted on ``records`` (their chosen candidates'
+    correctness) and the reliability of the probabilities on them and on ``held_records``, by mask source."""
+    from angionav.planning.verifier import choice_probabilities, fit_temperature
+
+    def chosen(recs):
+        scores = [verifier.score_sequences(r["seqs"][: verifier.k], np.asarray(r["feats"][: verifier.k])) for r in recs]
+        right = [bool(r["ok"][int(np.argmax(s))]) if len(s) else False for r, s in zip(recs, scores)]
+        return scores, right
+
+    scores, right = chosen(records)
+    temperature = fit_temperature(scores, right)
+    doc = dict(temperature=round(temperature, 4))
+    for name, recs in (("fit", records), ("holdout", held_records)):
+        if not recs:
+            continue
+        s, y = chosen(recs) if recs is not records else (scores, right)
+        masks = [r["masks"] for r in recs]
+        report = {}
+        for source in ["all", *dict.fromkeys(masks)]:
+            keep = [i for i, m in enumerate(masks) if source in ("all", m)]
+            for label, t in (("uncalibrated", 1.0), ("calibrated", temperature)):
+                p = [float(choice_probabilities(s[i], t).max()) for i in keep]
+                report[f"{source}_{label}"] = dict(
+                    routes=len(keep),
+                    correct=int(sum(y[i] for i in keep)),
+                    mean_probability=round(float(np.mean(p)), 4),
+                    bins=reliability(p, [y[i] for i in keep]),
+                )
+        doc[name] = report
+    return doc
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from angionav.evaluation.table3 import _load_reasoner, _load_segmenter, read_case_set
     from angionav.planning.ranking import fit_ranker
@@ -172,9 +235,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="more case sets to fit on, on the graphs of their ground-truth masks only (whatever --masks says; "
         "no segmentation, so several times cheaper to collect)",
     )
+    parser.add_argument(
+        "--calibrate",
+        action="store_true",
+        help="fit the temperature of the model's verifier's route choice probability instead (JSON: "
+        "route_verifier_calibration.json)",
+    )
     parser.add_argument("--out", required=True, help="where to write the ranker (route_ranker.json or .pt)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.calibrate:
+        return _calibrate_main(args)
     try:
         masks = list(dict.fromkeys(args.masks))
         if "predicted" in masks and not args.segmentation_run:
@@ -242,6 +313,55 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"{'verifier' if args.verifier else 'ranker'} {st['ranked']}, any of {args.k} {st['any']}"
             )
     print(f"wrote {args.out}")
+    return 0
+
+
+def _calibrate_main(args) -> int:
+    """``--calibrate``: score the case sets with the model's verifier and write its temperature (see the module)."""
+    import json
+    from pathlib import Path
+
+    from angionav.errors import one_line
+    from angionav.evaluation.table3 import _load_reasoner, _load_segmenter, read_case_set
+
+    try:
+        masks = list(dict.fromkeys(args.masks))
+        if "predicted" in masks and not args.segmentation_run:
+            raise ValueError("--masks predicted needs --segmentation-run (e.g. models/phantom_scarunet512)")
+        reasoner = _load_reasoner(args.reasoning_run)
+        verifier = getattr(reasoner, "verifier", None)
+        if verifier is None:
+            raise ValueError(f"{args.reasoning_run} has no route verifier (route_verifier.pt) to calibrate")
+        cases = [c for spec in args.case_sets for c in read_case_set(spec)]
+        held = [c for spec in args.holdout for c in read_case_set(spec)]
+        records, held_records = [], []
+        for source in masks:
+            segmenter = _load_segmenter(args.segmentation_run) if source == "predicted" else None
+            records += collect(cases, reasoner, verifier.k, sequences=True, segmenter=segmenter)
+            held_records += collect(held, reasoner, verifier.k, sequences=True, segmenter=segmenter) if held else []
+        if not records:
+            raise ValueError("no crossing case of the case sets could be planned: nothing to calibrate on")
+        doc = calibrate(verifier, records, held_records)
+    except (AngionavError, ValueError, OSError) as exc:
+        print(f"error: {one_line(exc)}")
+        return 1
+    doc.update(
+        reasoning_run=str(args.reasoning_run),
+        case_sets=list(args.case_sets),
+        holdout_sets=list(args.holdout),
+        masks=masks,
+        **({"segmentation_run": str(args.segmentation_run)} if "predicted" in masks else {}),
+    )
+    Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
+    for name in ("fit", "holdout"):
+        for key in ("all_uncalibrated", "all_calibrated"):
+            if key in doc.get(name, {}):
+                r = doc[name][key]
+                print(
+                    f"{name}, {key.split('_')[1]}: {r['correct']} / {r['routes']} chosen routes right, mean probability "
+                    f"{r['mean_probability']:.3f}"
+                )
+    print(f"temperature {doc['temperature']}; wrote {args.out}")
     return 0
 
 

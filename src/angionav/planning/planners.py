@@ -69,10 +69,9 @@ class PlannedRoute:
             is_crossing_predicted (node-type head when scored, else the crossing rule).
         source_snap_px, target_snap_px: distance (px) from the given points to the snapped pixels.
         choice_probability: ``gat_ranked`` / ``gat_verified``: the chooser's probability for this route among its
-            candidates (the softmax of its scores: the conditional logit it was fitted as); None for the other
-            planners. The ranker's is roughly calibrated, the verifier's overconfident, though it still ranks
-            routes (README, "Route choice probability": on validation cases, verifier routes at 0.99 or more were
-            topologically correct 80-85 % of the time, those under 0.9 about 40 %).
+            candidates (the softmax of its scores: the conditional logit it was fitted as; the verifier's divided
+            by its fitted ``temperature`` first); None for the other planners. README, "Route choice probability":
+            how often routes at each probability were right on validation cases.
     """
 
     planner: str
@@ -394,10 +393,11 @@ def _chosen_first(
         s = ranker.score(route_features(cands, graph, scores, scores.transition_geometry))
     else:
         s = verifier.score(cands, graph, scores, image, source_rc, target_rc)
+    from angionav.planning.verifier import choice_probabilities
+
     s = np.asarray(s, dtype=np.float64)
     best = int(np.argmax(s)) if len(s) else 0  # ties: the cheaper, earlier candidate (as the choosers' choose)
-    p = np.exp(s - s.max()) if len(s) else np.zeros(0)
-    p = p / p.sum() if len(p) else p
+    p = choice_probabilities(s, getattr(model, "temperature", 1.0))
     order = [best] + [i for i in range(len(cands)) if i != best]
     chosen = []
     for i in order[: max(k, 1)]:

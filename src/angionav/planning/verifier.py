@@ -354,6 +354,9 @@ class RouteVerifier:
     cache_maps: bool = True
     """Compute the evidence maps once per graph and image (``image_evidence``) rather than per query round its
     candidates (the same values; a run-time choice, not saved: per query it is faster after the graph's first)."""
+    temperature: float = 1.0
+    """Divides the scores before the softmax of a route's ``choice_probability`` (``fit_temperature``; read from
+    ``route_verifier_calibration.json`` beside the model by ``Reasoner.from_run``); the choice itself is the same."""
 
     def _batch(self, seqs: Sequence[np.ndarray], feats: np.ndarray):
         """The networks' inputs: the normalised sequences packed, in order, into rows of at most about ``_PACK_ROW``
@@ -456,6 +459,35 @@ class RouteVerifier:
         return cls(nets, k=int(doc["k"]), hidden=int(doc["hidden"]), meta=dict(doc.get("meta", {})), **arr)
 
 
+def choice_probabilities(scores: np.ndarray, temperature: float = 1.0) -> np.ndarray:
+    """Softmax of one query's candidate scores divided by ``temperature`` (the conditional logit's probabilities)."""
+    z = np.asarray(scores, dtype=np.float64) / float(temperature)
+    if not len(z):
+        return z
+    e = np.exp(z - z.max())
+    return e / e.sum()
+
+
+def fit_temperature(scores: Sequence[np.ndarray], correct: Sequence[bool], bounds=(0.05, 200.0)) -> float:
+    """The temperature T that makes ``choice_probabilities(s, T)`` of each query's chosen (highest-scoring)
+    candidate the probability that it is correct: the minimum over T of the binary log loss of ``correct`` (whether
+    each query's chosen candidate is right; a query with no correct candidate counts as wrong) under those
+    probabilities. Temperature scaling: the choices stay the same; fit it on cases the chooser was not fitted on."""
+    from scipy.optimize import minimize_scalar
+
+    y = np.asarray(correct, dtype=bool)
+    if len(y) != len(scores) or not len(y):
+        raise ValueError(f"{len(scores)} queries' scores but {len(y)} outcomes")
+
+    def loss(log_t: float) -> float:
+        p = np.array([choice_probabilities(s, np.exp(log_t)).max() for s in scores])
+        p = np.clip(p, 1e-9, 1 - 1e-9)
+        return float(-np.mean(np.where(y, np.log(p), np.log1p(-p))))
+
+    lo, hi = np.log(bounds[0]), np.log(bounds[1])
+    return float(np.exp(minimize_scalar(loss, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4}).x))
+
+
 def _query_loss(s, query, ok, n_queries: int):
     """Mean over queries of -log(sum of the softmax over the query's candidates of its correct ones)."""
     import torch
@@ -552,7 +584,9 @@ __all__ = [
     "EvidenceMaps",
     "RouteVerifier",
     "candidate_sequences",
+    "choice_probabilities",
     "evidence_maps",
+    "fit_temperature",
     "fit_verifier",
     "junction_positions",
     "route_sequence",

@@ -17,6 +17,8 @@ RANKER_FILE = "route_ranker.json"
 """File name of a reasoning model's route ranker (``planning.ranking``), beside its weights."""
 VERIFIER_FILE = "route_verifier.pt"
 """File name of a reasoning model's route verifier (``planning.verifier``), beside its weights."""
+CALIBRATION_FILE = "route_verifier_calibration.json"
+"""File name of the verifier's fitted temperature (``ranking_data --calibrate``), beside it; without it 1."""
 
 
 @dataclass
@@ -130,6 +132,18 @@ class Reasoner:
                 verifier = RouteVerifier.load(verifier_path)
             except (OSError, ValueError, KeyError, RuntimeError, pickle.UnpicklingError) as exc:
                 raise RunError(f"reasoning run {run.dir} has an unreadable {VERIFIER_FILE} ({one_line(exc)})") from None
+            calibration = Path(run.dir) / CALIBRATION_FILE
+            if calibration.is_file():
+                import json
+
+                try:
+                    verifier.temperature = float(json.loads(calibration.read_text())["temperature"])
+                    if not verifier.temperature > 0:
+                        raise ValueError(f"temperature {verifier.temperature} is not positive")
+                except (OSError, ValueError, KeyError, TypeError) as exc:
+                    raise RunError(
+                        f"reasoning run {run.dir} has an unreadable {CALIBRATION_FILE} ({one_line(exc)})"
+                    ) from None
         return cls(
             net=net,
             use_geometry=bool(features.get("use_geometry", True)),
