@@ -417,3 +417,17 @@ def test_ranking_data_calibrates_the_shipped_verifier(tmp_path, capsys):
     assert main(["models/phantom_gat", "phantom-seeds:53000:1", "--calibrate", "--masks", "predicted"]
                 + ["--out", str(out)]) == 1  # fmt: skip
     assert "--segmentation-run" in capsys.readouterr().out
+
+
+def test_plan_settings_name_the_verifiers_temperature():
+    import json
+
+    from angionav.pipeline import Pipeline
+    from angionav.reasoning.loading import CALIBRATION_FILE, Reasoner
+
+    folder = Path(__file__).resolve().parents[1] / "models" / "phantom_gat"
+    reasoner = Reasoner.from_run(folder)
+    want = json.loads((folder / CALIBRATION_FILE).read_text())["temperature"]
+    settings = Pipeline(None, {}, reasoner, planner="gat_verified").settings(mask_given=True)
+    assert settings["verifier_temperature"] == pytest.approx(want)
+    assert "verifier_temperature" not in Pipeline(None, {}, reasoner, planner="gat_ranked").settings(True)

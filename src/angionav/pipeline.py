@@ -485,7 +485,8 @@ class Pipeline:
     def settings(self, mask_given: bool) -> dict:
         """The settings a route was made with (JSON-ready): "mask" ("given" or "segmented"), "segmentation" (the
         segmenter's run id, threshold, tile size, tta and runtime; None for a given mask), "reasoning_run" (its id,
-        for the gat planners), "planner_options", "gaps" (``GapSettings``) and "graph" (the build settings)."""
+        for the gat planners), with ``gat_verified`` "verifier_temperature" (that of its route choice probability),
+        "planner_options", "gaps" (``GapSettings``) and "graph" (the build settings)."""
         seg = self.segmenter
         segmentation = None
         if seg is not None and not mask_given:
@@ -498,10 +499,12 @@ class Pipeline:
                 "runtime": "onnxruntime" if type(seg.net).__name__ == "OnnxNet" else "torch",
             }
         uses_reasoner = self.planner.startswith("gat") and self.reasoner is not None
+        verifier = getattr(self.reasoner, "verifier", None) if self.planner == "gat_verified" else None
         return {
             "mask": "given" if mask_given else "segmented",
             "segmentation": segmentation,
             "reasoning_run": getattr(self.reasoner, "run_id", "") if uses_reasoner else None,
+            **({"verifier_temperature": float(verifier.temperature)} if verifier is not None else {}),
             "planner_options": {k: v for k, v in self.planner_options.items() if _plain(v)},
             "gaps": dataclasses.asdict(self.gaps),
             "graph": {k: v for k, v in self._build_kwargs.items() if _plain(v)},
