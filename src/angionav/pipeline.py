@@ -759,6 +759,8 @@ def write_outputs(
     flagged = sum(c.uncertain or c.unlikely for c in result.crossings)
     if result.off_mask:
         title += f", {len(result.off_mask)} off-mask part{'' if len(result.off_mask) == 1 else 's'}"
+    if result.route.choice_probability is not None:
+        title += f", chooser p={result.route.choice_probability:.2f}"
     picture = draw_overlay(
         result.image,
         result.mask,
