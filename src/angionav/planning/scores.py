@@ -44,11 +44,8 @@ class GraphScores:
             return None
         key = ("crossing", tuple(nodes))
         if key not in self._memo:
-            self._memo[key] = self._crossing_probability(nodes)
+            self._memo[key] = float(np.mean(self.node_type_prob[nodes, self.crossing_class]))
         return self._memo[key]
-
-    def _crossing_probability(self, nodes: list[int]) -> float:
-        return float(np.mean(self.node_type_prob[nodes, self.crossing_class]))
 
 
 @torch.no_grad()
