@@ -178,3 +178,66 @@ def test_cache_key_follows_the_arcade_root_and_the_bytes_of_patch_weights(tmp_pa
     copy.write_bytes(weights.read_bytes())
     assert make(patch_weights=copy).cache_dir == new_weights.cache_dir and len(built) == 3
     assert D.file_digest(copy) == D.file_digest(weights) != D.file_digest(tmp_path / "absent.pt")
+
+
+def test_predicted_mask_graphs_are_the_pipelines_and_labelled_from_the_truth(tmp_path: Path) -> None:
+    """masks="predicted": the graph plan.py plans on (the shipped 128 px phantom segmenter, gap edges on), labelled
+    from the phantom's 3D truth; its cache is not the ground-truth one and follows the weights' bytes."""
+    from angionav.data.phantom.generate import generate_phantom
+    from angionav.graph.gaps import GapSettings, find_gap_bridges
+    from angionav.graph.labels import label_phantom
+    from angionav.pipeline import Pipeline
+    from angionav.segmentation.inference import Segmenter
+
+    run = Path(__file__).resolve().parents[1] / "models" / "phantom_scarunet"
+    kw = dict(num_samples=1, seed=4001, patch_encoder="none", workers=1, phantom_cfg=TINY)
+    truth = VesselGraphDataset(tmp_path, "phantom", "train", **kw)
+    pred = VesselGraphDataset(tmp_path, "phantom", "train", masks="predicted", segmentation_run=run, **kw)
+    assert pred.cache_dir != truth.cache_dir and pred[0].name == "phantom_4001_predicted"
+    no_gaps = VesselGraphDataset(
+        tmp_path, "phantom", "train", masks="predicted", segmentation_run=run, gaps={"enabled": False}, **kw
+    )
+    assert no_gaps.cache_dir != pred.cache_dir
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for f in run.iterdir():
+        (copy / f.name).write_bytes(f.read_bytes())
+    assert VesselGraphDataset(
+        tmp_path, "phantom", "train", masks="predicted", segmentation_run=copy, **kw
+    ).cache_dir == (pred.cache_dir)  # the same weights under another name: the same cache
+
+    sample = generate_phantom(4001, TINY)
+    pipe = Pipeline(Segmenter.from_run(run), {}, planner="dijkstra", gaps={})
+    data = pred[0]
+    ends = data.edge_nodes[0].tolist()  # both ends of one edge: one mask piece, on the mask
+    rc = data.pos[ends].numpy()
+    result = pipe.plan(sample.image, rc[0, ::-1].tolist(), rc[1, ::-1].tolist())
+    seg = Segmenter.from_run(run)
+    probs = seg.predict_probs(sample.image)
+    bridges = find_gap_bridges(probs >= seg.threshold, probs, GapSettings(), 1)
+    assert result.gap_edges == len(bridges) > 0  # this phantom's predicted mask has breaks to bridge
+    assert np.array_equal(result.graph.edges, data.edge_nodes.numpy())
+    assert np.allclose(result.graph.node_rc, data.pos.numpy())
+    labels = label_phantom(result.graph, sample)
+    assert np.array_equal(labels.transition_label, data.transition_y.numpy())
+    assert np.array_equal(labels.edge_valid, data.edge_y.numpy())
+    with pytest.raises(ValueError, match="needs segmentation_run"):
+        VesselGraphDataset(tmp_path, "phantom", "train", masks="predicted", **kw)
+    with pytest.raises(ValueError, match="masks"):
+        VesselGraphDataset(tmp_path, "phantom", "train", masks="segmented", **kw)
+
+
+def test_datamodule_adds_predicted_mask_graphs_to_each_split(tmp_path: Path) -> None:
+    from angionav.reasoning.datamodule import GraphDataModule
+
+    run = str(Path(__file__).resolve().parents[1] / "models" / "phantom_scarunet")
+    dm = GraphDataModule(
+        cache_root=str(tmp_path),
+        num_samples={"train": 2, "val": 1},
+        features={"use_geometry": True, "use_patches": False},
+        phantom=TINY,
+        predicted_masks={"num_samples": {"train": 1, "val": 0}, "seed": 4001, "segmentation_run": run},
+    )
+    dm.setup()
+    assert [d.name for d in dm.datasets["train"]] == ["phantom_0", "phantom_1", "phantom_4001_predicted"]
+    assert [d.name for d in dm.datasets["val"]] == ["phantom_50000"]

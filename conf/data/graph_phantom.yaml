@@ -14,3 +14,8 @@ batch_size: 8
 num_workers: 0
 build_workers: 1
 phantom: {}                # PhantomConfig fields
+predicted_masks:           # more graphs, of the masks a segmentation run predicts (labels from the 3D truth)
+  num_samples: {train: 0, val: 0}
+  seed: 4000               # first seed of each split's range; clear of the seeds the segmenter trained on
+  segmentation_run: null   # e.g. models/phantom_scarunet512
+  gaps: {}                 # angionav.graph.gaps.GapSettings keys; empty: plan.py's gap edges

@@ -5,6 +5,12 @@ source arguments (ARCADE: the resolved ``data_root``), the *content* hash of ``p
 ``CODE_VERSION``, so a changed setting, other data or other weights can never load a stale graph. Splits are by
 image: phantom splits use disjoint seed ranges (test seeds start at 100000, never trained on); ARCADE
 splits are its own image splits.
+
+A graph is built on the image's ground-truth mask (``masks="ground_truth"``) or, for the phantom, on the mask a
+segmentation run predicts (``masks="predicted"``), repaired by the pipeline's gap edges over its breaks
+(``angionav.graph.gaps``) so that the graph is the one ``plan.py`` plans on; the labels still come from the
+phantom's 3D truth, so spurious edges are labelled invalid and edge validity becomes something to learn. The
+hash then also covers the segmentation weights' content, its threshold and the gap settings.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 from torch_geometric.data import InMemoryDataset
 from tqdm import tqdm
 
@@ -31,6 +38,7 @@ CODE_VERSION = "graph-v6"
 
 SOURCES = ("phantom", "arcade")
 SPLITS = ("train", "val", "test")
+MASKS = ("ground_truth", "predicted")
 from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_BASE  # noqa: E402
 
 DEFAULT_GRAPH_CFG: dict[str, Any] = {
@@ -88,6 +96,7 @@ def cache_key(payload: Mapping[str, Any]) -> str:
 
 
 _embedder = None  # one PatchEmbedder per worker process
+_segmenter = None  # one (weights path, Segmenter) per worker process
 
 
 def _embed(image: np.ndarray, node_rc: np.ndarray, cfg: Mapping[str, Any], weights: str | None) -> np.ndarray:
@@ -100,6 +109,32 @@ def _embed(image: np.ndarray, node_rc: np.ndarray, cfg: Mapping[str, Any], weigh
     return _embedder.embed(image, node_rc)
 
 
+def predicted_mask(
+    image: np.ndarray, segmentation_run: str, gaps: Mapping[str, Any] | None, closing_radius: int
+) -> np.ndarray:
+    """The mask ``plan.py`` plans on for ``image``: the segmentation run's probabilities at its threshold, with
+    the gap edges over the mask's breaks painted in (``graph.gaps.find_gap_bridges``; no point extensions, which
+    depend on a query). ``image`` must already be on the segmenter's grid (its ``input_size``)."""
+    global _segmenter
+    from angionav.graph import gaps as G
+    from angionav.segmentation.inference import Segmenter
+
+    if _segmenter is None or _segmenter[0] != segmentation_run:
+        _segmenter = (segmentation_run, Segmenter.from_run(segmentation_run))
+    seg = _segmenter[1]
+    if seg.input_size is not None and tuple(image.shape) != (seg.input_size, seg.input_size):
+        raise ValueError(
+            f"predicted-mask graphs need images on the segmenter's grid ({seg.input_size} px), got {image.shape}"
+        )
+    probs = seg.predict_probs(image)
+    mask = probs >= seg.threshold
+    settings = G.GapSettings.from_dict(gaps)
+    if not settings.enabled:
+        return mask
+    bridges = G.find_gap_bridges(mask, probs, settings, closing_radius)
+    return G.paint(mask, bridges, settings.paint_radius)[0]
+
+
 def build_item(job: dict[str, Any]) -> VesselData:
     """One cached graph: load the image, build its graph, label it, embed its nodes (runs in workers)."""
     cfg = job["cfg"]
@@ -109,7 +144,11 @@ def build_item(job: dict[str, Any]) -> VesselData:
         sample = generate_phantom(job["seed"], job["phantom_cfg"])
         image, name = sample.image, f"phantom_{job['seed']}"
         spacing = sample.spacing if cfg["spacing"] == "sample" else (1.0, 1.0)
-        graph = build_vessel_graph(sample.mask, spacing, image=image, **build_kwargs(cfg))
+        mask = sample.mask
+        if job.get("masks", "ground_truth") == "predicted":
+            mask = predicted_mask(image, job["segmentation_run"], job["gaps"], int(cfg["closing_radius"]))
+            name += "_predicted"
+        graph = build_vessel_graph(mask, spacing, image=image, **build_kwargs(cfg))
         labels = label_phantom(graph, sample)
     else:
         from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT, load_arcade_sample
@@ -145,6 +184,10 @@ class VesselGraphDataset(InMemoryDataset):
         workers: processes used to build the cache (1: in this process).
         phantom_cfg: ``generate_phantom`` config (dict).
         patch_weights: local ResNet-18 state dict for the patch encoder (None: random, with a warning).
+        masks: "ground_truth", or "predicted" (phantom only): graphs of the masks ``segmentation_run`` predicts,
+            with gap edges as the pipeline's (``gaps``: ``graph.gaps.GapSettings`` keys; None: its defaults,
+            which are plan.py's).
+        segmentation_run: segmentation run folder or shipped model (``masks="predicted"`` only).
     """
 
     def __init__(
@@ -160,9 +203,18 @@ class VesselGraphDataset(InMemoryDataset):
         workers: int = 2,
         phantom_cfg: Mapping[str, Any] | None = None,
         patch_weights: str | Path | None = None,
+        masks: str = "ground_truth",
+        segmentation_run: str | Path | None = None,
+        gaps: Mapping[str, Any] | None = None,
     ) -> None:
         if source not in SOURCES:
             raise ValueError(f"source {source!r} unknown; valid: {list(SOURCES)}")
+        if masks not in MASKS:
+            raise ValueError(f"masks {masks!r} unknown; valid: {list(MASKS)}")
+        if masks == "predicted" and source != "phantom":
+            raise ValueError("masks='predicted' is built for the phantom only (its labels come from the 3D truth)")
+        if masks == "predicted" and segmentation_run is None:
+            raise ValueError("masks='predicted' needs segmentation_run (a segmentation run folder or shipped model)")
         if split not in SPLITS:
             raise ValueError(f"split {split!r} unknown; valid: {list(SPLITS)}")
         self.cfg = graph_settings(graph_cfg)
@@ -183,8 +235,27 @@ class VesselGraphDataset(InMemoryDataset):
         self.data_root = None if data_root is None else str(data_root)
         self.phantom_cfg = dict(phantom_cfg or {})
         self.patch_weights = None if patch_weights is None else str(patch_weights)
+        self.masks = masks
+        self.segmentation_run = None if segmentation_run is None else str(segmentation_run)
+        self.gaps = None
+        predicted = {}
+        if masks == "predicted":
+            from dataclasses import asdict
+
+            from angionav.graph.gaps import GapSettings
+            from angionav.runs import open_run
+
+            self.gaps = asdict(GapSettings.from_dict(gaps))
+            run = open_run(self.segmentation_run, kind="segmentation", role="segmentation_run")
+            predicted = {
+                "masks": masks,
+                "segmentation_weights": file_digest(run.weights),
+                "threshold": OmegaConf.select(run.config, "module.threshold", default=0.5),
+                "gaps": self.gaps,
+            }
         key = cache_key(
             {
+                **predicted,
                 "graph_cfg": self.cfg,
                 "source": source,
                 "split": split,
@@ -230,6 +301,8 @@ class VesselGraphDataset(InMemoryDataset):
         }
         if self.source == "phantom":
             base = PHANTOM_SEED_BASE[self.split] + self.seed
+            if self.masks == "predicted":
+                common.update(masks=self.masks, segmentation_run=self.segmentation_run, gaps=self.gaps)
             return [{**common, "seed": base + i, "phantom_cfg": self.phantom_cfg} for i in range(self.num_samples)]
         from angionav.data.arcade import list_arcade_names
 

@@ -33,6 +33,10 @@ class GraphDataModule(ResumableTrainingData):
         features: {"use_geometry": bool, "use_patches": bool}.
         batch_size, num_workers: DataLoader settings; build_workers: processes that build a missing cache.
         phantom: PhantomConfig fields.
+        predicted_masks: more graphs, of phantom masks a segmentation run predicts (``graph.dataset``,
+            ``masks="predicted"``), added to each split: ``num_samples`` {"train": n, "val": n} (0: none),
+            ``seed`` (first seed in each split's range; keep it clear of the seeds the segmenter trained on),
+            ``segmentation_run``, ``gaps`` (``graph.gaps.GapSettings`` keys; empty: plan.py's defaults).
     """
 
     def __init__(
@@ -50,6 +54,7 @@ class GraphDataModule(ResumableTrainingData):
         num_workers: int = 0,
         build_workers: int = 1,
         phantom: Mapping | None = None,
+        predicted_masks: Mapping | None = None,
     ) -> None:
         super().__init__()
         self.source, self.cache_root, self.data_root = source, cache_root, data_root
@@ -59,27 +64,44 @@ class GraphDataModule(ResumableTrainingData):
         self.patch_encoder = patch_encoder if self.features.get("use_patches", True) else "none"
         self.patch_weights, self.phantom = patch_weights, dict(phantom or {})
         self.batch_size, self.num_workers, self.build_workers = batch_size, num_workers, build_workers
+        self.predicted = dict(predicted_masks or {})
         self.datasets: dict[str, list] = {}
 
-    def _build(self, split: str) -> list:
+    def _dataset(self, split: str, num_samples, seed: int, **masks):
         from angionav.graph.dataset import VesselGraphDataset
 
-        ds = VesselGraphDataset(
+        return VesselGraphDataset(
             root=self.cache_root,
             source=self.source,
             split=split,
-            num_samples=self.num_samples.get(split),
-            seed=self.seed,
+            num_samples=num_samples,
+            seed=seed,
             graph_cfg=self.graph,
             patch_encoder=self.patch_encoder,
             data_root=self.data_root,
             workers=self.build_workers,
             phantom_cfg=self.phantom,
             patch_weights=self.patch_weights,
+            **masks,
         )
+
+    def _build(self, split: str) -> list:
+        parts = [self._dataset(split, self.num_samples.get(split), self.seed)]
+        extra = int(dict(self.predicted.get("num_samples") or {}).get(split) or 0)
+        if extra > 0:
+            parts.append(
+                self._dataset(
+                    split,
+                    extra,
+                    int(self.predicted.get("seed", 0)),
+                    masks="predicted",
+                    segmentation_run=self.predicted.get("segmentation_run"),
+                    gaps=dict(self.predicted.get("gaps") or {}),
+                )
+            )
         use_geometry = bool(self.features.get("use_geometry", True))
         use_patches = bool(self.features.get("use_patches", True))
-        return [select_features(d, use_geometry, use_patches) for d in ds]
+        return [select_features(d, use_geometry, use_patches) for ds in parts for d in ds]
 
     def setup(self, stage: str | None = None) -> None:
         for split in ("train", "val"):
