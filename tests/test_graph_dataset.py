@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import cv2
@@ -107,6 +108,18 @@ def test_corrupt_cache_is_rebuilt_with_a_warning(tmp_path: Path) -> None:
     with pytest.warns(UserWarning, match="unreadable"):
         rebuilt = VesselGraphDataset(tmp_path, "phantom", "val", **kw)
     assert torch.equal(rebuilt[0].x, reference) and rebuilt[0].name == "phantom_50000"
+
+
+def test_pool_workers_send_graphs_as_plain_bytes(tmp_path: Path) -> None:
+    # A tensor returned through the pool as it is holds a file descriptor open in the parent; thousands of graphs
+    # exhausted the descriptor limit and hung the build. Workers send pickle bytes, which load to the same graph.
+    ds = VesselGraphDataset(
+        tmp_path, "phantom", "val", num_samples=1, patch_encoder="none", workers=1, phantom_cfg=TINY
+    )
+    sent = D.build_item_pickled(ds.jobs()[0])
+    assert isinstance(sent, bytes)
+    received = pickle.loads(sent)
+    assert torch.equal(received.x, ds[0].x) and torch.equal(received.edge_index, ds[0].edge_index)
 
 
 @pytest.mark.slow  # two spawned workers each import torch: ~30 s on a shared 2-core machine

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing as mp
+import pickle
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -162,6 +163,17 @@ def build_item(job: dict[str, Any]) -> VesselData:
         patches = _embed(image, graph.node_rc, cfg, job["patch_weights"])
         names = patch_feature_names(cfg["patch_sizes"], patches.shape[1] // len(cfg["patch_sizes"]))
     return graph_to_data(graph, labels, patches, names, name=name)
+
+
+def build_item_pickled(job: dict[str, Any]) -> bytes:
+    """``build_item``, returned as plain pickle bytes (what the build pool's workers send back).
+
+    A tensor sent back through a pool as it is travels as a shared-memory file descriptor that the parent holds
+    open for as long as the tensor lives; a cache of a few thousand graphs then exhausts the parent's descriptor
+    limit and the pool's result thread dies ("received 0 items of ancdata"), hanging the build. Bytes hold no
+    descriptor.
+    """
+    return pickle.dumps(build_item(job), protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _worker_init() -> None:
@@ -317,5 +329,6 @@ class VesselGraphDataset(InMemoryDataset):
             data_list = [build_item(j) for j in tqdm(jobs, desc=desc)]
         else:
             with mp.get_context("spawn").Pool(self.workers, initializer=_worker_init) as pool:
-                data_list = list(tqdm(pool.imap(build_item, jobs), total=len(jobs), desc=desc))
+                items = tqdm(pool.imap(build_item_pickled, jobs), total=len(jobs), desc=desc)
+                data_list = [pickle.loads(b) for b in items]
         self.save(data_list, self.processed_paths[0])
