@@ -19,6 +19,9 @@ Every planner's query is timed as the graph's first: what the planners derive fr
 next query on the graph (``GraphScores._memo``: continuation costs, crossing probabilities) is cleared before
 each call. "gat_ranked_warm" and "gat_verified_warm" time the same queries with it kept, as for a second query
 on the same graph (plan.py with several targets, or replanning in the closed loop).
+"gat_ranked_search" and "gat_verified_search" time their search alone, cold: the ``k`` cheapest
+``gat_transitions`` routes (Yen's loopless routes on the junction-state graph, ``plan_routes(k=...)``, unsmoothed as
+the choosers read them), so that the search and the judging of its candidates can be told apart.
 
 With ``--route-run`` (a route-map model, ``reasoning.route_map``) also the ``route_map`` planner: its map is
 computed per query (it depends on the source and target: "route_map_inference", the network and its two
@@ -40,7 +43,7 @@ import torch
 from _timing import timed, write_rows
 
 from angionav.graph import build_vessel_graph
-from angionav.planning import PLANNERS, PlanningError, plan_route, score_graph
+from angionav.planning import PLANNERS, PlanningError, plan_route, plan_routes, score_graph
 from angionav.planning.cases import load_inputs, read_cases
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,6 +105,8 @@ def main() -> None:
                 "gat_verified_maps_per_query",
                 "gat_ranked_warm",
                 "gat_verified_warm",
+                "gat_ranked_search",
+                "gat_verified_search",
             )
         }
         sizes = []
@@ -162,6 +167,21 @@ def main() -> None:
                     t = time_ms(query, args.repeats)
                     if planner in ("gat_ranked", "gat_verified"):
                         times[f"{planner}_warm"] += time_ms(lambda: query(cold=False), args.repeats)
+                        chooser = extra["ranker" if planner == "gat_ranked" else "verifier"]
+
+                        def candidates(k=max(chooser.k, 1)):  # the chooser's search alone, as _chosen_first calls it
+                            given._memo.clear()
+                            return plan_routes(
+                                graph,
+                                case.source_rc,
+                                case.target_rc,
+                                planner="gat_transitions",
+                                scores=given,
+                                k=k,
+                                smoothing_sigma_px=0.0,
+                            )
+
+                        times[f"{planner}_search"] += time_ms(candidates, args.repeats)
                     if planner == "gat_verified":
                         extra["verifier"].cache_maps = False
                         times["gat_verified_maps_per_query"] += time_ms(query, args.repeats)
