@@ -3,6 +3,7 @@ tables I / II / sweep / III, FPS bookkeeping, and the one-line errors a user see
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -13,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import torch
+import yaml
 from conftest import REPO
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -507,3 +509,59 @@ def test_a_trained_run_with_mixed_predictions_agrees(tmp_path):
     for key in ("dice", "precision", "recall"):
         assert best[key] == pytest.approx(best_logged(tmp_path, f"val/{key}"), abs=1e-4), key
         assert last[key] == pytest.approx(float(val[f"val/{key}"].iloc[-1]), abs=1e-4), key
+
+
+def test_table3_leaves_out_bad_case_lines_and_unloadable_cases_and_runs_the_rest(three_cases, tmp_path, capsys):
+    """A case line that is not JSON, one that lacks a key and a case whose image is missing each give one stderr line
+    naming it; the good cases still make the table (its counts are theirs alone), and the table's config file lists
+    what was left out."""
+    good = three_cases.read_text().splitlines()[:2]
+    missing = json.loads(good[0])
+    missing.update(id="no-image", image="nowhere.png")
+    path = tmp_path / "mixed.jsonl"
+    path.write_text("\n".join([good[0], '{"id": "cut", "image"', '{"id": "nokey", "image": "x.png"}',
+                               json.dumps(missing), good[1]]) + "\n")  # fmt: skip
+    out = tmp_path / "results"
+
+    def table(cases: Path) -> pd.DataFrame:
+        with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+            cfg = compose(
+                "evaluate",
+                overrides=["table=table3", "table3.planners=[dijkstra]", "table3.masks=[ground_truth]",
+                           "table3.ceilings=false", f"table3.cases={{phantom: {cases}}}", f"out_dir={out}"],
+            )  # fmt: skip
+        entry.main(cfg)
+        return pd.read_csv(out / "table3.csv")
+
+    mixed = table(path)
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("evaluate.py:")]
+    assert err == [
+        "evaluate.py: skipped mixed.jsonl line 2: not valid JSON (Expecting ':' delimiter)",
+        "evaluate.py: skipped mixed.jsonl line 3: missing required key 'source'",
+        f"evaluate.py: skipped case no-image: image file not found: {tmp_path / 'nowhere.png'}",
+    ]
+    assert len(yaml.safe_load((out / "table3_config.yaml").read_text())["skipped"]) == 3
+    clean = tmp_path / "clean.jsonl"
+    clean.write_text("\n".join(good) + "\n")
+    alone = table(clean)
+    assert "evaluate.py:" not in capsys.readouterr().err
+    assert "skipped" not in yaml.safe_load((out / "table3_config.yaml").read_text())
+    assert (mixed["cases"] == 2).all()
+    timing = ["commit", "plan_ms_median"]
+    pd.testing.assert_frame_equal(mixed.drop(columns=timing), alone.drop(columns=timing))
+
+
+def test_case_sets_refuse_bad_lines_unless_asked_to_skip_them(tmp_path):
+    from angionav.evaluation.table3 import PlanningRequestError, read_case_set
+
+    good = (REPO / "experiments" / "cases" / "phantom_test.jsonl").read_text().splitlines()[0]
+    path = tmp_path / "cases.jsonl"
+    path.write_text(good + "\nnot json\n")
+    with pytest.raises(PlanningRequestError, match=r"cases.jsonl:2: not valid JSON"):
+        read_case_set(path)
+    skipped: list[str] = []
+    assert [c.id for c in read_case_set(path, skipped)] == [json.loads(good)["id"]]
+    assert skipped == ["cases.jsonl line 2: not valid JSON (Expecting value)"]
+    path.write_text("not json\n{}\n")
+    with pytest.raises(PlanningRequestError, match=r"no valid case in .*line 1: not valid JSON.*and 1 more"):
+        read_case_set(path, [])

@@ -147,3 +147,17 @@ def test_per_group_configurations_agree_with_configuration_accuracy():
         mine = [r for r in records if kind in ("all", r["kind"])]
         assert (sum(r["gat_config"] for r in mine), len(mine)) == (ok, n), kind
     assert 0 < want["all"][0] < want["all"][1]  # noisy scores get some groups right, not all
+
+
+@pytest.mark.skipif(not CASES.exists(), reason="the held-out phantom case file is not in this checkout")
+def test_junctions_leave_out_a_bad_case_line_and_measure_the_rest(tmp_path):
+    from angionav.evaluation.junction_eval import evaluate_junctions
+
+    path = tmp_path / "cases.jsonl"
+    path.write_text(CASES.read_text().splitlines()[0] + "\nnot json\n")
+    skipped: list[str] = []
+    rows, records = evaluate_junctions(str(path), str(REPO / "models" / "phantom_gat"), skipped=skipped)
+    assert skipped == ["cases.jsonl line 2: not valid JSON (Expecting value)"]
+    assert records and {r["image"] for r in records} == {"phantom:200002"}
+    with pytest.raises(ValueError, match="cases.jsonl:2: not valid JSON"):  # without a list: refused, one line
+        evaluate_junctions(str(path), str(REPO / "models" / "phantom_gat"))

@@ -43,14 +43,20 @@ def _table3(cfg: DictConfig) -> tuple[Path, Path]:
 
     opts = OmegaConf.to_container(cfg.table3, resolve=True)
     commit = git_commit(Path(angionav.__file__).resolve().parent)  # the code that runs: read before it runs
-    rows, per_case = evaluate_table3(**opts)
+    found: list[str] = []  # bad case lines and cases that could not be loaded: left out, the rest still run
+    rows, per_case = evaluate_table3(**opts, skipped=found)
+    skipped = list(dict.fromkeys(found))  # a case that cannot be loaded is met once per pass over the cases
+    for message in skipped:
+        print(f"evaluate.py: skipped {message}", file=sys.stderr)
+    if not rows:
+        raise PlanningRequestError(f"no case could be run ({len(skipped)} skipped): nothing to tabulate")
     rows = [{**row, "commit": commit} for row in rows]
     name = cfg.get("name") or "table3"
     paths = write_table3(rows, name, cfg.out_dir)
     pd.DataFrame([{**r, "commit": commit} for r in per_case]).to_csv(
         Path(cfg.out_dir) / f"{name}_cases.csv", index=False
     )
-    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit)
+    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit, skipped)
     return paths
 
 
@@ -59,13 +65,16 @@ def _junctions(cfg: DictConfig) -> tuple[Path, Path]:
 
     opts = OmegaConf.to_container(cfg.junctions, resolve=True)
     commit = git_commit(Path(angionav.__file__).resolve().parent)
-    rows, records = evaluate_junctions(**opts)
+    skipped: list[str] = []
+    rows, records = evaluate_junctions(**opts, skipped=skipped)
+    for message in skipped:
+        print(f"evaluate.py: skipped {message}", file=sys.stderr)
     name = cfg.get("name") or "junctions"
     paths = write_junctions([{**row, "commit": commit} for row in rows], name, cfg.out_dir)
     pd.DataFrame([{**r, "commit": commit} for r in records]).to_csv(
         Path(cfg.out_dir) / f"{name}_groups.csv", index=False
     )
-    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit)
+    write_command(cfg, Path(cfg.out_dir) / f"{name}_config.yaml", commit, skipped)
     return paths
 
 
@@ -84,10 +93,14 @@ def command_line(cfg: DictConfig) -> str:
     return " ".join(["python evaluate.py", *quoted])
 
 
-def write_command(cfg: DictConfig, path: Path, commit: str) -> Path:
-    """``<name>_config.yaml`` beside a table: the command, the evaluating commit and the resolved config."""
+def write_command(cfg: DictConfig, path: Path, commit: str, skipped: list[str] | None = None) -> Path:
+    """``<name>_config.yaml`` beside a table: the command, the evaluating commit and the resolved config, and
+    the case lines and cases the table left out (``skipped``, one line each), if any."""
     resolved = OmegaConf.to_container(cfg, resolve=True)
-    text = OmegaConf.to_yaml(OmegaConf.create({"command": command_line(cfg), "commit": commit, "config": resolved}))
+    doc = {"command": command_line(cfg), "commit": commit, "config": resolved}
+    if skipped:
+        doc["skipped"] = list(skipped)
+    text = OmegaConf.to_yaml(OmegaConf.create(doc))
     path.write_text(
         "# Written by evaluate.py: rerun the command from the repository root to rebuild the table.\n" + text
     )

@@ -147,10 +147,14 @@ def evaluate_junctions(
     reasoning_run: str = "models/phantom_gat",
     max_images: int | None = None,
     graph: dict | None = None,
+    skipped: list[str] | None = None,
 ) -> tuple[list[dict], list[dict]]:
     """(summary rows, per-group records) over the images of the phantom case file ``cases`` (or
     ``phantom-seeds:FIRST:COUNT``), each graph built from the image's ground-truth mask by the same ``Pipeline`` as
-    Table III and scored by the reasoning model once."""
+    Table III and scored by the reasoning model once.
+
+    ``skipped``: as ``table3.evaluate_table3``'s: None refuses a bad case line or an image that cannot be loaded;
+    a list leaves them out with one line each and runs the rest."""
     from angionav.errors import AngionavError
     from angionav.evaluation.table3 import (
         PlanningRequestError,
@@ -167,7 +171,7 @@ def evaluate_junctions(
     graph_cfg = {**dict(reasoner.graph_cfg), **{k: v for k, v in dict(graph or {}).items() if v is not None}}
     pipe = Pipeline(None, graph_cfg, reasoner, planner="gat_transitions")  # as Table III's (null: the run's value)
     by_image: dict[str, list] = {}
-    for case in read_case_set(cases):
+    for case in read_case_set(cases, skipped):
         if not case.image.startswith("phantom:"):
             raise PlanningRequestError(f"junction measures need phantom cases (3D truth); {case.id} is not one")
         by_image.setdefault(case.image, []).append(case)
@@ -177,7 +181,15 @@ def evaluate_junctions(
         if i and i % 20 == 0:
             logging.getLogger(__name__).info("junctions: %d / %d images", i, len(images))
         case = by_image[image][0]
-        inputs = load_inputs(case, ".", None)
+        try:
+            inputs = load_inputs(case, ".", None)
+        except (AngionavError, OSError, ValueError) as err:
+            from angionav.errors import one_line
+
+            if skipped is None:
+                raise PlanningRequestError(f"case {case.id}: {one_line(err)}") from None
+            skipped.append(f"image {image} (case {case.id}): {one_line(err)}")
+            continue
         found: dict = {}
 
         def scores_of(g, image_=inputs.image, found=found):

@@ -377,6 +377,7 @@ def run_cases(
     max_point_distance_px: float = 15.0,
     graph_cfg: Mapping[str, Any] | None = None,
     gaps: Mapping[str, Any] | None = None,
+    skipped: list[str] | None = None,
 ) -> tuple[list[dict], list[dict]]:
     """(rows, per_case) of one variant: every case with every method through ``Pipeline``.
 
@@ -386,6 +387,8 @@ def run_cases(
     gap edges and point extensions (``angionav.graph.gaps.GapSettings`` keys, as plan.py's ``gaps``), None: off.
     The pipelines of one variant share one graph per case (``Pipeline(graph_cache=...)``): every method is
     judged on the same graph, as ``plan.py`` would build it.
+    ``skipped``: a case whose image, mask or labels cannot be loaded is left out, with one line in this list (or
+    refused, with None); the other cases still run.
     """
     scorers = dict(SCORERS if scorers is None else scorers)
     methods = list(variant.planners)
@@ -440,12 +443,24 @@ def run_cases(
     order = [m for m in methods if m not in GIVEN_ROUTES] + [m for m in methods if m in GIVEN_ROUTES]
     chosen = [c for c in cases if c.is_crossing_case or not variant.only_crossing]
     per_case: list[dict] = []
-    inputs_key, inputs = None, None
+    inputs_key, inputs, load_error = None, None, None
     for n_done, case in enumerate(chosen):
         if n_done and n_done % 10 == 0:
             logging.getLogger(__name__).info("table3: %d / %d cases (%s masks)", n_done, len(chosen), masks)
         if (case.image, case.mask) != inputs_key:  # cases on one image share its loading
-            inputs, inputs_key = load_inputs(case, base_dir, arcade_root), (case.image, case.mask)
+            inputs_key = (case.image, case.mask)
+            try:
+                inputs, load_error = load_inputs(case, base_dir, arcade_root), None
+            except (AngionavError, PlanningError, OSError, ValueError) as err:
+                from angionav.errors import one_line
+
+                inputs, load_error = None, one_line(err)
+        if load_error is not None:
+            if skipped is None:
+                raise PlanningRequestError(f"case {case.id}: {load_error}")
+            logging.getLogger(__name__).warning("table3: skipped case %s: %s", case.id, load_error)
+            skipped.append(f"case {case.id}: {load_error}")
+            continue
         plan_args = dict(mask=inputs.mask if masks == "ground_truth" else None, spacing=inputs.spacing)
         src_xy, tgt_xy = case.source_rc[::-1], case.target_rc[::-1]
         graph, lumen, kinds = None, None, None
@@ -594,18 +609,34 @@ def _load_reasoner(path, choosers: bool = True):
 SEED_CASES = "phantom-seeds:"
 
 
-def read_case_set(spec: str | Path) -> list[Case]:
-    """The cases of a JSON Lines file, or of ``phantom-seeds:FIRST:COUNT`` (crossing cases of those seeds)."""
-    from angionav.planning.cases import read_cases
+def read_case_set(spec: str | Path, skipped: list[str] | None = None) -> list[Case]:
+    """The cases of a JSON Lines file, or of ``phantom-seeds:FIRST:COUNT`` (crossing cases of those seeds).
+
+    ``skipped``: None refuses a file with any bad line (one line naming the file and line); a list takes the good
+    lines and appends one message per bad line to it (not JSON, a missing key, a bad point: the rest still run).
+    A file without any good line, or one that cannot be read, is refused either way.
+    """
+    from angionav.planning.cases import parse_case_lines, read_cases
 
     text = str(spec)
     if not text.startswith(SEED_CASES):
         try:
-            return read_cases(text)
+            if skipped is None:
+                return read_cases(text)
+            parsed = parse_case_lines(text)
         except (ValueError, OSError) as exc:  # a missing or malformed case file: the user's request, in one line
             from angionav.errors import one_line
 
             raise PlanningRequestError(one_line(exc)) from None
+        good = [c for _, c in parsed if not isinstance(c, str)]
+        bad = [c for _, c in parsed if isinstance(c, str)]
+        if not good:
+            more = f" (and {len(bad) - 1} more bad lines)" if len(bad) > 1 else ""
+            raise PlanningRequestError(f"no valid case in {text}: {bad[0]}{more}" if bad else f"{text} has no cases")
+        for message in bad:
+            logging.getLogger(__name__).warning("table3: skipped %s", message)
+        skipped.extend(bad)
+        return good
     try:
         first, count = (int(x) for x in text[len(SEED_CASES) :].split(":"))
     except ValueError:
@@ -641,6 +672,7 @@ def evaluate_table3(
     ceilings: bool = True,
     route_run: str | Path | None = None,
     tta: str = "none",
+    skipped: list[str] | None = None,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Table III for each ``dataset -> case file`` of ``cases`` and each mask source of ``masks``.
 
@@ -654,6 +686,9 @@ def evaluate_table3(
     ``gaps``: gap edges and point extensions for every pipeline (as plan.py's ``gaps``), None: off.
     ``route_run``: the route-map model of the ``route_map`` planner (its row's ``reasoning_run``).
     ``tta``: the segmenters' test-time augmentation on predicted masks (as plan.py's ``tta``).
+    ``skipped``: None refuses a case file with a bad line or a case whose image cannot be loaded (one line); a list
+    leaves them out, appends one line per bad case line and per case that could not be loaded (once per pass
+    over the cases), and runs the rest (``evaluate.py`` passes one and reports them).
     Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run``, their config hashes and
     ``segmentation_tta``.
     """
@@ -683,7 +718,7 @@ def evaluate_table3(
                 "masks=predicted needs table3.segmentation_run (a trained segmentation run, "
                 f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}"
             )
-    chosen_sets = {dataset: read_case_set(path)[: max_cases or None] for dataset, path in cases.items()}
+    chosen_sets = {dataset: read_case_set(path, skipped)[: max_cases or None] for dataset, path in cases.items()}
     reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
     mapper = _load_route_mapper(route_run) if "route_map" in planners else None
     loaded = (
@@ -722,6 +757,7 @@ def evaluate_table3(
                     max_point_distance_px=max_point_distance_px,
                     graph_cfg=graph,
                     gaps=gaps,
+                    skipped=skipped,
                 )
                 seg = {
                     **_provenance(segmenter, "segmentation"),
