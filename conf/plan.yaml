@@ -8,7 +8,7 @@
 # Every key is typed and range-checked against angionav.settings.PlanSchema: an unknown key (with or without
 # +) or a wrong value is a one-line error.
 defaults:
-  - planner: gat_transitions  # conf/planner/: dijkstra | heuristic | gat | gat_transitions | gat_ranked |
+  - planner: gat_verified     # conf/planner/: dijkstra | heuristic | gat | gat_transitions | gat_ranked |
                               # gat_verified | crossing_aware | route_map (name + options)
   - graph: inherit            # conf/graph/: inherit (the reasoning run's settings) | default; graph.closing_radius=3
   - paths: default            # conf/paths/: data roots

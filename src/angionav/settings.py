@@ -57,7 +57,7 @@ class PlanGraphSchema:
 
 @dataclass
 class PlannerSchema:
-    name: str = "gat_transitions"
+    name: str = "gat_verified"
     options: Dict[str, Any] = field(default_factory=dict)
 
 
