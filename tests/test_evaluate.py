@@ -565,3 +565,21 @@ def test_case_sets_refuse_bad_lines_unless_asked_to_skip_them(tmp_path):
     path.write_text("not json\n{}\n")
     with pytest.raises(PlanningRequestError, match=r"no valid case in .*line 1: not valid JSON.*and 1 more"):
         read_case_set(path, [])
+
+
+def test_table3_without_a_case_to_tabulate_is_one_line(three_cases, tmp_path, capsys):
+    """A file whose cases pass no apparent crossing leaves no row: one line says why (it was a traceback)."""
+    case = json.loads(three_cases.read_text().splitlines()[0])
+    case["crossings"] = []
+    path = tmp_path / "plain.jsonl"
+    path.write_text(json.dumps(case) + "\n")
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(
+            "evaluate",
+            overrides=["table=table3", "table3.planners=[dijkstra]", "table3.masks=[ground_truth]",
+                       f"table3.cases={{phantom: {path}}}", f"out_dir={tmp_path}"],
+        )  # fmt: skip
+    with pytest.raises(SystemExit):
+        entry.main(cfg)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no case to tabulate" in err[0] and "all_routes=true" in err[0]

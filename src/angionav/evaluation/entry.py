@@ -49,7 +49,10 @@ def _table3(cfg: DictConfig) -> tuple[Path, Path]:
     for message in skipped:
         print(f"evaluate.py: skipped {message}", file=sys.stderr)
     if not rows:
-        raise PlanningRequestError(f"no case could be run ({len(skipped)} skipped): nothing to tabulate")
+        raise PlanningRequestError(
+            f"no case to tabulate ({len(skipped)} skipped): the rows count crossing cases only, unless "
+            "table3.all_routes=true"
+        )
     rows = [{**row, "commit": commit} for row in rows]
     name = cfg.get("name") or "table3"
     paths = write_table3(rows, name, cfg.out_dir)
