@@ -678,7 +678,7 @@ def evaluate_table3(
 
     Row kinds: the sanity rows (``sanity``: true route, straight line, random skeleton walk), the planners and the
     uncapped ceilings (``ceilings``) on apparent-crossing cases, all in one pass over the cases (one graph per
-    case); ``all_routes``: the planners on every case; ``compare`` (``{label: reasoning run}``): the gat planners
+    case); ``all_routes``: every row again over every case, apparent crossing or not; ``compare`` (``{label: reasoning run}``): the gat planners
     with other reasoners; ``diagnostics`` (ground-truth masks): the gat planners on ground-truth labels.
     A case set is a JSON Lines file or ``phantom-seeds:FIRST:COUNT``: the crossing cases of those phantom seeds
     (``planning.case_generation.phantom_cases(..., genuine_only=True)``; e.g. training seeds ``0:60`` to choose
@@ -739,7 +739,11 @@ def evaluate_table3(
             segmenter = loaded.get(seg_runs[dataset]) if source == "predicted" else None
             variants = [Variant("", list(dict.fromkeys(methods)), True, None, options, reasoner, route_mapper=mapper)]
             if all_routes and not all(c.is_crossing_case for c in chosen):
-                variants.append(Variant("all routes", planners, False, None, options, reasoner, route_mapper=mapper))
+                variants.append(  # every case, with the same sanity rows and ceilings as the crossing cases
+                    Variant(
+                        "all routes", list(dict.fromkeys(methods)), False, None, options, reasoner, route_mapper=mapper
+                    )
+                )
             gat = ["gat", "gat_transitions"]  # the comparisons' runs need no ranker
             for label, run in (compare or {}).items():
                 variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
