@@ -426,6 +426,7 @@ def test_table3_refuses_a_segmenter_mapping_that_does_not_fit_the_cases(
             "case file not found: nowhere.jsonl",
         ),
         (["table3.planners=[astar]", "table3.masks=[ground_truth]"], "unknown planners ['astar']"),
+        (["table3.planners=[dijkstra]", "table3.cases.phantom=null"], "table3.cases is empty"),
     ],
 )
 def test_table3_refuses_incomplete_requests(capsys, overrides, message):

@@ -680,6 +680,7 @@ def evaluate_table3(
     uncapped ceilings (``ceilings``) on apparent-crossing cases, all in one pass over the cases (one graph per
     case); ``all_routes``: every row again over every case, apparent crossing or not; ``compare`` (``{label: reasoning run}``): the gat planners
     with other reasoners; ``diagnostics`` (ground-truth masks): the gat planners on ground-truth labels.
+    A dataset whose case set is None is not run (``table3.cases.phantom=null +table3.cases.arcade=FILE``).
     A case set is a JSON Lines file or ``phantom-seeds:FIRST:COUNT``: the crossing cases of those phantom seeds
     (``planning.case_generation.phantom_cases(..., genuine_only=True)``; e.g. training seeds ``0:60`` to choose
     planner options without touching the held-out cases).
@@ -692,6 +693,7 @@ def evaluate_table3(
     Returns (rows, per_case); every row has ``segmentation_run``, ``reasoning_run``, their config hashes and
     ``segmentation_tta``.
     """
+    cases = {d: p for d, p in (cases or {}).items() if p is not None}  # null: that dataset is not run
     if not cases:
         raise PlanningRequestError(
             "table3.cases is empty: give dataset=case-file pairs, "
