@@ -47,6 +47,7 @@ tta: none                   # segmentation test-time augmentation: none | flips 
 gaps:                       # routes over a broken mask (angionav.graph.gaps); lengths in image pixels
   enabled: true             # gap edges: minimal paths on -log p between skeleton endpoints and other mask pieces
   extend_points: true       # a source/target off the mask (> max_point_distance_px) is joined within reach_px
+  extend_near_px: 3.0       # also extend a point farther than this (px) from the mask, within max_point_distance_px (0: off, snapped)
   given_masks: false        # also repair a given mask= (Sato vesselness stands in for the model's probabilities)
   max_gap_px: 60.0          # longest off-mask stretch of a gap edge
   min_gap_prob: 0.01        # least mean vessel probability over a gap edge's off-mask pixels

@@ -231,3 +231,21 @@ def test_gap_eval_scores_routes_and_sanity_rows_on_arcade_cases():
             assert not (row["topological"] or row["arrived_two_sided"] or row["arrived"])
     on = report["summary"]["gaps_on"]
     assert on["topological"] == sum(r["topological"] for r in report["per_case"] if r["setting"] == "gaps_on")
+
+
+def test_near_target_off_the_mask_is_extended_with_extend_near_px():
+    """A target 10 px beyond the mask's end (within max_point_distance_px, 15) is snapped by default, so the route
+    stops short of it with gaps.extend_near_px=0; with the default (3 px) it is connected along the faint tail and
+    the route reaches it. A near target without a plausible extension is still snapped, not refused."""
+    image, probs = broken_vessel(gap=(0, 0), tail_to=123)
+    target = [109, 31]  # the mask ends at column 99
+    assert G.GapSettings().extend_near_px == 3.0
+    short = pipeline(probs, extend_near_px=0.0).plan(image, [10, 31], target)
+    assert short.off_mask == [] and short.route_pixels_rc[-1][1] <= 100
+    reached = pipeline(probs, extend_near_px=3.0).plan(image, [10, 31], target)
+    assert [p["kind"] for p in reached.off_mask] == ["target_extension"]
+    assert abs(int(reached.route_pixels_rc[-1][1]) - 109) <= 1
+    image, probs = broken_vessel(gap=(0, 0), tail_to=100)
+    probs[:, 100:] = 0.001  # nothing beyond the mask's end: no plausible extension (min_point_prob 0.01)
+    snapped = pipeline(probs, extend_near_px=3.0, vesselness_weight=0.0).plan(image, [10, 31], target)
+    assert snapped.off_mask == [] and snapped.route_pixels_rc[-1][1] <= 100

@@ -452,20 +452,25 @@ class Pipeline:
         closing = int(self.graph_cfg.get("closing_radius", 1))
         ends = [resize.rc_to_model(rc) for _, _, rc in points]
         cells = [tuple(np.clip(np.round(e).astype(int), 0, np.array(far.shape) - 1)) for e in ends]
-        off_mask = max(far[rc] for rc in cells) > self.max_point_distance_px
-        broken = off_mask or G.on_different_pieces(mask_model, *ends, closing)
+        near_px = self.gaps.extend_near_px
+        extend = [far[rc] > self.max_point_distance_px or 0 < near_px < far[rc] for rc in cells]
+        broken = any(extend) or G.on_different_pieces(mask_model, *ends, closing)
         # the image's vesselness guides every repair path of a route the mask does not carry as it is
         bridges = G.find_gap_bridges(mask_model, guided() if broken else probs, settings, closing)
         painted, kinds = G.paint(mask_model, bridges, settings.paint_radius)
         extensions = []
-        for (name, xy, _), end, (r, c), kind in zip(points, ends, cells, (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)):
-            if far[r, c] <= self.max_point_distance_px:
+        kinds_of_end = (G.SOURCE_EXTENSION, G.TARGET_EXTENSION)
+        for (name, xy, _), end, (r, c), kind, wanted in zip(points, ends, cells, kinds_of_end, extend):
+            near = far[r, c] <= self.max_point_distance_px  # near enough to be snapped without an extension
+            if not wanted or (near and not self.gaps.extend_points):
                 continue
             if not self.gaps.extend_points:
                 self._check_point(name, xy, resize.original_shape, mask_image)  # the plain one-line error
             try:
                 extensions.append(G.extend_point(painted, guided(), end, kind, settings, closing))
             except G.NoVesselPath as err:
+                if near:  # gaps.extend_near_px: no plausible extension, so it is snapped as before
+                    continue
                 raise PointError(
                     f"{name} [{xy[0]:g}, {xy[1]:g}] is {far[r, c]:.1f} px from the nearest vessel: "
                     f"{err.reason} (gaps.reach_px, in image px)"

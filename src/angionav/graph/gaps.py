@@ -47,6 +47,9 @@ class GapSettings:
     Attributes:
         enabled: False: no gap edges (points off the mask still get the pipeline's plain tolerance check).
         extend_points: connect a source/target off the mask within ``reach_px`` (needs ``enabled``).
+        extend_near_px: also connect a point that lies farther than this from the mask but within the pipeline's
+            ``max_point_distance_px`` (image px), which is otherwise snapped to the nearest centreline, so the route
+            stops that far short of it; when no plausible extension exists it is snapped as before; 0: off.
         given_masks: also repair a mask the user gave (no model probabilities: Sato vesselness of the image
             stands in); False plans on a given mask as it is.
         max_gap_px: longest off-mask stretch of a gap edge.
@@ -69,6 +72,7 @@ class GapSettings:
 
     enabled: bool = True
     extend_points: bool = True
+    extend_near_px: float = 3.0
     given_masks: bool = False
     max_gap_px: float = 60.0
     min_gap_prob: float = 0.01
