@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: f405951
+commit: ec1cbaa
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -139,6 +139,7 @@ config:
       encoder: null
       spacing: null
       code_version: null
+    tta: none
     gaps:
       enabled: true
   junctions:
