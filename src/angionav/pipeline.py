@@ -419,7 +419,8 @@ class Pipeline:
         mask_image: np.ndarray,
     ):
         """The gap stage (``angionav.graph.gaps``): gap edges over breaks of the mask, then a minimal path for each
-        point farther than ``max_point_distance_px`` from it (on a given mask only with ``gaps.given_masks``). Returns (painted mask, painted-kind map, probabilities
+        point farther than ``max_point_distance_px`` from it, or than ``gaps.extend_near_px`` (such a near point is
+        snapped when no plausible path exists) (on a given mask only with ``gaps.given_masks``). Returns (painted mask, painted-kind map, probabilities
         (model grid), number of gap edges); the mask unchanged when gaps are off."""
         from dataclasses import replace
 
