@@ -12,6 +12,7 @@ from torch import nn
 from angionav.errors import PointError
 from angionav.graph import gaps as G
 from angionav.pipeline import Pipeline, write_outputs
+from angionav.plan_cli import summary
 from angionav.planning import PlanningError
 from angionav.segmentation.inference import Segmenter
 
@@ -79,6 +80,10 @@ def test_pipeline_routes_over_the_gap_and_flags_it(tmp_path):
     png, js = write_outputs(result, tmp_path, "r")
     record = json.loads(js.read_text())
     assert record["off_mask"][0]["kind"] == "gap" and record["off_mask"][0]["mean_prob"] == pytest.approx(0.4)
+    # plan.py's line names the stretch for the operator to check; a route on the mask has no such note
+    assert f"; 1 stretch off the vessel mask ({part['length_px']:.0f} px): check" in summary(result)
+    on_mask = pipeline(probs).plan(image, [10, 31], [45, 31])
+    assert on_mask.off_mask == [] and "off the vessel mask" not in summary(on_mask)
 
 
 def test_off_mask_target_within_reach_is_connected_and_flagged():

@@ -210,22 +210,33 @@ def run(cfg: DictConfig) -> int:
             print(f"error: case {case['label']}: unexpected {type(exc).__name__}: {one_line(exc)}", file=sys.stderr)
             failed += 1
             continue
-        flagged = [c for c in result.crossings if c.uncertain or c.unlikely]
-        note = "".join(
-            f"; {'uncertain' if c.uncertain else 'unlikely'} {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] "
-            f"p={c.probability:.2f}"
-            for c in flagged
-        )
-        if result.route.choice_probability is not None:
-            note += f"; chooser p={result.route.choice_probability:.2f}"
-        print(
-            f"{case['label']}: {result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
-            f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms -> {png} {js}"
-        )
+        print(f"{case['label']}: {summary(result)} -> {png} {js}")
     if batch:
         total = len(cases) + len(bad_lines)
         print(f"planned {total - failed} of {total} cases; {failed} failed; outputs in {cfg.out_dir}")
     return EXIT_USER_ERROR if failed else 0
+
+
+def summary(result) -> str:
+    """plan.py's line for one planned route: length, nodes, junctions, what an operator should check (junctions
+    flagged uncertain or unlikely, stretches off the vessel mask: gap edges and point extensions, with their
+    length), the chooser's probability and the time taken."""
+    flagged = [c for c in result.crossings if c.uncertain or c.unlikely]
+    note = "".join(
+        f"; {'uncertain' if c.uncertain else 'unlikely'} {c.kind} at [{c.rc[1]:.0f}, {c.rc[0]:.0f}] "
+        f"p={c.probability:.2f}"
+        for c in flagged
+    )
+    if result.off_mask:
+        n = len(result.off_mask)
+        px = sum(p["length_px"] for p in result.off_mask)
+        note += f"; {n} stretch{'' if n == 1 else 'es'} off the vessel mask ({px:.0f} px): check"
+    if result.route.choice_probability is not None:
+        note += f"; chooser p={result.route.choice_probability:.2f}"
+    return (
+        f"{result.length:.1f} {result.length_unit}, {len(result.route.nodes)} nodes, "
+        f"{len(result.crossings)} junctions{note}, {1000 * result.timings['total']:.0f} ms"
+    )
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF), config_name="plan")
