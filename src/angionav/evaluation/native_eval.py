@@ -1,12 +1,15 @@
 """Segmentation scores of a trained model as a user gets it, at each image's own (native) resolution.
 
 ``python -m angionav.evaluation.native_eval <model folder or run> [--split val] [--max-images N] [--out f.json]``
+``python -m angionav.evaluation.native_eval <model> --dataset cimat --root ../shared/data/cimat_angios80 --split test``
 
 The model is loaded with :class:`~angionav.segmentation.inference.Segmenter` (a shipped ``models/<name>`` folder
 holds fp16 weights), every ARCADE image of the split is segmented by ``Segmenter.probs_at_image_size`` (the model
 grid of its training; native models see the whole 512 x 512 image) and scored against the native label raster
 (the union of the segment polygons at 512 x 512) with ``angionav.evaluation.metrics``: global Dice, per-image
-Dice, clDice, Betti-0 error and HD95 (px), as Table I's columns.
+Dice, clDice, Betti-0 error and HD95 (px), as Table I's columns. ``dataset="cimat"`` scores the CIMAT/IMSS
+angiograms instead (300 x 300, whole-tree masks; another hospital's images, none trained or tuned on): a check of
+how a model carries over to data it has never seen, whose labels also mark the small branches ARCADE leaves out.
 """
 
 from __future__ import annotations
@@ -29,30 +32,49 @@ def evaluate_native(
     tile_size: int | None = None,
     progress: bool = True,
     tta: str = "none",
+    dataset: str = "arcade",
 ) -> dict:
-    """Scores of ``model`` (a path, or a loaded Segmenter) on ARCADE ``split`` at native resolution; per-image
-    lists under ``per_image``."""
+    """Scores of ``model`` (a path, or a loaded Segmenter) on ``split`` of ``dataset`` (arcade | cimat) at native
+    resolution; per-image lists under ``per_image``."""
     from tqdm import tqdm
 
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
+    from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
+    from angionav.data.errors import DatasetError
     from angionav.segmentation.inference import Segmenter
 
     seg = model if isinstance(model, Segmenter) else Segmenter.from_run(model, "cpu", tile_size=tile_size, tta=tta)
-    names = list_arcade_names(root, split)[: max_images or None]
+    if dataset == "arcade":
+        names = list_arcade_names(root, split)[: max_images or None]
+
+        def load(name):
+            sample = load_arcade_sample(root, split, name)
+            return sample.image, sample.mask
+
+    elif dataset == "cimat":
+        pairs = {p[0].stem: p for p in list_cimat_pairs(root, split)}
+        names = list(pairs)[: max_images or None]
+
+        def load(name):
+            return load_cimat_pair(*pairs[name])
+
+    else:
+        raise DatasetError(f"unknown dataset '{dataset}': choose arcade or cimat")
     tp = fp = fn = 0
     per: dict[str, list] = {"name": [], "dice_img": [], "cldice": [], "betti0": [], "hd95": []}
     for name in tqdm(names, disable=not progress, file=sys.stderr):
-        sample = load_arcade_sample(root, split, name)
-        pred = seg.probs_at_image_size(sample.image) >= seg.threshold
-        c = M.confusion_counts(pred, sample.mask)
+        image, mask = load(name)
+        pred = seg.probs_at_image_size(image) >= seg.threshold
+        c = M.confusion_counts(pred, mask)
         tp, fp, fn = tp + c.tp, fp + c.fp, fn + c.fn
         per["name"].append(name)
         per["dice_img"].append(M.dice_from_counts(*c))
-        per["cldice"].append(M.cl_dice(pred, sample.mask))
-        per["betti0"].append(M.betti0_error(pred, sample.mask))
-        per["hd95"].append(M.hd95(pred, sample.mask))
+        per["cldice"].append(M.cl_dice(pred, mask))
+        per["betti0"].append(M.betti0_error(pred, mask))
+        per["hd95"].append(M.hd95(pred, mask))
     out = {
         "model": str(getattr(model, "run_id", "") or model),
+        "dataset": dataset,
         "split": split,
         "n_images": len(names),
         "threshold": seg.threshold,
@@ -74,7 +96,12 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m angionav.evaluation.native_eval", description=__doc__.splitlines()[0]
     )
     parser.add_argument("model", help="shipped model folder, run directory or .ckpt")
-    parser.add_argument("--root", default="../shared/data/arcade", help="ARCADE folder (holding syntax/)")
+    parser.add_argument("--dataset", default="arcade", choices=("arcade", "cimat"))
+    parser.add_argument(
+        "--root",
+        default=None,
+        help="the dataset's folder (default ../shared/data/arcade or ../shared/data/cimat_angios80)",
+    )
     parser.add_argument("--split", default="val")
     parser.add_argument("--max-images", type=int, default=None)
     parser.add_argument("--tile-size", type=int, default=None)
@@ -84,7 +111,10 @@ def main(argv: list[str] | None = None) -> int:
     from angionav.errors import AngionavError
 
     try:
-        scores = evaluate_native(args.model, args.root, args.split, args.max_images, args.tile_size, tta=args.tta)
+        root = args.root or {"arcade": "../shared/data/arcade", "cimat": "../shared/data/cimat_angios80"}[args.dataset]
+        scores = evaluate_native(
+            args.model, root, args.split, args.max_images, args.tile_size, tta=args.tta, dataset=args.dataset
+        )
     except AngionavError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
