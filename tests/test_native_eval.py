@@ -36,6 +36,8 @@ def test_cimat_scores_against_the_masks(tmp_path):
     assert test["dataset"] == "cimat" and test["n_images"] == 2 and test["per_image"]["name"] == ["1", "2"]
     assert test["per_image"]["dice_img"] == pytest.approx([2 / 3, 1.0])
     assert test["precision"] == pytest.approx(300 / 400) and test["recall"] == pytest.approx(1.0)
+    resized = evaluate_native(seg, root, "test", progress=False, dataset="cimat", input_size=32)
+    assert resized["model_grid"] == 32 and resized["per_image"]["dice_img"][1] > 0.9  # the bar survives 60 -> 32 -> 60
     val = evaluate_native(seg, root, "val", progress=False, dataset="cimat")
     assert val["n_images"] == 8  # the last eight training images are CIMAT's validation split
 

@@ -33,9 +33,11 @@ def evaluate_native(
     progress: bool = True,
     tta: str = "none",
     dataset: str = "arcade",
+    input_size: int | None = None,
 ) -> dict:
     """Scores of ``model`` (a path, or a loaded Segmenter) on ``split`` of ``dataset`` (arcade | cimat) at native
-    resolution; per-image lists under ``per_image``."""
+    resolution (or, with ``input_size``, brought to that model grid and back, as plan.py's ``input_size``); per-image
+    lists under ``per_image``."""
     from tqdm import tqdm
 
     from angionav.data.arcade import list_arcade_names, load_arcade_sample
@@ -64,7 +66,7 @@ def evaluate_native(
     per: dict[str, list] = {"name": [], "dice_img": [], "cldice": [], "betti0": [], "hd95": []}
     for name in tqdm(names, disable=not progress, file=sys.stderr):
         image, mask = load(name)
-        pred = seg.probs_at_image_size(image) >= seg.threshold
+        pred = seg.probs_at_image_size(image, input_size) >= seg.threshold
         c = M.confusion_counts(pred, mask)
         tp, fp, fn = tp + c.tp, fp + c.fp, fn + c.fn
         per["name"].append(name)
@@ -79,7 +81,7 @@ def evaluate_native(
         "n_images": len(names),
         "threshold": seg.threshold,
         "tta": seg.tta,
-        "model_grid": "native" if seg.input_size is None else seg.input_size,
+        "model_grid": input_size or ("native" if seg.input_size is None else seg.input_size),
         "dice": M.dice_from_counts(tp, fp, fn),
         "precision": M.precision_from_counts(tp, fp, fn),
         "recall": M.recall_from_counts(tp, fp, fn),
@@ -105,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--split", default="val")
     parser.add_argument("--max-images", type=int, default=None)
     parser.add_argument("--tile-size", type=int, default=None)
+    parser.add_argument("--input-size", type=int, default=None, help="model grid (px) to segment at, as plan.py's")
     parser.add_argument("--tta", default="none", help="test-time augmentation: none | flips | dihedral")
     parser.add_argument("--out", default=None, help="write the scores (with per-image lists) as JSON here")
     args = parser.parse_args(argv)
@@ -113,7 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         root = args.root or {"arcade": "../shared/data/arcade", "cimat": "../shared/data/cimat_angios80"}[args.dataset]
         scores = evaluate_native(
-            args.model, root, args.split, args.max_images, args.tile_size, tta=args.tta, dataset=args.dataset
+            args.model,
+            root,
+            args.split,
+            args.max_images,
+            args.tile_size,
+            tta=args.tta,
+            dataset=args.dataset,
+            input_size=args.input_size,
         )
     except AngionavError as err:
         print(f"error: {err}", file=sys.stderr)
