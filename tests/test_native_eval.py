@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from test_pipeline import darkness_run
 
-from angionav.evaluation.native_eval import evaluate_native, main
+from angionav.data.errors import DatasetError
+from angionav.evaluation.native_eval import BASELINES, evaluate_native, main
 
 
 def _cimat(root: Path, n_train: int = 10, n_test: int = 2) -> Path:
@@ -52,3 +53,16 @@ def test_cli_writes_json_and_refuses_a_missing_folder(tmp_path, capsys):
     assert main([str(seg), "--dataset", "cimat", "--root", str(tmp_path / "none"), "--split", "test"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: CIMAT folder not found")
+
+
+def test_sanity_rows_separate(tmp_path):
+    root = _cimat(tmp_path / "cimat")
+    rows = {b: evaluate_native(f"baseline:{b}", root, "test", progress=False, dataset="cimat") for b in BASELINES}
+    assert rows["label"]["dice"] == 1.0 and rows["label"]["model"] == "baseline:label"
+    assert rows["all"]["precision"] == pytest.approx(300 / 7200) and rows["all"]["recall"] == 1.0
+    # random pixels at the training split's vessel fraction (0.042 here) score about that fraction
+    assert rows["random"]["dice"] < 0.15
+    # the dark bar is a ridge: Sato keeps the training fraction of each image's pixels, mostly on it
+    assert rows["sato"]["dice"] > 0.6
+    with pytest.raises(DatasetError, match="unknown baseline"):
+        evaluate_native("baseline:otsu", root, "test", progress=False, dataset="cimat")

@@ -10,6 +10,7 @@ grid of its training; native models see the whole 512 x 512 image) and scored ag
 Dice, clDice, Betti-0 error and HD95 (px), as Table I's columns. ``dataset="cimat"`` scores the CIMAT/IMSS
 angiograms instead (300 x 300, whole-tree masks; another hospital's images, none trained or tuned on): a check of
 how a model carries over to data it has never seen, whose labels also mark the small branches ARCADE leaves out.
+``model`` ``baseline:label|all|random|sato`` gives the sanity rows (``BASELINES``) on the same images.
 """
 
 from __future__ import annotations
@@ -23,6 +24,56 @@ import numpy as np
 
 from angionav.evaluation import metrics as M
 
+BASELINES = ("label", "all", "random", "sato")
+"""Sanity rows (``model="baseline:<name>"``): the label itself (perfect input), every pixel a vessel (a trivial
+baseline), random pixels at the training split's vessel fraction (chance), and the untrained Sato vesselness
+filter keeping that fraction of each image's pixels (a classical method; nothing learnt but the fraction)."""
+
+
+def _pairs(root, split: str, dataset: str, max_images: int | None = None):
+    """(names, load) of ``split``: load(name) -> (image (H, W) float32 in [0, 1], mask (H, W) bool)."""
+    from angionav.data.errors import DatasetError
+
+    if dataset == "arcade":
+        from angionav.data.arcade import list_arcade_names, load_arcade_sample
+
+        def load(name):
+            sample = load_arcade_sample(root, split, name)
+            return sample.image, sample.mask
+
+        return list_arcade_names(root, split)[: max_images or None], load
+    if dataset == "cimat":
+        from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
+
+        pairs = {p[0].stem: p for p in list_cimat_pairs(root, split)}
+        return list(pairs)[: max_images or None], lambda name: load_cimat_pair(*pairs[name])
+    raise DatasetError(f"unknown dataset '{dataset}': choose arcade or cimat")
+
+
+def _baseline(name: str, root, dataset: str):
+    """predict(image, mask) -> bool mask of the sanity row ``name`` (``BASELINES``)."""
+    from angionav.data.errors import DatasetError
+
+    if name not in BASELINES:
+        raise DatasetError(f"unknown baseline '{name}': choose one of {', '.join(BASELINES)}")
+    if name == "label":
+        return lambda image, mask: mask
+    if name == "all":
+        return lambda image, mask: np.ones_like(mask)
+    names, load = _pairs(root, "train", dataset)
+    fraction = float(np.mean([load(n)[1].mean() for n in names]))  # the training split's, never the scored one's
+    if name == "random":
+        rng = np.random.default_rng(0)
+        return lambda image, mask: rng.random(mask.shape) < fraction
+
+    def sato_top(image, mask):
+        from skimage.filters import sato
+
+        v = sato(image, sigmas=(1, 2, 3, 4), black_ridges=True)
+        return v >= np.quantile(v, 1.0 - fraction)
+
+    return sato_top
+
 
 def evaluate_native(
     model,
@@ -35,38 +86,30 @@ def evaluate_native(
     dataset: str = "arcade",
     input_size: int | None = None,
 ) -> dict:
-    """Scores of ``model`` (a path, or a loaded Segmenter) on ``split`` of ``dataset`` (arcade | cimat) at native
-    resolution (or, with ``input_size``, brought to that model grid and back, as plan.py's ``input_size``); per-image
-    lists under ``per_image``."""
+    """Scores of ``model`` (a path, a loaded Segmenter, or ``"baseline:<name>"`` of ``BASELINES``) on ``split`` of
+    ``dataset`` (arcade | cimat) at native resolution (or, with ``input_size``, brought to that model grid and back,
+    as plan.py's ``input_size``); per-image lists under ``per_image``."""
     from tqdm import tqdm
 
-    from angionav.data.arcade import list_arcade_names, load_arcade_sample
-    from angionav.data.cimat import list_cimat_pairs, load_cimat_pair
-    from angionav.data.errors import DatasetError
     from angionav.segmentation.inference import Segmenter
 
-    seg = model if isinstance(model, Segmenter) else Segmenter.from_run(model, "cpu", tile_size=tile_size, tta=tta)
-    if dataset == "arcade":
-        names = list_arcade_names(root, split)[: max_images or None]
-
-        def load(name):
-            sample = load_arcade_sample(root, split, name)
-            return sample.image, sample.mask
-
-    elif dataset == "cimat":
-        pairs = {p[0].stem: p for p in list_cimat_pairs(root, split)}
-        names = list(pairs)[: max_images or None]
-
-        def load(name):
-            return load_cimat_pair(*pairs[name])
-
+    names, load = _pairs(root, split, dataset, max_images)
+    if isinstance(model, str) and model.startswith("baseline:"):
+        predict, threshold, grid = _baseline(model.split(":", 1)[1], root, dataset), None, "native"
+        tta = "none"
     else:
-        raise DatasetError(f"unknown dataset '{dataset}': choose arcade or cimat")
+        seg = model if isinstance(model, Segmenter) else Segmenter.from_run(model, "cpu", tile_size=tile_size, tta=tta)
+        threshold, tta = seg.threshold, seg.tta
+        grid = input_size or ("native" if seg.input_size is None else seg.input_size)
+
+        def predict(image, mask):
+            return seg.probs_at_image_size(image, input_size) >= seg.threshold
+
     tp = fp = fn = 0
     per: dict[str, list] = {"name": [], "dice_img": [], "cldice": [], "betti0": [], "hd95": []}
     for name in tqdm(names, disable=not progress, file=sys.stderr):
         image, mask = load(name)
-        pred = seg.probs_at_image_size(image, input_size) >= seg.threshold
+        pred = predict(image, mask)
         c = M.confusion_counts(pred, mask)
         tp, fp, fn = tp + c.tp, fp + c.fp, fn + c.fn
         per["name"].append(name)
@@ -79,9 +122,9 @@ def evaluate_native(
         "dataset": dataset,
         "split": split,
         "n_images": len(names),
-        "threshold": seg.threshold,
-        "tta": seg.tta,
-        "model_grid": input_size or ("native" if seg.input_size is None else seg.input_size),
+        "threshold": threshold,
+        "tta": tta,
+        "model_grid": grid,
         "dice": M.dice_from_counts(tp, fp, fn),
         "precision": M.precision_from_counts(tp, fp, fn),
         "recall": M.recall_from_counts(tp, fp, fn),
@@ -97,7 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m angionav.evaluation.native_eval", description=__doc__.splitlines()[0]
     )
-    parser.add_argument("model", help="shipped model folder, run directory or .ckpt")
+    parser.add_argument(
+        "model", help=f"shipped model folder, run directory or .ckpt, or a sanity row baseline:{'|'.join(BASELINES)}"
+    )
     parser.add_argument("--dataset", default="arcade", choices=("arcade", "cimat"))
     parser.add_argument(
         "--root",
