@@ -26,6 +26,7 @@ from angionav.graph.build import build_vessel_graph
 from angionav.graph.gaps import GapSettings
 from angionav.graph.types import VesselGraph
 from angionav.planning import PLANNERS, GraphScores, PlannedRoute, PlanningError, plan_route, score_graph
+from angionav.planning.smoothing import smooth_path
 from angionav.segmentation.inference import Segmenter
 from angionav.settings import (
     DEFAULT_MAX_IMAGE_PIXELS,
@@ -190,6 +191,76 @@ class PipelineResult:
             "settings": self.settings,
             "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
         }
+
+
+JOIN_MIN_PX = 1.5
+"""A route's end farther than this (model-grid px) from its point is joined to it through the lumen."""
+JOIN_OFF_MASK_PX = 3
+"""A point at most this far off the mask (the default ``gaps.extend_near_px``: farther ones get a point extension)
+is joined through the lumen to its nearest mask pixel and a straight step from there."""
+
+
+def _lumen_path(mask: np.ndarray, start_rc: np.ndarray, point_rc) -> np.ndarray | None:
+    """The shortest 8-connected path inside ``mask`` from the pixel ``start_rc`` to the pixel of ``point_rc``:
+    (K, 2) int, start first (a point up to ``JOIN_OFF_MASK_PX`` off the mask: to its nearest mask pixel, then
+    straight on to it); None when the point lies farther off the mask, or the path would leave the lumen or
+    run longer than twice the straight distance + 5 px (a detour round a bend is not the way to the point)."""
+    from angionav.graph.gaps import minimal_path
+
+    shape = mask.shape
+    point = np.clip(np.round(np.asarray(point_rc, dtype=np.float64)).astype(np.int64), 0, np.asarray(shape) - 1)
+    start = np.asarray(start_rc, dtype=np.int64)
+    p, step = point, None
+    if not mask[p[0], p[1]]:  # a point just off the mask: join its nearest mask pixel, then step off to it
+        near = np.argwhere(
+            mask[
+                max(p[0] - JOIN_OFF_MASK_PX, 0) : p[0] + JOIN_OFF_MASK_PX + 1,
+                max(p[1] - JOIN_OFF_MASK_PX, 0) : p[1] + JOIN_OFF_MASK_PX + 1,
+            ]
+        )
+        if not len(near):
+            return None
+        near += np.maximum(p - JOIN_OFF_MASK_PX, 0)
+        q = near[int(np.argmin(np.linalg.norm(near - p, axis=1)))]
+        if np.linalg.norm(q - p) > JOIN_OFF_MASK_PX:
+            return None
+        from skimage.draw import line
+
+        step = np.stack(line(int(q[0]), int(q[1]), int(p[0]), int(p[1])), 1)[1:]
+        p = q
+    straight = float(np.linalg.norm(point - start))
+    if straight <= JOIN_MIN_PX:
+        return None
+    margin = int(straight) + 6
+    lo, hi = np.maximum(np.minimum(p, start) - margin, 0), np.minimum(np.maximum(p, start) + margin + 1, shape)
+    window = (slice(int(lo[0]), int(hi[0])), slice(int(lo[1]), int(hi[1])))
+    outside = 1e6
+    cost = np.where(mask, 1.0, outside)
+    goal = np.zeros(shape, dtype=bool)
+    goal[p[0], p[1]] = True
+    found = minimal_path(cost, start, goal, window)
+    if found is None or found[1] >= outside or found[1] > 2.0 * straight + 5.0:
+        return None
+    return found[0] if step is None or not len(step) else np.concatenate([found[0], step])
+
+
+def _join_ends_in_lumen(route: PlannedRoute, graph: VesselGraph, source_rc, target_rc, sigma_px: float) -> None:
+    """Extend ``route`` (in place) from where it leaves the centreline to the source and the target, through the
+    lumen, when they lie on the mask but away from its skeleton (a vessel's tip lost to spur pruning, a point beside
+    a small hole): the route then reaches the points the user gave rather than stopping short of them."""
+    path = np.asarray(route.pixel_path, dtype=np.int64).reshape(-1, 2)
+    if len(path) == 0 or graph.mask is None:
+        return
+    head = _lumen_path(graph.mask, path[0], source_rc)
+    tail = _lumen_path(graph.mask, path[-1], target_rc)
+    if head is None and tail is None:
+        return
+    parts = ([head[::-1][:-1]] if head is not None else []) + [path] + ([tail[1:]] if tail is not None else [])
+    route.pixel_path = np.concatenate(parts)
+    metric = np.asarray(graph.spacing, dtype=np.float64)
+    route.length = float(np.linalg.norm(np.diff(route.pixel_path, axis=0) * metric, axis=1).sum())
+    smoothed = not route.planner.startswith("pixel-cost")  # the ceilings' and random walk's routes stay unsmoothed
+    route.smoothed_path = smooth_path(route.pixel_path, graph.mask, sigma_px) if smoothed else route.pixel_path * 1.0
 
 
 def _turn(path_rc: np.ndarray, rc: np.ndarray, reach: int) -> str:
@@ -671,6 +742,7 @@ class Pipeline:
                 raise
             h, w = resize.model_shape
             raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
+        _join_ends_in_lumen(route, graph, src_m, tgt_m, float(self.planner_options.get("smoothing_sigma_px", 2.0)))
         t["planning"] = time.perf_counter()
         route_rc = resize.rc_to_original(route.smoothed_path)
         steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
