@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: f405951
+commit: 5d801c4
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -138,6 +138,7 @@ config:
       encoder: null
       spacing: null
       code_version: null
+    tta: none
     gaps:
       enabled: true
   junctions:
