@@ -46,3 +46,17 @@ def test_lumen_path_stays_in_the_lumen_and_refuses_detours():
     u = np.zeros((60, 60), dtype=bool)
     u[5:15, 5:55] = u[5:55, 45:55] = u[45:55, 5:55] = True
     assert _lumen_path(u, np.array([10, 10]), (50.0, 10.0)) is None
+
+
+def test_off_mask_reach_of_the_join_is_in_image_pixels_on_a_resized_grid():
+    # 2x model grid: a target 3 image px below the tube's last row (5 model px off the resized mask, 2.5 image px)
+    # is within gaps.extend_near_px (3 image px), so it is snapped, not extended, and the join must reach it
+    image, mask = tube(shape=(40, 120), rows=(16, 23), cols=(6, 110))
+    target = (100.0, 25.0)  # (x, y); the tube's last row is 22
+    result = Pipeline(None, {}, planner="dijkstra", input_size=240).plan(image, (10, 19), target, mask=mask)
+    end = result.route_rc[-1]
+    assert np.linalg.norm(end - (25.0, 100.0)) <= 1.0, end
+    # with a reach of 3 model px (1.5 image px here) there is no join
+    big = np.kron(mask, np.ones((2, 2), bool))
+    assert _lumen_path(big, np.array([39, 200]), (50.0, 200.0), 3.0) is None
+    assert _lumen_path(big, np.array([39, 200]), (50.0, 200.0), 6.0) is not None

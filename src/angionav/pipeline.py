@@ -195,14 +195,17 @@ class PipelineResult:
 
 JOIN_MIN_PX = 1.5
 """A route's end farther than this (model-grid px) from its point is joined to it through the lumen."""
-JOIN_OFF_MASK_PX = 3
-"""A point at most this far off the mask (the default ``gaps.extend_near_px``: farther ones get a point extension)
-is joined through the lumen to its nearest mask pixel and a straight step from there."""
+JOIN_OFF_MASK_PX = 3.0
+"""The default reach (px) of the join off the mask: a point at most this far off it is joined through the lumen to
+its nearest mask pixel and a straight step from there. ``Pipeline`` passes ``gaps.extend_near_px`` (image pixels,
+default 3: a point farther off gets a point extension) converted to the model's grid instead."""
 
 
-def _lumen_path(mask: np.ndarray, start_rc: np.ndarray, point_rc) -> np.ndarray | None:
+def _lumen_path(
+    mask: np.ndarray, start_rc: np.ndarray, point_rc, off_mask_px: float = JOIN_OFF_MASK_PX
+) -> np.ndarray | None:
     """The shortest 8-connected path inside ``mask`` from the pixel ``start_rc`` to the pixel of ``point_rc``:
-    (K, 2) int, start first (a point up to ``JOIN_OFF_MASK_PX`` off the mask: to its nearest mask pixel, then
+    (K, 2) int, start first (a point up to ``off_mask_px`` off the mask: to its nearest mask pixel, then
     straight on to it); None when the point lies farther off the mask, or the path would leave the lumen or
     run longer than twice the straight distance + 5 px (a detour round a bend is not the way to the point)."""
     from angionav.graph.gaps import minimal_path
@@ -212,17 +215,13 @@ def _lumen_path(mask: np.ndarray, start_rc: np.ndarray, point_rc) -> np.ndarray 
     start = np.asarray(start_rc, dtype=np.int64)
     p, step = point, None
     if not mask[p[0], p[1]]:  # a point just off the mask: join its nearest mask pixel, then step off to it
-        near = np.argwhere(
-            mask[
-                max(p[0] - JOIN_OFF_MASK_PX, 0) : p[0] + JOIN_OFF_MASK_PX + 1,
-                max(p[1] - JOIN_OFF_MASK_PX, 0) : p[1] + JOIN_OFF_MASK_PX + 1,
-            ]
-        )
+        reach = int(np.floor(off_mask_px))
+        near = np.argwhere(mask[max(p[0] - reach, 0) : p[0] + reach + 1, max(p[1] - reach, 0) : p[1] + reach + 1])
         if not len(near):
             return None
-        near += np.maximum(p - JOIN_OFF_MASK_PX, 0)
+        near += np.maximum(p - reach, 0)
         q = near[int(np.argmin(np.linalg.norm(near - p, axis=1)))]
-        if np.linalg.norm(q - p) > JOIN_OFF_MASK_PX:
+        if np.linalg.norm(q - p) > off_mask_px:
             return None
         from skimage.draw import line
 
@@ -233,26 +232,34 @@ def _lumen_path(mask: np.ndarray, start_rc: np.ndarray, point_rc) -> np.ndarray 
         return None
     margin = int(straight) + 6
     lo, hi = np.maximum(np.minimum(p, start) - margin, 0), np.minimum(np.maximum(p, start) + margin + 1, shape)
-    window = (slice(int(lo[0]), int(hi[0])), slice(int(lo[1]), int(hi[1])))
     outside = 1e6
-    cost = np.where(mask, 1.0, outside)
-    goal = np.zeros(shape, dtype=bool)
-    goal[p[0], p[1]] = True
-    found = minimal_path(cost, start, goal, window)
+    cost = np.where(mask[lo[0] : hi[0], lo[1] : hi[1]], 1.0, outside)  # the window only
+    goal = np.zeros(cost.shape, dtype=bool)
+    goal[p[0] - lo[0], p[1] - lo[1]] = True
+    found = minimal_path(cost, start - lo, goal, (slice(0, cost.shape[0]), slice(0, cost.shape[1])))
     if found is None or found[1] >= outside or found[1] > 2.0 * straight + 5.0:
         return None
-    return found[0] if step is None or not len(step) else np.concatenate([found[0], step])
+    path = found[0] + lo
+    return path if step is None or not len(step) else np.concatenate([path, step])
 
 
-def _join_ends_in_lumen(route: PlannedRoute, graph: VesselGraph, source_rc, target_rc, sigma_px: float) -> None:
+def _join_ends_in_lumen(
+    route: PlannedRoute,
+    graph: VesselGraph,
+    source_rc,
+    target_rc,
+    sigma_px: float,
+    off_mask_px: float = JOIN_OFF_MASK_PX,
+) -> None:
     """Extend ``route`` (in place) from where it leaves the centreline to the source and the target, through the
-    lumen, when they lie on the mask but away from its skeleton (a vessel's tip lost to spur pruning, a point beside
-    a small hole): the route then reaches the points the user gave rather than stopping short of them."""
+    lumen, when they lie on the mask (or at most ``off_mask_px`` model-grid pixels off it) but away from its
+    skeleton (a vessel's tip lost to spur pruning, a point beside a small hole): the route then reaches the points
+    the user gave rather than stopping short of them."""
     path = np.asarray(route.pixel_path, dtype=np.int64).reshape(-1, 2)
     if len(path) == 0 or graph.mask is None:
         return
-    head = _lumen_path(graph.mask, path[0], source_rc)
-    tail = _lumen_path(graph.mask, path[-1], target_rc)
+    head = _lumen_path(graph.mask, path[0], source_rc, off_mask_px)
+    tail = _lumen_path(graph.mask, path[-1], target_rc, off_mask_px)
     if head is None and tail is None:
         return
     parts = ([head[::-1][:-1]] if head is not None else []) + [path] + ([tail[1:]] if tail is not None else [])
@@ -742,7 +749,14 @@ class Pipeline:
                 raise
             h, w = resize.model_shape
             raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
-        _join_ends_in_lumen(route, graph, src_m, tgt_m, float(self.planner_options.get("smoothing_sigma_px", 2.0)))
+        _join_ends_in_lumen(
+            route,
+            graph,
+            src_m,
+            tgt_m,
+            float(self.planner_options.get("smoothing_sigma_px", 2.0)),
+            off_mask_px=self.gaps.extend_near_px * max(f),  # image pixels -> the model's grid
+        )
         t["planning"] = time.perf_counter()
         route_rc = resize.rc_to_original(route.smoothed_path)
         steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
