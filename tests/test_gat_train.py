@@ -137,3 +137,33 @@ def test_trained_run_loads_and_scores_a_graph_the_planner_uses(tmp_path):
     route = sample.routes[0]
     planned = plan_route(graph, route.path_rc[0], route.path_rc[-1], planner="gat_transitions", scores=scores)
     assert all(d["probability"] is not None for d in planned.decisions)
+
+
+def test_a_run_on_segmentation_encoder_patches_plans_with_the_same_features(tmp_path):
+    """data.patch_encoder=segmentation: the nodes' patches are embedded by a trained segmenter's encoder (the
+    shipped 128 px phantom SCAR-UNet), cached, trained on, and rebuilt the same way when the run is loaded."""
+    import numpy as np
+
+    from angionav.data.phantom.generate import generate_phantom
+    from angionav.graph.dataset import VesselGraphDataset
+    from angionav.reasoning.loading import Reasoner
+    from angionav.segmentation.inference import Segmenter
+
+    seg = str(REPO / "models" / "phantom_scarunet")
+    over = ["trainer.max_epochs=1", "data.patch_encoder=segmentation", f"data.patch_weights={seg}"]
+    run(cfg_for(tmp_path, over))
+    rsn = Reasoner.from_run(tmp_path)
+    assert rsn.use_patches and rsn.embedder.encoder_name == "segmentation"
+    dataset = VesselGraphDataset(
+        tmp_path / "cache", "phantom", "train", num_samples=2, patch_encoder="segmentation", patch_weights=seg
+    )
+    cached = dataset[0]
+    context = Segmenter.from_run(seg).net.context_channels
+    assert sum(n.startswith("patch") for n in cached.feature_names) == 3 * context  # 3 sizes x the context's width
+    sample = generate_phantom(0)
+    graph = rsn.build_graph(sample.mask, sample.spacing, sample.image)
+    data = rsn.featurize(graph, sample.image)
+    patches = [i for i, n in enumerate(cached.feature_names) if n.startswith("patch")]
+    np.testing.assert_allclose(data.x[:, -len(patches) :].numpy(), cached.x[:, patches].numpy(), rtol=1e-5, atol=1e-5)
+    none = VesselGraphDataset(tmp_path / "cache", "phantom", "train", num_samples=2, patch_encoder="none")
+    assert none.cache_dir != dataset.cache_dir

@@ -140,8 +140,10 @@ def test_bad_arguments_say_what_is_wrong(tmp_path: Path) -> None:
         VesselGraphDataset(tmp_path, graph_cfg={"closing": 3})
     with pytest.raises(ValueError, match="never share seeds"):
         VesselGraphDataset(tmp_path, num_samples=10, seed=49_995)
-    with pytest.raises(ValueError, match="segmentation encoder"):
+    with pytest.raises(ValueError, match="needs patch_weights"):
         VesselGraphDataset(tmp_path, patch_encoder="segmentation")
+    with pytest.raises(ValueError, match="patch_encoder 'vgg' unknown"):
+        VesselGraphDataset(tmp_path, patch_encoder="vgg")
     assert D.cache_key({"a": 1}) != D.cache_key({"a": 2})
 
 

@@ -7,8 +7,9 @@ data_root: null
 num_samples: {train: 64, val: 16}
 seed: 0
 graph: ${graph}            # the graph group (conf/graph/): graph.closing_radius=3
-patch_encoder: resnet18    # resnet18 | none (features=no_patches skips the embedding)
-patch_weights: null        # local torchvision resnet18 state dict; null: random init (warned)
+patch_encoder: resnet18    # resnet18 | segmentation | none (features=no_patches skips the embedding)
+patch_weights: null        # resnet18: a local torchvision state dict (null: random init, warned);
+                           # segmentation: a segmentation run or model folder (its trained encoder)
 features: ${features}
 batch_size: 8
 num_workers: 0

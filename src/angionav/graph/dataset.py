@@ -40,6 +40,9 @@ CODE_VERSION = "graph-v6"
 SOURCES = ("phantom", "arcade")
 SPLITS = ("train", "val", "test")
 MASKS = ("ground_truth", "predicted")
+PATCH_ENCODERS = ("resnet18", "segmentation", "none")
+"""Node patch embeddings of a cached dataset: an ImageNet-style ResNet-18 (random unless local weights are given),
+a trained segmentation network's encoder (``patch_weights``: its run or model folder), or none."""
 from angionav.data.phantom.config import PHANTOM_SEED_START as PHANTOM_SEED_BASE  # noqa: E402
 
 DEFAULT_GRAPH_CFG: dict[str, Any] = {
@@ -96,18 +99,46 @@ def cache_key(payload: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-_embedder = None  # one PatchEmbedder per worker process
+_embedder = None  # one ((encoder, weights), PatchEmbedder) per worker process
 _segmenter = None  # one (weights path, Segmenter) per worker process
 
 
-def _embed(image: np.ndarray, node_rc: np.ndarray, cfg: Mapping[str, Any], weights: str | None) -> np.ndarray:
-    global _embedder
+def patch_embedder(encoder: str, patch_sizes, weights: str | Path | None):
+    """The ``graph.patches.PatchEmbedder`` of a cached dataset's ``patch_encoder`` and ``patch_weights``:
+    "resnet18" (``weights`` a local torchvision state dict, or None: a seeded random projection) or
+    "segmentation" (``weights`` a segmentation run or shipped model folder: its network's ``encode``, pooled)."""
     from angionav.graph.patches import PatchEmbedder
 
-    if _embedder is None:
+    if encoder == "segmentation":
+        from angionav.segmentation.inference import Segmenter
+
+        if weights is None:
+            raise ValueError("patch_encoder 'segmentation' needs patch_weights: a segmentation run or model folder")
+        net = Segmenter.from_run(weights).net
+        if not hasattr(net, "encode"):
+            raise ValueError(f"patch_weights {weights}: its network ({type(net).__name__}) has no encode()")
+        return PatchEmbedder("segmentation", tuple(patch_sizes), segmentation_encoder=net)
+    return PatchEmbedder("resnet18", tuple(patch_sizes), weights_path=weights)
+
+
+def patch_weights_digest(encoder: str, weights: str | None) -> str | None:
+    """What a cache key holds of ``patch_weights``: the content hash of the ResNet-18 file, or of the segmentation
+    run's weights (a renamed copy is the same, new weights under the old name are not)."""
+    if weights is None or encoder == "none":
+        return None
+    if encoder == "segmentation":
+        from angionav.runs import open_run
+
+        return file_digest(open_run(weights, kind="segmentation", role="patch_weights").weights)
+    return file_digest(weights)
+
+
+def _embed(image: np.ndarray, node_rc: np.ndarray, cfg: Mapping[str, Any], encoder: str, weights) -> np.ndarray:
+    global _embedder
+    if _embedder is None or _embedder[0] != (encoder, weights):
         torch.set_num_threads(1)
-        _embedder = PatchEmbedder("resnet18", tuple(cfg["patch_sizes"]), weights_path=weights)
-    return _embedder.embed(image, node_rc)
+        _embedder = ((encoder, weights), patch_embedder(encoder, cfg["patch_sizes"], weights))
+    return _embedder[1].embed(image, node_rc)
 
 
 def predicted_mask(
@@ -159,8 +190,8 @@ def build_item(job: dict[str, Any]) -> VesselData:
         graph = build_vessel_graph(sample.mask, (1.0, 1.0), image=image, **build_kwargs(cfg))
         labels = label_arcade(graph, sample.segment_map, SYNTAX_NAMES, SYNTAX_PARENT)
     patches, names = None, None
-    if job["patch_encoder"] == "resnet18":
-        patches = _embed(image, graph.node_rc, cfg, job["patch_weights"])
+    if job["patch_encoder"] != "none":
+        patches = _embed(image, graph.node_rc, cfg, job["patch_encoder"], job["patch_weights"])
         names = patch_feature_names(cfg["patch_sizes"], patches.shape[1] // len(cfg["patch_sizes"]))
     return graph_to_data(graph, labels, patches, names, name=name)
 
@@ -191,11 +222,12 @@ class VesselGraphDataset(InMemoryDataset):
             (None: all).
         seed: first phantom seed inside the split's seed range.
         graph_cfg: graph-construction settings (``DEFAULT_GRAPH_CFG`` keys).
-        patch_encoder: "resnet18" or "none" (None: ``graph_cfg["encoder"]``).
+        patch_encoder: one of ``PATCH_ENCODERS`` (None: ``graph_cfg["encoder"]``).
         data_root: ARCADE root (the folder holding ``syntax/``); required for ARCADE.
         workers: processes used to build the cache (1: in this process).
         phantom_cfg: ``generate_phantom`` config (dict).
-        patch_weights: local ResNet-18 state dict for the patch encoder (None: random, with a warning).
+        patch_weights: for "resnet18", a local ResNet-18 state dict (None: random, with a warning); for
+            "segmentation", the segmentation run or model folder whose encoder embeds the patches.
         masks: "ground_truth", or "predicted" (phantom only): graphs of the masks ``segmentation_run`` predicts,
             with gap edges as the pipeline's (``gaps``: ``graph.gaps.GapSettings`` keys; None: its defaults,
             which are plan.py's).
@@ -231,11 +263,10 @@ class VesselGraphDataset(InMemoryDataset):
             raise ValueError(f"split {split!r} unknown; valid: {list(SPLITS)}")
         self.cfg = graph_settings(graph_cfg)
         encoder = self.cfg["encoder"] if patch_encoder is None else patch_encoder
-        if encoder not in ("resnet18", "none"):
-            raise ValueError(
-                f"cached datasets embed patches with 'resnet18' or 'none', got {encoder!r}; "
-                "embed with a segmentation encoder through PatchEmbedder + graph_to_data"
-            )
+        if encoder not in PATCH_ENCODERS:
+            raise ValueError(f"patch_encoder {encoder!r} unknown; valid: {list(PATCH_ENCODERS)}")
+        if encoder == "segmentation" and patch_weights is None:
+            raise ValueError("patch_encoder 'segmentation' needs patch_weights: a segmentation run or model folder")
         if source == "arcade" and data_root is None:
             raise ValueError("source='arcade' needs data_root (the folder that holds syntax/)")
         if source == "phantom" and num_samples is None:
@@ -276,7 +307,7 @@ class VesselGraphDataset(InMemoryDataset):
                 "patch_encoder": encoder,
                 "phantom_cfg": self.phantom_cfg if source == "phantom" else None,
                 "data_root": str(Path(self.data_root).resolve()) if source == "arcade" else None,
-                "patch_weights": file_digest(self.patch_weights) if self.patch_weights and encoder != "none" else None,
+                "patch_weights": patch_weights_digest(encoder, self.patch_weights),
             }
         )
         self.cache_dir = Path(root) / f"{source}_{split}_{key}"

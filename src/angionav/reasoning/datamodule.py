@@ -29,7 +29,8 @@ class GraphDataModule(ResumableTrainingData):
         num_samples: {"train": n, "val": n} graphs (ARCADE: the first n images of each split; None = all).
         seed: first phantom seed inside each split's seed range.
         graph: graph-construction settings (``graph.dataset.DEFAULT_GRAPH_CFG`` keys).
-        patch_encoder: "resnet18" or "none"; patch_weights: local ResNet-18 weights (None: random, warned).
+        patch_encoder: "resnet18", "segmentation" or "none"; patch_weights: local ResNet-18 weights (None: random,
+            warned), or for "segmentation" the segmentation run or model folder whose trained encoder embeds them.
         features: {"use_geometry": bool, "use_patches": bool}.
         batch_size, num_workers: DataLoader settings; build_workers: processes that build a missing cache.
         phantom: PhantomConfig fields.

@@ -87,7 +87,8 @@ class Reasoner:
     ) -> Reasoner:
         """Rebuild from a reasoning run folder, its ``.ckpt`` or a shipped model folder (``angionav.runs``).
 
-        ``patch_weights``: local ResNet-18 weights of the patch embedder (default: the run's own).
+        ``patch_weights``: the patch embedder's weights (default: the run's own): local ResNet-18 weights, or for a
+        run trained with ``data.patch_encoder=segmentation`` the segmentation run or model folder it names.
         ``choosers``: also load the route ranker and verifier beside the weights (False when fitting new ones:
         a file left by an older version is then not read).
         Raises:
@@ -104,13 +105,13 @@ class Reasoner:
         sizes = tuple(graph_cfg.get("patch_sizes", (32, 64, 96)))
         embedder = None
         if use_patches:
-            from angionav.graph.patches import PatchEmbedder
+            from angionav.errors import RunError, one_line
+            from angionav.graph.dataset import patch_embedder
 
+            encoder = str(cfg.data.get("patch_encoder", "resnet18"))
             try:
-                embedder = PatchEmbedder("resnet18", sizes, weights_path=patch_weights or cfg.data.get("patch_weights"))
-            except FileNotFoundError as exc:
-                from angionav.errors import RunError, one_line
-
+                embedder = patch_embedder(encoder, sizes, patch_weights or cfg.data.get("patch_weights"))
+            except (FileNotFoundError, ValueError, RunError) as exc:
                 raise RunError(f"reasoning run {run.dir} is incomplete ({one_line(exc)})") from None
         ranker = None
         ranker_path = Path(run.dir) / RANKER_FILE
