@@ -145,6 +145,7 @@ def test_a_run_on_segmentation_encoder_patches_plans_with_the_same_features(tmp_
     import numpy as np
 
     from angionav.data.phantom.generate import generate_phantom
+    from angionav.errors import RunError
     from angionav.graph.dataset import VesselGraphDataset
     from angionav.reasoning.loading import Reasoner
     from angionav.segmentation.inference import Segmenter
@@ -167,3 +168,5 @@ def test_a_run_on_segmentation_encoder_patches_plans_with_the_same_features(tmp_
     np.testing.assert_allclose(data.x[:, -len(patches) :].numpy(), cached.x[:, patches].numpy(), rtol=1e-5, atol=1e-5)
     none = VesselGraphDataset(tmp_path / "cache", "phantom", "train", num_samples=2, patch_encoder="none")
     assert none.cache_dir != dataset.cache_dir
+    with pytest.raises(RunError, match="is incomplete .*checkpoint not found"):
+        Reasoner.from_run(tmp_path, patch_weights=str(tmp_path / "no_such_segmenter"))
