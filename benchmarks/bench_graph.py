@@ -75,12 +75,14 @@ def bench_build(items, repeats: int) -> list[dict]:
     skan.summarize(skan.Skeleton(np.eye(8, dtype=bool)), separator="_")  # numba compilation, not timed
     rows = []
     for name, mask, _ in items:
-        t = {k: [] for k in ("ours_skeleton_ms", "skimage_skeleton_ms", "ours_full_ms", "skan_full_ms")}
-        for _ in range(repeats):  # interleaved: all four see the same load
+        keys = ("ours_skeleton_ms", "skimage_skeleton_ms", "ours_full_ms", "skan_full_ms", "ours_peeled_ms")
+        t = {k: [] for k in keys}
+        for _ in range(repeats):  # interleaved: all five see the same load
             t["ours_skeleton_ms"].append(timed(lambda m: skeleton_of(close_mask(m, 1)), mask))
             t["skimage_skeleton_ms"].append(timed(skimage_skeleton, mask))
             t["ours_full_ms"].append(timed(build_vessel_graph, mask))
             t["skan_full_ms"].append(timed(skan_summary, mask))
+            t["ours_peeled_ms"].append(timed(lambda m: build_vessel_graph(m, skeleton_peel_px=1.0), mask))
         med = {k: round(float(np.median(v)), 2) for k, v in t.items()}
         g = build_vessel_graph(mask)
         rows.append(
@@ -99,7 +101,11 @@ def bench_build(items, repeats: int) -> list[dict]:
 
 def ratios(ms: dict) -> dict:
     graph = (ms["ours_full_ms"] - ms["ours_skeleton_ms"]) / max(ms["skan_full_ms"] - ms["skimage_skeleton_ms"], 1e-6)
-    return {"ratio_full": round(ms["ours_full_ms"] / ms["skan_full_ms"], 3), "ratio_graph": round(graph, 3)}
+    return {
+        "ratio_full": round(ms["ours_full_ms"] / ms["skan_full_ms"], 3),
+        "ratio_graph": round(graph, 3),
+        "ratio_peel": round(ms["ours_peeled_ms"] / ms["ours_full_ms"], 3),
+    }
 
 
 def bench_patches(items, repeats: int) -> list[dict]:

@@ -4,6 +4,7 @@ closing_shape: null
 closing_radius: null
 min_spur_length: null
 cluster_max_length: null
+skeleton_peel_px: null
 patch_sizes: null
 encoder: null
 spacing: null

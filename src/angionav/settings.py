@@ -35,6 +35,7 @@ class GraphSchema:
     closing_radius: int = 1
     min_spur_length: float = 10.0
     cluster_max_length: float = 12.0
+    skeleton_peel_px: float = 0.0
     patch_sizes: List[int] = field(default_factory=lambda: [32, 64, 96])
     encoder: str = "resnet18"
     spacing: str = "pixels"
@@ -49,6 +50,7 @@ class PlanGraphSchema:
     closing_radius: Optional[int] = None
     min_spur_length: Optional[float] = None
     cluster_max_length: Optional[float] = None
+    skeleton_peel_px: Optional[float] = None
     patch_sizes: Optional[List[int]] = None
     encoder: Optional[str] = None
     spacing: Optional[str] = None
@@ -209,7 +211,7 @@ def check_graph(graph: Any, what: str = "graph") -> dict:
         raise ConfigError(
             f"{what}.closing_radius must be >= 0 px (0 disables the closing), got {out['closing_radius']}"
         )
-    for key in ("min_spur_length", "cluster_max_length"):
+    for key in ("min_spur_length", "cluster_max_length", "skeleton_peel_px"):
         if key in out:
             check_range(out[key], f"{what}.{key}", 0.0)
     if "patch_sizes" in out and (not out["patch_sizes"] or min(out["patch_sizes"]) < 1):

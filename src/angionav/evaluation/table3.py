@@ -405,6 +405,9 @@ def run_cases(
         **{k: v for k, v in dict(graph_cfg or {}).items() if v is not None},
     }  # null: the run's value
     cache: dict = {}
+    from angionav.graph.dataset import build_kwargs, graph_settings
+
+    built_as = " ".join(f"{k}={v}" for k, v in build_kwargs(graph_settings(graph_cfg)).items())  # every row's graphs
 
     def pipeline(planner: str, options: dict | None) -> Pipeline:
         return Pipeline(
@@ -555,6 +558,7 @@ def run_cases(
             paper_arrival="{} / {}".format(*paper["arrival"]) if paper else "",
             failures=sum(bool(r["error"]) for r in mine),
             plan_ms_median=float(np.median([r["ms"] for r in mine])),
+            graph_build=built_as,
         )
         rows.append(row)
     return rows, per_case

@@ -17,7 +17,7 @@ from angionav.graph.features import (
     radius_at,
 )
 from angionav.graph.prune import prune_spurs
-from angionav.graph.skeleton import close_mask, path_lengths_px, skeleton_of, small_components
+from angionav.graph.skeleton import close_mask, path_lengths_px, skeleton_of, small_components, traced_mask
 from angionav.graph.types import JUNCTION, JunctionGroup, VesselGraph
 
 EDGE_FEATURE_NAMES = ("turning_angle", "length", "diameter", "mean_intensity", "chord_ratio", "is_bridge")
@@ -49,6 +49,7 @@ def build_vessel_graph(
     cluster_max_length: float = 12.0,
     image: np.ndarray | None = None,
     closing_shape: str = "disk",
+    skeleton_peel_px: float = 0.0,
 ) -> VesselGraph:
     """Vessel graph of a binary mask.
 
@@ -60,6 +61,10 @@ def build_vessel_graph(
         cluster_max_length: junctions joined by an edge at most this long (px) form one junction group.
         image: optional (H, W) float image in [0, 1] (vessels dark) for intensity features.
         closing_shape: "disk" or "square".
+        skeleton_peel_px: trace the skeleton on the closing of the mask without its outer rim this wide (px)
+            on wide vessels (``skeleton.traced_mask``): a thin vessel a pixel or two beside a wide one keeps a
+            centreline of its own, and no piece of the mask is parted. The graph's lumen (``mask``, widths, route ends) stays the
+            closing of the whole mask. 0: the skeleton of that closing (the paper's construction).
     Returns:
         VesselGraph with edge features ``EDGE_FEATURE_NAMES`` and node features ``NODE_FEATURE_NAMES``
         (intensity features are 0 when ``image`` is None), and ``pruned`` counting what pruning removed.
@@ -71,7 +76,8 @@ def build_vessel_graph(
         raise ValueError(f"image shape {image.shape} differs from mask shape {mask.shape}")
     spacing = (float(spacing[0]), float(spacing[1]))
     closed = close_mask(mask, closing_radius, closing_shape)
-    skel, raw, pruned = prune_spurs(skeleton_of(closed), min_spur_length)
+    traced = traced_mask(mask, closing_radius, closing_shape, skeleton_peel_px) if skeleton_peel_px > 0 else closed
+    skel, raw, pruned = prune_spurs(skeleton_of(traced), min_spur_length)
     graph = VesselGraph(
         shape=(int(mask.shape[0]), int(mask.shape[1])),
         spacing=spacing,

@@ -50,6 +50,7 @@ DEFAULT_GRAPH_CFG: dict[str, Any] = {
     "closing_radius": 1,
     "min_spur_length": 10.0,
     "cluster_max_length": 12.0,
+    "skeleton_peel_px": 0.0,
     "patch_sizes": [32, 64, 96],
     "encoder": "resnet18",
     "spacing": "pixels",
@@ -77,6 +78,7 @@ def build_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
         "closing_shape": str(cfg["closing_shape"]),
         "min_spur_length": float(cfg["min_spur_length"]),
         "cluster_max_length": float(cfg["cluster_max_length"]),
+        "skeleton_peel_px": float(cfg["skeleton_peel_px"]),
     }
 
 

@@ -45,6 +45,69 @@ def close_mask(mask: np.ndarray, radius: int = 1, shape: str = "disk") -> np.nda
     return np.ascontiguousarray(closed[pad:-pad, pad:-pad]).view(bool)  # {0, 1} bytes read as bool
 
 
+PEEL_WIDE_RADIUS_PX = 3
+"""``peel_rim`` acts only on wide vessels: the parts of the mask a disk of this radius (px) fits in."""
+
+
+def peel_rim(mask: np.ndarray, width_px: float) -> np.ndarray:
+    """The mask without the outer rim (pixels at most ``width_px`` from its edge) of its wide vessels.
+
+    Where a thin vessel runs a pixel or two beside a wider one, the closing joins them into one band and its
+    skeleton runs between the two. Peeling the rim of the wide vessel (its pixels that a disk of radius
+    ``PEEL_WIDE_RADIUS_PX`` inside the mask covers: the mask's opening by that disk) widens the gap, so the
+    closing leaves them apart and each keeps a centreline of its own. Thin vessels keep every pixel, and so do
+    the rim pixels next to them, so a thin branch stays on its wide parent;
+    ``width_px`` 0 returns the mask unchanged.
+    """
+    m = np.asarray(mask) != 0
+    if width_px <= 0 or not m.any():
+        return m
+    pad = PEEL_WIDE_RADIUS_PX + 1
+    padded = cv2.copyMakeBorder(m.view(np.uint8), pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=0)
+    depth = cv2.distanceTransform(padded, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    side = 2 * PEEL_WIDE_RADIUS_PX + 1
+    wide = cv2.morphologyEx(padded, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (side, side)))
+    thin = cv2.dilate(padded & (wide == 0), np.ones((3, 3), np.uint8))  # a thin vessel's root keeps its rim
+    rim = (depth <= width_px) & (wide != 0) & (thin == 0)
+    return m & ~rim[pad:-pad, pad:-pad]
+
+
+def _pieces(mask: np.ndarray) -> tuple[int, np.ndarray]:
+    n, labels = cv2.connectedComponents(np.ascontiguousarray(mask).view(np.uint8), connectivity=8)
+    return n - 1, labels
+
+
+def traced_mask(mask: np.ndarray, closing_radius: int, closing_shape: str, peel_px: float) -> np.ndarray:
+    """The mask the skeleton is traced on: its closing, without the rim ``peel_rim`` peels (``peel_px`` > 0).
+
+    The peel never parts what the closing of the whole mask joins: where the closed, peeled mask has more pieces
+    (a narrow neck, a thin vessel joined to the tree only across a gap the closing bridges beside a wide one),
+    the peeled pixels near two of its pieces (within the widest gap the peel can open) go back, until the pieces are as many as without it.
+    """
+    m = np.asarray(mask) != 0
+    closed = close_mask(m, closing_radius, closing_shape)
+    if peel_px <= 0:
+        return closed
+    rim = m & ~peel_rim(m, peel_px)
+    traced = close_mask(m & ~rim, closing_radius, closing_shape)
+    wanted, _ = _pieces(closed)
+    half = 2 * max(int(closing_radius), 0) + int(np.ceil(peel_px))  # the widest gap the peel can open there
+    box = np.ones((2 * half + 1, 2 * half + 1), np.uint8)
+    for _ in range(4):
+        n, labels = _pieces(traced)
+        if n <= wanted:
+            break
+        lab = labels.astype(np.float32)
+        high = cv2.dilate(lab, box)
+        low = cv2.erode(np.where(traced, lab, np.float32(n + 1)), box)
+        back = rim & (high > low) & (low > 0)
+        if not back.any():
+            break
+        rim &= ~back
+        traced = close_mask(m & ~rim, closing_radius, closing_shape)
+    return traced
+
+
 def skeleton_of(mask: np.ndarray) -> np.ndarray:
     """(H, W) bool one-pixel-wide centreline S(m~) of a (closed) mask (scikit-image, Zhang's method).
 

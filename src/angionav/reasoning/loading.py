@@ -18,6 +18,9 @@ RANKER_FILE = "route_ranker.json"
 VERIFIER_FILE = "route_verifier.pt"
 """File name of a reasoning model's route verifier (``planning.verifier``), beside its weights."""
 CALIBRATION_FILE = "route_verifier_calibration.json"
+PLANNING_GRAPH_FILE = "planning_graph.json"
+"""Graph settings a reasoning model plans on, over those it was trained with (chosen on validation after
+training, e.g. ``{"graph": {"skeleton_peel_px": 1.0}}``); plan.py's and evaluate.py's ``graph.*`` still win."""
 """File name of the verifier's fitted temperature (``ranking_data --calibrate``), beside it; without it 1."""
 
 
@@ -29,7 +32,8 @@ class Reasoner:
         net: the reasoner (eval mode). use_geometry, use_patches: the run's feature groups.
         patch_sizes: patch sides (px) of the embedder; embedder: a graph.patches.PatchEmbedder or None.
         graph_cfg: the graph-construction settings its training graphs were built with
-            (``graph.dataset.DEFAULT_GRAPH_CFG`` keys); graphs built for this model must be built the same way.
+            (``graph.dataset.DEFAULT_GRAPH_CFG`` keys), updated by the ``planning_graph.json`` beside it (settings
+            chosen for planning after training); graphs built for this model are built so.
         run_id: ``angionav.runs.Run.id`` of the model (provenance), or "" when built in code.
         ranker: the ``planning.ranking.RouteRanker`` fitted to this model's scores (``route_ranker.json`` in the
             run or model folder, used by the ``gat_ranked`` planner), or None.
@@ -145,6 +149,21 @@ class Reasoner:
                     raise RunError(
                         f"reasoning run {run.dir} has an unreadable {CALIBRATION_FILE} ({one_line(exc)})"
                     ) from None
+        planning_graph = Path(run.dir) / PLANNING_GRAPH_FILE
+        if planning_graph.is_file():
+            import json
+
+            from angionav.errors import RunError, one_line
+            from angionav.graph.dataset import build_kwargs, graph_settings
+
+            try:
+                chosen = dict(json.loads(planning_graph.read_text())["graph"])
+                build_kwargs(graph_settings({**graph_cfg, **chosen}))  # unknown keys, bad values: refused
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise RunError(
+                    f"reasoning run {run.dir} has an unreadable {PLANNING_GRAPH_FILE} ({one_line(exc)})"
+                ) from None
+            graph_cfg.update(chosen)
         return cls(
             net=net,
             use_geometry=bool(features.get("use_geometry", True)),
