@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 5d801c4
+commit: 50c0a58
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -11,6 +11,7 @@ config:
     closing_radius: null
     min_spur_length: null
     cluster_max_length: null
+    skeleton_peel_px: null
     patch_sizes: null
     encoder: null
     spacing: null
@@ -134,6 +135,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
@@ -150,6 +152,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null

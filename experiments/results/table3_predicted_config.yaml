@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: 5d801c4
+commit: 50c0a58
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -12,6 +12,7 @@ config:
     closing_radius: null
     min_spur_length: null
     cluster_max_length: null
+    skeleton_peel_px: null
     patch_sizes: null
     encoder: null
     spacing: null
@@ -135,6 +136,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
@@ -151,6 +153,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
