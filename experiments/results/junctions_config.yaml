@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=junctions
-commit: ddc03ad
+commit: 83d9971
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -11,6 +11,7 @@ config:
     closing_radius: null
     min_spur_length: null
     cluster_max_length: null
+    skeleton_peel_px: null
     patch_sizes: null
     encoder: null
     spacing: null
@@ -134,11 +135,14 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
       code_version: null
-    gaps: null
+    tta: none
+    gaps:
+      enabled: true
   junctions:
     cases: experiments/cases/phantom_crossings_test.jsonl
     reasoning_run: models/phantom_gat
@@ -148,6 +152,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
