@@ -2,7 +2,7 @@
 command: python evaluate.py table=table3 name=table3_arcade table3.cases.phantom=null
   +table3.cases.arcade=experiments/cases/arcade_val.jsonl 'table3.masks=[ground_truth,predicted]'
   table3.segmentation_run=models/arcade_scarunet table3.all_routes=true
-commit: 5d801c4+dirty
+commit: 83d9971+dirty
 config:
   paths:
     arcade: ../shared/data/arcade
@@ -13,6 +13,7 @@ config:
     closing_radius: null
     min_spur_length: null
     cluster_max_length: null
+    skeleton_peel_px: null
     patch_sizes: null
     encoder: null
     spacing: null
@@ -138,6 +139,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
@@ -154,6 +156,7 @@ config:
       closing_radius: null
       min_spur_length: null
       cluster_max_length: null
+      skeleton_peel_px: null
       patch_sizes: null
       encoder: null
       spacing: null
