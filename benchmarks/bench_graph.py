@@ -151,7 +151,7 @@ def main() -> None:
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     items = masks(args.masks, max(1, args.masks // 3))
     rows = bench_build(items, args.repeats)
-    keys = ("ours_skeleton_ms", "skimage_skeleton_ms", "ours_full_ms", "skan_full_ms")
+    keys = ("ours_skeleton_ms", "skimage_skeleton_ms", "ours_full_ms", "skan_full_ms", "ours_peeled_ms")
     mean = {k: round(float(np.mean([r[k] for r in rows])), 2) for k in keys}
     rows.append({"mask": "MEAN", "skeleton_px": "", "nodes": "", "edges": "", **mean, **ratios(mean)})
     print(rows[-1])

@@ -8,7 +8,7 @@ import numpy as np
 from scipy import ndimage as ndi
 
 from angionav.graph import build_vessel_graph
-from angionav.graph.skeleton import PEEL_WIDE_RADIUS_PX, close_mask, peel_rim
+from angionav.graph.skeleton import PEEL_WIDE_RADIUS_PX, close_mask, peel_rim, traced_mask
 
 
 def _tube(shape, points, radius: float) -> np.ndarray:
@@ -120,3 +120,15 @@ def test_a_reasoning_model_plans_on_the_graph_settings_of_its_planning_graph_jso
         with pytest.raises(RunError, match=PLANNING_GRAPH_FILE) as err:
             Reasoner.from_run(folder, choosers=False)
         assert "\n" not in str(err.value)
+
+
+def test_the_traced_mask_is_the_same_on_the_bounding_box_as_on_the_whole_image() -> None:
+    m, _, _ = _parallel(gap_px=2)
+    shifted = np.zeros_like(m)
+    shifted[44:] = m[:-44]  # the wide tube now runs along the bottom edge
+    m = shifted
+    assert m[-1].any()
+    whole = close_mask(peel_rim(m, 1.0), 1)  # one piece either way: nothing to put back
+    np.testing.assert_array_equal(traced_mask(m, 1, "disk", 1.0), whole)
+    np.testing.assert_array_equal(traced_mask(m, 1, "disk", 0.0), close_mask(m, 1))
+    assert not traced_mask(np.zeros((8, 8), bool), 1, "disk", 1.0).any()

@@ -82,16 +82,21 @@ def traced_mask(mask: np.ndarray, closing_radius: int, closing_shape: str, peel_
 
     The peel never parts what the closing of the whole mask joins: where the closed, peeled mask has more pieces
     (a narrow neck, a thin vessel joined to the tree only across a gap the closing bridges beside a wide one),
-    the peeled pixels near two of its pieces (within the widest gap the peel can open) go back, until the pieces are as many as without it.
+    the peeled pixels near two of its pieces (within the widest gap the peel can open) go back, until the pieces
+    are as many as without it. Computed on the mask's bounding box (the closing cannot leave it).
     """
     m = np.asarray(mask) != 0
-    closed = close_mask(m, closing_radius, closing_shape)
     if peel_px <= 0:
-        return closed
-    rim = m & ~peel_rim(m, peel_px)
-    traced = close_mask(m & ~rim, closing_radius, closing_shape)
-    wanted, _ = _pieces(closed)
+        return close_mask(m, closing_radius, closing_shape)
+    out = np.zeros(m.shape, dtype=bool)
+    c0, r0, w, h = cv2.boundingRect(m.view(np.uint8) if m.flags.c_contiguous else m.astype(np.uint8))
+    if w == 0 or h == 0:
+        return out
     half = 2 * max(int(closing_radius), 0) + int(np.ceil(peel_px))  # the widest gap the peel can open there
+    crop = np.pad(m[r0 : r0 + h, c0 : c0 + w], half + 1)
+    rim = crop & ~peel_rim(crop, peel_px)
+    traced = close_mask(crop & ~rim, closing_radius, closing_shape)
+    wanted, _ = _pieces(close_mask(crop, closing_radius, closing_shape))
     box = np.ones((2 * half + 1, 2 * half + 1), np.uint8)
     for _ in range(4):
         n, labels = _pieces(traced)
@@ -104,8 +109,9 @@ def traced_mask(mask: np.ndarray, closing_radius: int, closing_shape: str, peel_
         if not back.any():
             break
         rim &= ~back
-        traced = close_mask(m & ~rim, closing_radius, closing_shape)
-    return traced
+        traced = close_mask(crop & ~rim, closing_radius, closing_shape)
+    out[r0 : r0 + h, c0 : c0 + w] = traced[half + 1 : half + 1 + h, half + 1 : half + 1 + w]
+    return out
 
 
 def skeleton_of(mask: np.ndarray) -> np.ndarray:
