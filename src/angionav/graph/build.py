@@ -63,8 +63,8 @@ def build_vessel_graph(
         closing_shape: "disk" or "square".
         skeleton_peel_px: trace the skeleton on the closing of the mask without its outer rim this wide (px)
             on wide vessels (``skeleton.traced_mask``): a thin vessel a pixel or two beside a wide one keeps a
-            centreline of its own, and no piece of the mask is parted. The graph's lumen (``mask``, widths, route ends) stays the
-            closing of the whole mask. 0: the skeleton of that closing (the paper's construction).
+            centreline of its own, and no piece of the mask is parted. The graph's lumen (``mask``, widths,
+            route ends) stays the closing of the whole mask. 0: the skeleton of that closing (the paper's).
     Returns:
         VesselGraph with edge features ``EDGE_FEATURE_NAMES`` and node features ``NODE_FEATURE_NAMES``
         (intensity features are 0 when ``image`` is None), and ``pruned`` counting what pruning removed.

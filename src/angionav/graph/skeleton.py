@@ -56,8 +56,8 @@ def peel_rim(mask: np.ndarray, width_px: float) -> np.ndarray:
     skeleton runs between the two. Peeling the rim of the wide vessel (its pixels that a disk of radius
     ``PEEL_WIDE_RADIUS_PX`` inside the mask covers: the mask's opening by that disk) widens the gap, so the
     closing leaves them apart and each keeps a centreline of its own. Thin vessels keep every pixel, and so do
-    the rim pixels next to them, so a thin branch stays on its wide parent;
-    ``width_px`` 0 returns the mask unchanged.
+    the rim pixels next to them, so a thin branch stays on its wide parent. ``width_px`` 0 returns the mask as
+    it is.
     """
     m = np.asarray(mask) != 0
     if width_px <= 0 or not m.any():

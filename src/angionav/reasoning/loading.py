@@ -18,10 +18,10 @@ RANKER_FILE = "route_ranker.json"
 VERIFIER_FILE = "route_verifier.pt"
 """File name of a reasoning model's route verifier (``planning.verifier``), beside its weights."""
 CALIBRATION_FILE = "route_verifier_calibration.json"
+"""File name of the verifier's fitted temperature (``ranking_data --calibrate``), beside it; without it 1."""
 PLANNING_GRAPH_FILE = "planning_graph.json"
 """Graph settings a reasoning model plans on, over those it was trained with (chosen on validation after
 training, e.g. ``{"graph": {"skeleton_peel_px": 1.0}}``); plan.py's and evaluate.py's ``graph.*`` still win."""
-"""File name of the verifier's fitted temperature (``ranking_data --calibrate``), beside it; without it 1."""
 
 
 @dataclass
