@@ -229,4 +229,9 @@ def test_table3_from_evaluate_writes_csv_latex_provenance_and_per_case_results(t
     assert {"commit", "segmentation_run", "reasoning_run", "segmentation_config_hash"} <= set(rows[0])
     tex = (out / "t3.tex").read_text()
     assert r"\begin{tabular}" in tex and f"commit {rows[0]['commit']}" in tex
+    # how the rows' graphs were built: the override given, the defaults for the rest, in each row and the caption
+    assert {r["graph_build"] for r in rows} == {
+        "closing_radius=1 closing_shape=disk min_spur_length=3.0 cluster_max_length=12.0 skeleton_peel_px=0.0"
+    }
+    assert "graphs built with closing_radius=1" in tex.replace("\\_", "_")
     assert len(list(csv.DictReader(open(out / "t3_cases.csv")))) == 2

@@ -166,6 +166,9 @@ def describe_provenance(rows: Sequence[Row]) -> str:
     tta = sorted({str(r["segmentation_tta"]) for r in rows if r.get("segmentation_tta") not in (None, "", "none")})
     if tta:
         parts.append("segmentation test-time augmentation " + ", ".join(tta))
+    built = sorted({str(r["graph_build"]) for r in rows if r.get("graph_build")})
+    if built:
+        parts.append("graphs built with " + " | ".join(built))
     return ("Produced by " + "; ".join(parts) + ".") if parts else ""
 
 
