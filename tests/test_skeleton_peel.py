@@ -61,12 +61,12 @@ def test_thin_branches_stay_attached_to_a_wide_parent() -> None:
 
 def test_vessels_away_from_wide_ones_are_not_peeled() -> None:
     m = _tube((64, 64), [(5, 20), (60, 40)], 1.9) | _tube((64, 64), [(5, 50), (60, 50)], 1.0)
-    np.testing.assert_array_equal(peel_rim(m, 1.0), m)  # no disk of radius PEEL_WIDE_RADIUS_PX fits
+    assert 1.9 < PEEL_WIDE_RADIUS_PX  # so no disk of that radius fits in either tube
+    np.testing.assert_array_equal(peel_rim(m, 1.0), m)
     wide = _tube((64, 64), [(5, 32), (60, 32)], 5.0)
     np.testing.assert_array_equal(peel_rim(wide, 0.0), wide)
     peeled = peel_rim(wide, 1.0)
     assert peeled.sum() < wide.sum() and not (peeled & ~wide).any()
-    assert 0 < PEEL_WIDE_RADIUS_PX
 
 
 def test_the_peel_never_parts_what_the_closing_joins() -> None:
