@@ -245,6 +245,19 @@ def test_damaged_and_missing_files(tmp_path):
         open_run(tmp_path / "empty")
 
 
+def test_relative_model_paths_resolve_in_the_checkout_from_any_folder(tmp_path, monkeypatch):
+    """``python <clone>/plan.py`` from another folder finds the clone's shipped models; a path that is nowhere
+    is still refused, with a hint."""
+    monkeypatch.chdir(tmp_path)
+    run = open_run("models/phantom_gat", kind="reasoning")
+    assert run.dir.resolve() == (REPO / "models" / "phantom_gat").resolve() and run.id == "models/phantom_gat"
+    with pytest.raises(RunError, match=r"checkpoint not found: models/none \(relative to .*clone"):
+        open_run("models/none")
+    (tmp_path / "models" / "phantom_gat").mkdir(parents=True)  # a path that exists here is taken as it is
+    with pytest.raises(RunError, match="has no checkpoints/best.ckpt"):
+        open_run("models/phantom_gat")
+
+
 def test_config_hash_tells_configs_apart_but_not_seeds():
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         a = compose("train", overrides=["optimizer.lr=1e-3"])

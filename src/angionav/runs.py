@@ -399,6 +399,20 @@ def build_module(cfg: DictConfig) -> LightningModule:
     return instantiate(cfg.module, net=net, optimizer=instantiate(cfg.optimizer), scheduler=scheduler)
 
 
+CHECKOUT = Path(__file__).resolve().parents[2]
+"""The source checkout this package runs from (``src/angionav/runs.py`` -> the clone), when it is one."""
+
+
+def _in_checkout(p: Path) -> Path:
+    """``p``, or for a relative path missing here that the source checkout has (its shipped ``models/...``, when
+    the package runs from a clone, as ``make setup``'s editable install does), that path in the checkout: so
+    ``python <clone>/plan.py`` finds its default models from any folder."""
+    if p.is_absolute() or p.exists() or not (CHECKOUT / "pyproject.toml").is_file():
+        return p
+    alt = CHECKOUT / p
+    return alt if alt.exists() else p
+
+
 def open_run(path: str | Path, kind: str | None = None, checkpoint: str = "best", role: str | None = None) -> Run:
     """The :class:`Run` of a run folder, a ``.ckpt`` in one, a shipped model folder or its ``model.pt``.
 
@@ -407,9 +421,12 @@ def open_run(path: str | Path, kind: str | None = None, checkpoint: str = "best"
         checkpoint: ``best`` or ``last`` for a run folder (``best`` falls back to ``last`` when absent).
         role: how the caller names the argument in messages (e.g. ``segmentation_run``).
     """
-    p = Path(path)
+    p = _in_checkout(Path(path))
     if not p.exists():
-        raise RunError(f"checkpoint not found: {p} (train one with train.py, or run python -m angionav.demo)")
+        hint = "train one with train.py, or run python -m angionav.demo"
+        if not p.is_absolute():
+            hint = f"relative to {Path.cwd()}; from another folder give the path to a clone's {p}, or {hint}"
+        raise RunError(f"checkpoint not found: {p} ({hint})")
     if p.is_dir():
         run_dir = p
         if (p / MODEL_FILE).is_file() and not (p / "checkpoints").is_dir():
