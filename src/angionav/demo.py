@@ -35,6 +35,7 @@ from angionav.data.phantom import PhantomSegmentationDataset, generate_phantom
 from angionav.data.phantom.config import PHANTOM_SEED_START
 from angionav.data.transforms import build_augmentation
 from angionav.errors import AngionavError
+from angionav.runs import in_checkout
 
 SIZE = 128
 """Phantom and model-grid side in pixels: small enough to train on 2 CPU cores in minutes."""
@@ -76,8 +77,11 @@ REASONING = [
 without local ResNet-18 weights the patch encoder would be random (see graph.patches)."""
 TEST_SEED = PHANTOM_SEED_START["test"]
 """Demo cases come from the phantom's test seed range (training uses 0.., validation 50000..)."""
-SHIPPED = {"segmentation": Path("models/phantom_scarunet"), "reasoning": Path("models/phantom_gat")}
-"""Shipped demo models (relative to the repository root); used unless ``--train`` is given."""
+SHIPPED = {
+    name: in_checkout(Path(f"models/{m}"))
+    for name, m in (("segmentation", "phantom_scarunet"), ("reasoning", "phantom_gat"))
+}
+"""Shipped demo models (``models/`` here, else in the source checkout); used unless ``--train`` is given."""
 
 
 class GeneratedOncePhantomDataset(PhantomSegmentationDataset):

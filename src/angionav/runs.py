@@ -403,7 +403,7 @@ CHECKOUT = Path(__file__).resolve().parents[2]
 """The source checkout this package runs from (``src/angionav/runs.py`` -> the clone), when it is one."""
 
 
-def _in_checkout(p: Path) -> Path:
+def in_checkout(p: Path) -> Path:
     """``p``, or for a relative path missing here that the source checkout has (its shipped ``models/...``, when
     the package runs from a clone, as ``make setup``'s editable install does), that path in the checkout: so
     ``python <clone>/plan.py`` finds its default models from any folder."""
@@ -421,7 +421,7 @@ def open_run(path: str | Path, kind: str | None = None, checkpoint: str = "best"
         checkpoint: ``best`` or ``last`` for a run folder (``best`` falls back to ``last`` when absent).
         role: how the caller names the argument in messages (e.g. ``segmentation_run``).
     """
-    p = _in_checkout(Path(path))
+    p = in_checkout(Path(path))
     if not p.exists():
         hint = "train one with train.py, or run python -m angionav.demo"
         if not p.is_absolute():

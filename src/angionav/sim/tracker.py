@@ -23,7 +23,7 @@ import torch.nn.functional as F
 import yaml
 
 from angionav.errors import RunError
-from angionav.runs import check_finite, load_weights_file
+from angionav.runs import check_finite, in_checkout, load_weights_file
 from angionav.segmentation.unet import UNet
 from angionav.sim.wire import Guidewire, SimTree
 
@@ -94,7 +94,7 @@ class TipTracker:
         cls, folder: str | Path = DEFAULT_MODEL, roi_px: int | None = None, min_confidence: float | None = None
     ) -> TipTracker:
         """Load a shipped tracker folder (``model.pt`` fp16 state dict + ``config.yaml``)."""
-        folder = Path(folder)
+        folder = in_checkout(Path(folder))
         weights, cfg_path = folder / "model.pt", folder / "config.yaml"
         if not weights.is_file() or not cfg_path.is_file():
             raise RunError(
