@@ -17,6 +17,8 @@ defaults:
 image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
 source: null                # [x, y]
 target: null                # [x, y]
+via: null                   # [[x, y], ...]: points the route must pass, in order (one image; e.g. a point on the
+                            # vessel meant just before a target that lies where two vessels overlap in 2D)
 mask: null                  # optional vessel mask file (same size as the image): replaces segmentation
 frame: null                 # frame of a multi-frame DICOM/TIFF; null picks the darkest (most contrast) frame
 spacing: null               # [s_row, s_col] mm per pixel; null reads the DICOM header (else lengths in pixels)

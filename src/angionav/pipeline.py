@@ -25,7 +25,15 @@ from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.gaps import GapSettings
 from angionav.graph.types import VesselGraph
-from angionav.planning import PLANNERS, GraphScores, PlannedRoute, PlanningError, plan_route, score_graph
+from angionav.planning import (
+    PLANNERS,
+    GraphScores,
+    PlannedRoute,
+    PlanningError,
+    concat_routes,
+    plan_route,
+    score_graph,
+)
 from angionav.planning.smoothing import smooth_path
 from angionav.segmentation.inference import Segmenter
 from angionav.settings import (
@@ -115,6 +123,7 @@ class PipelineResult:
         off_mask: the route's stretches over gap edges or point extensions (``angionav.graph.gaps``), each
             {"kind", "mean_prob", "length_px" (image pixels), "rc" ((K, 2) image pixels)}.
         gap_edges: gap edges added to the graph (used by the route or not).
+        via_rc: the via points the route passes, in order (``plan``'s ``via_xy``).
         settings: what made the route (``Pipeline.settings``): the mask's origin, the segmenter's run id, threshold,
             tiling, test-time augmentation and runtime, the reasoning run's id, the planner's options, the gap and
             graph settings.
@@ -140,6 +149,7 @@ class PipelineResult:
     off_mask: list[dict] = field(default_factory=list)
     gap_edges: int = 0
     settings: dict = field(default_factory=dict)
+    via_rc: list[tuple[float, float]] = field(default_factory=list)
 
     def to_json(self) -> dict:
         """The JSON record: points as [x, y] image pixels, lengths in ``length_unit``."""
@@ -158,6 +168,7 @@ class PipelineResult:
             ),
             "source_xy": xy(self.source_rc),
             "target_xy": xy(self.target_rc),
+            "via_xy": [xy(rc) for rc in self.via_rc],
             "length": round(self.length, 3),
             "length_unit": self.length_unit,
             "route_xy": [xy(p) for p in self.route_rc],
@@ -304,6 +315,20 @@ def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[Cross
             )
         )
     return out
+
+
+def check_via(value) -> list:
+    """``via``: None or a list of [x, y] points (each checked by ``check_point`` where it is used)."""
+    if value is None:
+        return []
+    items = list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig" else None
+    if items is None or (len(items) == 2 and all(isinstance(v, (int, float, str)) for v in items)):
+        raise PointError(f"via must be a list of [x, y] points, e.g. via=[[120,45]], got {value!r}")
+    return items
+
+
+def _via_names(via_xy: list) -> list[tuple[str, object]]:
+    return [(f"via point {i + 1}", xy) for i, xy in enumerate(via_xy)]
 
 
 class Pipeline:
@@ -466,6 +491,33 @@ class Pipeline:
                 f"{self.max_point_distance_px:g} px, max_point_distance_px): place it on a vessel"
             )
         return (y, x)
+
+    def _leg(self, graph, a, b, scores, options, img_model, tolerance, route_fn, resize) -> PlannedRoute:
+        """The route from model-grid point ``a`` to ``b``: this pipeline's planner, or ``route_fn``."""
+        a, b = (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
+        try:
+            if route_fn is not None:
+                return route_fn(graph, a, b, tolerance)
+            return plan_route(
+                graph,
+                a,
+                b,
+                planner=self.planner,
+                scores=scores,
+                snap_tolerance_px=tolerance,
+                **options,
+                **({"ranker": getattr(self.reasoner, "ranker", None)} if self.planner == "gat_ranked" else {}),
+                **(
+                    {"verifier": getattr(self.reasoner, "verifier", None), "image": img_model}
+                    if self.planner == "gat_verified"
+                    else {}
+                ),
+            )
+        except PlanningError as err:
+            if resize.is_identity:
+                raise
+            h, w = resize.model_shape
+            raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
 
     def _segment(self, img_model: np.ndarray, mask, shape: tuple[int, int], resize: Resize):
         """(mask on the image grid, mask on the model grid, probabilities on the model grid or None), from the
@@ -635,6 +687,7 @@ class Pipeline:
         spacing: tuple[float, float] | None = None,
         scores_fn=None,
         route_fn=None,
+        via_xy=None,
     ) -> PipelineResult:
         """Plan a route on one angiogram.
 
@@ -648,11 +701,16 @@ class Pipeline:
             route_fn: ``(graph, source_rc, target_rc, snap_tolerance_px) -> PlannedRoute`` on the model grid,
                 replacing the planner's search (Table III's ceilings and random walk: routes of known edge
                 costs on the same graph); None: ``plan_route`` with this pipeline's planner.
+            via_xy: optional [[x, y], ...] points the route must pass, in order (where the target alone does not
+                say which vessel is meant: a point on that vessel before it); each within
+                ``max_point_distance_px`` of the mask (the gap stage extends only the source and the target).
+                The route is planned leg by leg on the same graph and scores, and joined.
         Raises:
             AngionavError subclasses (incl. PlanningError), each with a one-line message.
         """
         t = {"start": time.perf_counter()}
-        for name, xy in (("source", source_xy), ("target", target_xy)):
+        via_xy = check_via(via_xy)
+        for name, xy in (("source", source_xy), ("target", target_xy), *_via_names(via_xy)):
             check_point(xy, name)  # two finite numbers, before any file is read
         spacing = check_spacing(spacing)
         if frame is not None and (isinstance(frame, bool) or not isinstance(frame, (int, np.integer))):
@@ -682,6 +740,7 @@ class Pipeline:
         limit = np.inf if repair else None  # the gap stage checks the distance itself
         src_rc = self._check_point("source", source_xy, img.shape, mask_image, limit)
         tgt_rc = self._check_point("target", target_xy, img.shape, mask_image, limit)
+        via_rc = [self._check_point(name, xy, img.shape, mask_image) for name, xy in _via_names(via_xy)]
         mask_model, kind_map, probs_model, n_gaps = self._repair(
             img_model,
             mask_model,
@@ -704,6 +763,7 @@ class Pipeline:
         if graph.num_edges == 0:
             raise NoVesselsError(f"the vessel mask of {source} has no centreline long enough to build a graph")
         src_m, tgt_m = resize.rc_to_model(src_rc), resize.rc_to_model(tgt_rc)
+        stops = [src_m, *(resize.rc_to_model(rc) for rc in via_rc), tgt_m]
         scores, t["patches"] = None, t["graph"]
         if scores_fn is not None:
             scores = scores_fn(graph)
@@ -724,39 +784,18 @@ class Pipeline:
         if self.gaps.enabled:
             options.setdefault("gap_cost_factor", self.gaps.cost_factor)
         tolerance = self.max_point_distance_px * max(f) + radius + 1.5
-        try:
-            route = (
-                plan_route(
-                    graph,
-                    (float(src_m[0]), float(src_m[1])),
-                    (float(tgt_m[0]), float(tgt_m[1])),
-                    planner=self.planner,
-                    scores=scores,
-                    snap_tolerance_px=tolerance,
-                    **options,
-                    **({"ranker": getattr(self.reasoner, "ranker", None)} if self.planner == "gat_ranked" else {}),
-                    **(
-                        {"verifier": getattr(self.reasoner, "verifier", None), "image": img_model}
-                        if self.planner == "gat_verified"
-                        else {}
-                    ),
-                )
-                if route_fn is None
-                else route_fn(graph, (float(src_m[0]), float(src_m[1])), (float(tgt_m[0]), float(tgt_m[1])), tolerance)
+        legs = []
+        for a, b in zip(stops[:-1], stops[1:]):
+            legs.append(self._leg(graph, a, b, scores, options, img_model, tolerance, route_fn, resize))
+            _join_ends_in_lumen(
+                legs[-1],
+                graph,
+                a,
+                b,
+                float(self.planner_options.get("smoothing_sigma_px", 2.0)),
+                off_mask_px=self.gaps.extend_near_px * max(f),  # image pixels -> the model's grid
             )
-        except PlanningError as err:
-            if resize.is_identity:
-                raise
-            h, w = resize.model_shape
-            raise PlanningError(f"{err} (x, y on the model's {w}x{h} grid)") from None
-        _join_ends_in_lumen(
-            route,
-            graph,
-            src_m,
-            tgt_m,
-            float(self.planner_options.get("smoothing_sigma_px", 2.0)),
-            off_mask_px=self.gaps.extend_near_px * max(f),  # image pixels -> the model's grid
-        )
+        route = legs[0] if len(legs) == 1 else concat_routes(legs)
         t["planning"] = time.perf_counter()
         route_rc = resize.rc_to_original(route.smoothed_path)
         steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
@@ -798,6 +837,7 @@ class Pipeline:
             timings=timings,
             off_mask=off_mask,
             gap_edges=n_gaps,
+            via_rc=via_rc,
             settings=self.settings(mask_given=mask is not None),
         )
 
@@ -865,6 +905,7 @@ def write_outputs(
         title + (f", {flagged} to check" if flagged else ""),
         reference_rc=reference_rc,
         off_mask=[(p["rc"], f"{p['kind'].replace('_', ' ')} p={p['mean_prob']:.2f}") for p in result.off_mask],
+        via_rc=result.via_rc,
     )
     png = save_png(picture, out / f"{stem}.png")
     js = out / f"{stem}.json"

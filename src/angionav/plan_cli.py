@@ -95,11 +95,14 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
                 mask=cfg.mask,
                 source=cfg.source,
                 target=cfg.target,
+                via=cfg.via,
                 spacing=cfg.spacing,
             )
         ], []
     from angionav.planning.cases import parse_case_lines
 
+    if cfg.via is not None:
+        raise ConfigError("via=[[x,y],...] is for one image=, not for cases=")
     path = Path(str(cfg.cases))
     if not path.is_file():
         raise ConfigError(f"cases file not found: {path}")
@@ -156,6 +159,7 @@ def _inputs(case: dict, cfg: DictConfig) -> dict:
         image=image,
         source_xy=case["source"],
         target_xy=case["target"],
+        via_xy=case.get("via"),
         mask=mask,
         frame=cfg.frame,
         spacing=case["spacing"],

@@ -89,6 +89,7 @@ class PlanSchema:
     image: Optional[str] = None
     source: Any = None
     target: Any = None
+    via: Any = None
     mask: Optional[str] = None
     frame: Optional[int] = None
     spacing: Any = None

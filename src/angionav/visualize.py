@@ -19,6 +19,7 @@ NODE = (0, 140, 255)  # key nodes: orange
 ROUTE = (40, 40, 230)  # route: red
 SOURCE = (60, 200, 60)  # source: green
 TARGET = (230, 60, 230)  # target: magenta
+VIA = (60, 200, 230)  # via points: amber
 CONFIDENT = (80, 220, 80)  # crossing decided with confidence: green
 UNCERTAIN = (0, 215, 255)  # crossing flagged for an operator: yellow
 REFERENCE = (255, 255, 255)  # a known true route, when there is one: white dots
@@ -82,6 +83,7 @@ def draw_overlay(
     min_side: int = 512,
     reference_rc: np.ndarray | None = None,
     off_mask: list[tuple[np.ndarray, str]] = (),
+    via_rc: list[tuple[float, float]] = (),
 ) -> np.ndarray:
     """Draw the route picture.
 
@@ -98,6 +100,7 @@ def draw_overlay(
         reference_rc: optional (K, 2) true route (e.g. a phantom's), drawn as white dots over the route.
         off_mask: (path (K, 2) (row, col), label) of each stretch of the route off the segmented vessel (a gap
             edge or a point extension), drawn as cyan dashes over the route and labelled.
+        via_rc: the points the route was asked to pass (row, col), drawn like the source and target.
     Returns:
         (H', W', 3) uint8 BGR picture.
     """
@@ -132,7 +135,8 @@ def draw_overlay(
                 cv2.line(canvas, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), OFF_MASK, 2 + lw, cv2.LINE_AA)
         mid = pts[len(pts) // 2]
         _text(canvas, label, (int(mid[0]) + 8, int(mid[1]) + 14), OFF_MASK, font)
-    for rc, colour, name in ((source_rc, SOURCE, "source"), (target_rc, TARGET, "target")):
+    vias = [(rc, VIA, f"via {i + 1}") for i, rc in enumerate(via_rc)]
+    for rc, colour, name in ((source_rc, SOURCE, "source"), (target_rc, TARGET, "target"), *vias):
         x, y = _pts(rc, s)[0, 0]
         cv2.circle(canvas, (int(x), int(y)), 6 + lw, colour, 2, cv2.LINE_AA)
         _text(canvas, name, (int(x) + 9 + lw, int(y) + 4), colour, font)

@@ -12,7 +12,16 @@ expected off-route length under a route map of the whole image, ``reasoning.rout
 from __future__ import annotations
 
 from angionav.planning.errors import PlanningError
-from angionav.planning.planners import PLANNERS, PlannedRoute, plan_route, plan_routes
+from angionav.planning.planners import PLANNERS, PlannedRoute, concat_routes, plan_route, plan_routes
 from angionav.planning.scores import GraphScores, score_graph
 
-__all__ = ["PLANNERS", "GraphScores", "PlannedRoute", "PlanningError", "plan_route", "plan_routes", "score_graph"]
+__all__ = [
+    "PLANNERS",
+    "GraphScores",
+    "PlannedRoute",
+    "PlanningError",
+    "concat_routes",
+    "plan_route",
+    "plan_routes",
+    "score_graph",
+]

@@ -26,6 +26,7 @@ Planners (costs are unitless; lengths are divided by the image diagonal in graph
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,6 +86,40 @@ class PlannedRoute:
     source_snap_px: float = 0.0
     target_snap_px: float = 0.0
     choice_probability: float | None = None
+
+
+def concat_routes(legs: Sequence[PlannedRoute]) -> PlannedRoute:
+    """One route through the legs' ends, in order (a route planned through via points leg by leg): paths,
+    nodes, edges and decisions joined (a point or node shared by two legs kept once), costs and lengths summed;
+    ``choice_probability`` the product of the legs' (each leg chosen among its own candidates), None when any is."""
+    if not legs:
+        raise ValueError("no legs to join")
+
+    def joined(parts):
+        out = [np.asarray(parts[0])]
+        for part in parts[1:]:
+            part = np.asarray(part)
+            same = len(out[-1]) and len(part) and np.array_equal(out[-1][-1], part[0])
+            out.append(part[1:] if same else part)
+        return np.concatenate(out)
+
+    nodes: list[int] = []
+    for leg in legs:
+        nodes += leg.nodes[1:] if nodes and leg.nodes and leg.nodes[0] == nodes[-1] else leg.nodes
+    probs = [leg.choice_probability for leg in legs]
+    return PlannedRoute(
+        planner=legs[0].planner,
+        cost=float(sum(leg.cost for leg in legs)),
+        nodes=nodes,
+        edges=[e for leg in legs for e in leg.edges],
+        pixel_path=joined([leg.pixel_path for leg in legs]),
+        smoothed_path=joined([leg.smoothed_path for leg in legs]),
+        length=float(sum(leg.length for leg in legs)),
+        decisions=[d for leg in legs for d in leg.decisions],
+        source_snap_px=legs[0].source_snap_px,
+        target_snap_px=legs[-1].target_snap_px,
+        choice_probability=None if any(p is None for p in probs) else float(np.prod(probs)),
+    )
 
 
 def _edge_costs(
