@@ -1,7 +1,7 @@
 # Plan a guidewire route on one angiogram:
 #   python plan.py image=<file> source=[x,y] target=[x,y]
 # or on many (the cases format of angionav.planning.cases: one JSON object per line,
-# {"id": ..., "image": ..., "source": [x, y], "target": [x, y], "mask": ..., "spacing": ...}, paths relative
+# {"id": ..., "image": ..., "source": [x, y], "target": [x, y], "mask": ..., "spacing": ..., "via": ...}, paths relative
 # to the cases file; "phantom:<seed>" and "arcade:<split>/<name>" images are built in):
 #   python plan.py cases=<file.jsonl>
 # Points are image pixels, x = column, y = row. Errors print one line to stderr and exit with status 2.
@@ -17,8 +17,9 @@ defaults:
 image: null                 # PNG, JPEG, TIFF (8/16 bit) or DICOM (XA multi-frame too)
 source: null                # [x, y]
 target: null                # [x, y]
-via: null                   # [[x, y], ...]: points the route must pass, in order (one image; e.g. a point on the
-                            # vessel meant just before a target that lies where two vessels overlap in 2D)
+via: null                   # [[x, y], ...]: points the route must pass, in order (one image=; a cases file gives
+                            # each case's "via"), e.g. a point on the vessel meant before a target that lies where
+                            # two vessels overlap in 2D
 mask: null                  # optional vessel mask file (same size as the image): replaces segmentation
 frame: null                 # frame of a multi-frame DICOM/TIFF; null picks the darkest (most contrast) frame
 spacing: null               # [s_row, s_col] mm per pixel; null reads the DICOM header (else lengths in pixels)

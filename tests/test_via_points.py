@@ -90,6 +90,22 @@ def test_plan_cli_via(tmp_path, capsys):
     record = json.loads((tmp_path / "out" / "img_png_dijkstra.json").read_text())
     assert record["via_xy"] == [[48.0, 80.0]] and _near(np.asarray(record["route_pixels_xy"])[:, ::-1], (48, 80)) <= 2
     assert_one_line_error(*run_plan([*args, "via=[48,80]"], capsys), "via must be a list of [x, y] points")
-    (tmp_path / "c.jsonl").write_text('{"id": "a", "image": "img.png", "source": [6, 40], "target": [90, 40]}\n')
-    code, err = run_plan([f"cases={tmp_path / 'c.jsonl'}", "planner=dijkstra", "via=[[48,80]]"], capsys)
-    assert_one_line_error(code, err, "not for cases=")
+    line = {"id": "a", "image": "img.png", "mask": "mask.png", "source": [6, 40], "target": [90, 40]}
+    (tmp_path / "c.jsonl").write_text(
+        "\n".join(
+            json.dumps(x) for x in (line, {**line, "id": "b", "via": [[48, 80]]}, {**line, "id": "c", "via": [48]})
+        )
+    )
+    batch = [f"cases={tmp_path / 'c.jsonl'}", "planner=dijkstra", "segmentation_run=null", f"out_dir={tmp_path / 'b'}"]
+    code, err = run_plan(batch, capsys)
+    assert code == 2 and "line 3: via point 1 must be [x, y]" in err, err  # the bad line alone fails
+    far = {
+        c: _near(
+            np.asarray(json.loads((tmp_path / "b" / f"{c}_dijkstra.json").read_text())["route_pixels_xy"])[:, ::-1],
+            (48, 80),
+        )
+        for c in "ab"
+    }
+    assert far["a"] > 30 and far["b"] <= 2  # the case's own via point, and only there
+    code, err = run_plan([*batch, "via=[[48,80]]"], capsys)
+    assert_one_line_error(code, err, "in a cases file give a case its")

@@ -102,7 +102,7 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
     from angionav.planning.cases import parse_case_lines
 
     if cfg.via is not None:
-        raise ConfigError("via=[[x,y],...] is for one image=, not for cases=")
+        raise ConfigError('via=[[x,y],...] is for one image=; in a cases file give a case its "via": [[x, y], ...]')
     path = Path(str(cfg.cases))
     if not path.is_file():
         raise ConfigError(f"cases file not found: {path}")
@@ -126,6 +126,7 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
                 case=c,
                 source=[c.source_rc[1], c.source_rc[0]],
                 target=[c.target_rc[1], c.target_rc[0]],
+                via=[[p[1], p[0]] for p in c.via_rc] or None,
                 spacing=cfg.spacing or c.spacing,
             )
         )

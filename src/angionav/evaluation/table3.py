@@ -464,7 +464,11 @@ def run_cases(
             logging.getLogger(__name__).warning("table3: skipped case %s: %s", case.id, load_error)
             skipped.append(f"case {case.id}: {load_error}")
             continue
-        plan_args = dict(mask=inputs.mask if masks == "ground_truth" else None, spacing=inputs.spacing)
+        plan_args = dict(
+            mask=inputs.mask if masks == "ground_truth" else None,
+            spacing=inputs.spacing,
+            via_xy=[[p[1], p[0]] for p in case.via_rc] or None,  # a case's own via points, as plan.py plans it
+        )
         src_xy, tgt_xy = case.source_rc[::-1], case.target_rc[::-1]
         graph, lumen, kinds = None, None, None
         for method in order:

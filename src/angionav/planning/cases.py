@@ -38,6 +38,7 @@ class Case:
         crossings: apparent crossings (see metrics.CaseCrossing). route_labels: labels of the true route.
         related: (ancestor, descendant) label pairs (a change between them is no vessel switch).
         spacing: (s_row, s_col) mm per px or None. dataset: "phantom", "arcade" or "user". meta: free dict.
+        via_rc: points (row, col) the route must pass, in order (``plan.py``'s ``via``; the JSON's "via").
     """
 
     id: str
@@ -53,6 +54,7 @@ class Case:
     spacing: tuple[float, float] | None = None
     dataset: str = "user"
     meta: dict = field(default_factory=dict)
+    via_rc: list[tuple[float, float]] = field(default_factory=list)
 
     @property
     def is_crossing_case(self) -> bool:
@@ -83,6 +85,8 @@ def _rc(xy, name: str = "point") -> tuple[float, float]:
 def case_to_json(case: Case) -> dict:
     """A Case as the JSON object of one line (optional fields left out when empty)."""
     out: dict = {"id": case.id, "image": case.image, "source": _xy(case.source_rc), "target": _xy(case.target_rc)}
+    if case.via_rc:
+        out["via"] = [_xy(p) for p in case.via_rc]
     if case.mask:
         out["mask"] = case.mask
     if case.labels:
@@ -123,6 +127,10 @@ def case_from_json(obj: dict, where: str = "case") -> Case:
             raise ValueError(f"{where}: '{key}' must be a string, got {json.dumps(obj[key])}")
     try:
         src, tgt = _rc(obj["source"], "source"), _rc(obj["target"], "target")
+        via = obj.get("via") or []
+        if not isinstance(via, list):
+            raise ValueError(f"via must be a list of [x, y] points, got {json.dumps(via)}")
+        via = [_rc(p, f"via point {i + 1}") for i, p in enumerate(via)]
         spacing = obj.get("spacing")
         if spacing is not None:
             spacing = _rc(spacing, "spacing")[::-1]
@@ -153,6 +161,7 @@ def case_from_json(obj: dict, where: str = "case") -> Case:
         spacing=spacing,
         dataset=str(obj.get("dataset", "user")),
         meta=dict(obj.get("meta", {})),
+        via_rc=via,
     )
 
 
