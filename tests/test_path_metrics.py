@@ -137,7 +137,7 @@ def threshold_segmenter():
 def test_table3_scores_each_planner_on_a_case_file(tmp_path):
     """End to end on a hand-built crossing through Pipeline: the real graph builder, both baselines, both metrics."""
     from angionav.evaluation.table3 import PlanningRequestError, Variant, run_cases
-    from angionav.planning.cases import Case, read_cases
+    from angionav.planning.cases import Case, read_cases, write_cases
 
     path, case = crossing_case_file(tmp_path)
     both = Variant("", ["dijkstra", "heuristic"])
@@ -163,6 +163,18 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
     unlabelled = Case(**{**case.__dict__, "labels": None})
     _, res = run_cases([unlabelled], both, base_dir=tmp_path, graph_cfg={"min_spur_length": 3.0})
     assert [r["disambiguation"] for r in res] == [False, True]
+    # A case's own via point on the true vessel, away from the crossing, takes Dijkstra the right way round.
+    via = Case(**{**case.__dict__, "via_rc": [tuple(case.true_route_rc[37])]})
+    _, res = run_cases(
+        read_cases(write_cases(tmp_path / "via.jsonl", [via])),
+        both,
+        base_dir=tmp_path,
+        graph_cfg={"min_spur_length": 3.0},
+    )
+    assert [(r["planner"], r["topological"], r["disambiguation"]) for r in res] == [
+        ("dijkstra", True, True),
+        ("heuristic", True, True),
+    ]
 
 
 def test_a_new_scorer_is_one_more_entry(tmp_path):
