@@ -42,6 +42,7 @@ from angionav.settings import (
     check_point,
     check_range,
     check_spacing,
+    check_via,
 )
 from angionav.visualize import DecisionMarker, draw_overlay, save_png
 
@@ -315,16 +316,6 @@ def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[Cross
             )
         )
     return out
-
-
-def check_via(value) -> list:
-    """``via``: None or a list of [x, y] points (each checked by ``check_point`` where it is used)."""
-    if value is None:
-        return []
-    items = list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig" else None
-    if items is None or (len(items) == 2 and all(isinstance(v, (int, float, str)) for v in items)):
-        raise PointError(f"via must be a list of [x, y] points, e.g. via=[[120,45]], got {value!r}")
-    return items
 
 
 def _via_names(via_xy: list) -> list[tuple[str, object]]:

@@ -162,6 +162,16 @@ def check_point(value: Any, name: str) -> tuple[float, float]:
         raise PointError(f"{name} must be [x, y] with two finite numbers, got {list(items)!r}") from None
 
 
+def check_via(value: Any) -> list:
+    """``via``: None or a list of [x, y] points (each checked by ``check_point`` where it is used)."""
+    if value is None:
+        return []
+    items = list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig" else None
+    if items is None or (len(items) == 2 and all(isinstance(v, (int, float, str)) for v in items)):
+        raise PointError(f"via must be a list of [x, y] points, e.g. via=[[120,45]], got {value!r}")
+    return items
+
+
 def check_spacing(value: Any, name: str = "spacing") -> tuple[float, float] | None:
     """None, or ``[s_row, s_col]`` mm per pixel: two finite numbers > 0."""
     if value is None:
