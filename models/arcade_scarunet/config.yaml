@@ -1,12 +1,12 @@
 seed: 0
-num_threads: 1
+num_threads: 2
 ckpt_path: last
 init_weights: models/arcade_scarunet
 overwrite: false
 checkpoint_every_n_steps: 100
 ablations: {}
 model_name: scarunet
-run_name: scarunet_warm2
+run_name: scarunet_warm3
 run_dir: null
 callbacks: {}
 paths:
@@ -18,6 +18,7 @@ graph:
   closing_radius: 1
   min_spur_length: 10.0
   cluster_max_length: 12.0
+  skeleton_peel_px: 0.0
   patch_sizes:
   - 32
   - 64
@@ -137,7 +138,7 @@ loss:
 optimizer:
   _target_: torch.optim.AdamW
   _partial_: true
-  lr: 0.003
+  lr: 0.001
   weight_decay: 0.0001
 scheduler:
   _target_: angionav.optim.warmup_cosine
@@ -164,6 +165,6 @@ trainer:
 logger:
   _target_: lightning.pytorch.loggers.CSVLogger
   name: csv
-steps: 3000
-commit: 7041c2b
-source_run: native_cpu/scarunet_warm2/seed0
+steps: 2500
+commit: 950ee25
+source_run: native_cpu/scarunet_warm3/seed0
