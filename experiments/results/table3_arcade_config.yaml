@@ -2,7 +2,7 @@
 command: python evaluate.py table=table3 name=table3_arcade table3.cases.phantom=null
   +table3.cases.arcade=experiments/cases/arcade_val.jsonl 'table3.masks=[ground_truth,predicted]'
   table3.segmentation_run=models/arcade_scarunet table3.all_routes=true
-commit: 83d9971+dirty
+commit: ee06ecc
 config:
   paths:
     arcade: ../shared/data/arcade
