@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, fields, make_dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from angionav.data.io import DEFAULT_MAX_PIXELS as DEFAULT_MAX_IMAGE_PIXELS
@@ -149,11 +149,7 @@ def finite_number(value: Any, name: str) -> float:
 
 def check_point(value: Any, name: str) -> tuple[float, float]:
     """``[x, y]``: exactly two finite numbers (``12``, ``'45'`` and ``[4, 'a']`` are errors)."""
-    items = (
-        list(value)
-        if isinstance(value, (list, tuple)) or hasattr(value, "__array__") or type(value).__name__ == "ListConfig"
-        else None
-    )
+    items = list(value) if isinstance(value, (list, tuple, ListConfig)) or hasattr(value, "__array__") else None
     if items is None or len(items) != 2:
         raise PointError(f"{name} must be [x, y] (two numbers, image pixels), got {value!r}")
     try:
@@ -166,7 +162,7 @@ def check_via(value: Any) -> list:
     """``via``: None or a list of [x, y] points (each checked by ``check_point`` where it is used)."""
     if value is None:
         return []
-    items = list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig" else None
+    items = list(value) if isinstance(value, (list, tuple, ListConfig)) else None
     if items is None or (len(items) == 2 and all(isinstance(v, (int, float, str)) for v in items)):
         raise PointError(f"via must be a list of [x, y] points, e.g. via=[[120,45]], got {value!r}")
     return items
@@ -176,7 +172,7 @@ def check_spacing(value: Any, name: str = "spacing") -> tuple[float, float] | No
     """None, or ``[s_row, s_col]`` mm per pixel: two finite numbers > 0."""
     if value is None:
         return None
-    items = list(value) if isinstance(value, (list, tuple)) or type(value).__name__ == "ListConfig" else None
+    items = list(value) if isinstance(value, (list, tuple, ListConfig)) else None
     if items is None or len(items) != 2:
         raise ConfigError(f"{name} must be [s_row, s_col] in mm per pixel, got {value!r}")
     s = tuple(finite_number(v, name) for v in items)
