@@ -191,3 +191,45 @@ def test_ceiling_route_prefers_fewer_wrong_pixels_over_shorter_length():
     assert 14 < costs[0].sum() < costs[1].sum()
     route = plan_with_pixel_costs(graph, (10, 10), (10, 110), costs)
     assert route.edges == [0]
+
+
+def _tree():
+    """A parent P (id 0) along row 100; its children C (1, the vessel meant: from column 150 to (250, 300)),
+    D (2, from column 60, crossing C at (175, 225) where the two only overlap in 2D) and E (3, from column 250,
+    passing through C's end (250, 300) in 2D)."""
+    from types import SimpleNamespace
+
+    def vessel(vid, parent, branch_index, points, radius):
+        points = np.asarray(points, float)
+        return SimpleNamespace(
+            id=vid, parent=parent, branch_index=branch_index, points_rc=points, radius_px=np.full(len(points), radius)
+        )
+
+    return SimpleNamespace(
+        vessels=[
+            vessel(0, None, -1, [[100.0, c] for c in (20.0, 60.0, 150.0, 250.0, 320.0)], 4.0),
+            vessel(1, 0, 2, [[100.0, 150.0], [250.0, 300.0]], 3.0),
+            vessel(2, 0, 1, [[100.0, 60.0], [225.0, 335.0]], 3.0),
+            vessel(3, 0, 3, [[100.0, 250.0], [300.0, 317.0]], 3.0),
+        ]
+    )
+
+
+def test_vessel_walk_accepts_another_real_vessel_to_the_pixel_and_refuses_a_jump():
+    from angionav.evaluation.route_metrics import phantom_chain, point_chains, vessel_walk
+
+    sample = _tree()
+    target = (250.0, 300.0)
+    chains = point_chains(sample, 0, target)
+    assert sorted(c[-1].label for c in chains) == [1, 3]  # C ends there and E passes it in 2D
+    chain = phantom_chain(sample, [0, 1])
+    assert chain[0].branch_arc == pytest.approx(130.0)
+    truth = RouteTruth(chain, np.asarray(target), np.asarray([target]), np.ones(1))
+    meant = _walk([100, 20], [100, 150], [250, 300])
+    other = _walk([100, 20], [100, 250], [250, 300])  # along E, which passes the target pixel
+    jump = _walk([100, 20], [100, 60], [175, 225], [250, 300])  # down D, onto C where they only overlap
+    assert topological_success(meant, truth).success and vessel_walk(meant, chains, target)
+    assert not topological_success(other, truth).success and vessel_walk(other, chains, target)
+    assert not topological_success(jump, truth).success and not vessel_walk(jump, chains, target)
+    assert not vessel_walk(straight_line((100, 20), target), chains, target)
+    assert point_chains(sample, 5, target) == []  # another tree's root: no chain

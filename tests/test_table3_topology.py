@@ -130,8 +130,12 @@ def test_table3_topological_rows_equal_the_direct_computation(tmp_path):
             for kind, (n, ok) in per_kind.items():
                 assert (got[f"j_{kind}_n"], got[f"j_{kind}_ok"]) == (n, ok), (case.id, m, kind)
             expected_topological[m] += topo
+            # The true chain is one of the point's chains: a topological success is a vessel walk.
+            assert bool(got["vessel_walk"]) >= topo, (case.id, m)
+        assert per_case[(per_case["case"] == case.id) & (per_case["planner"] == "true_route")]["vessel_walk"].all()
     for _, row in table.iterrows():
         assert row["topological_successes"] == expected_topological[row["planner"]]
+        assert row["vessel_walk_n"] == 2 and row["vessel_walk_successes"] >= row["topological_successes"]
         assert row["cases"] == 2 and isinstance(row["commit"], str)
     # The command and the resolved config are written beside the table.
     written = (tmp_path / "results" / "table3_config.yaml").read_text()

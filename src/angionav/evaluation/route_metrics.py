@@ -27,6 +27,12 @@ and, for the per-junction measures, the vessel graph's junction clusters. Defini
 
   A wrong turn at a crossing (onto a vessel not in the chain, or onto a chain vessel away from its branch
   point) cannot be explained, nor can a straight line that leaves the lumen.
+* **Vessel walk** (phantom cases, a secondary measure): the route is a topological success, by the same rules,
+  along *some* chain of the 3D tree from the true route's root to a vessel whose projected centreline passes
+  within r + 4 + 5 px of the target: it follows real vessels, switching only at real branch points, to the target
+  pixel, along the vessel meant or along another one that reaches the same pixel in 2D (where the target lies on
+  two vessels, the point alone does not say which is meant). A route that jumps between vessels where they only
+  overlap, which a guidewire cannot follow, fails it as it fails topological success.
 * **Two-sided arrival**: the last route point is within 5 px of the target, at least 90 % of the route's arc
   length lies within ``max(2 px, r)`` of the true route (precision) and at least 90 % of the true route's arc
   length lies within ``max(2 px, r)`` of the route (recall); r is the true route's local radius.
@@ -44,6 +50,7 @@ and, for the per-junction measures, the vessel graph's junction clusters. Defini
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -163,20 +170,23 @@ class RouteTruth:
         return arc_length(self.path_rc)
 
 
+def phantom_chain(sample, vessel_ids: Sequence[int]) -> list[ChainVessel]:
+    """The chain of phantom vessels ``vessel_ids`` (root first, each the parent of the next): each with its whole
+    projected centreline and projected radius, and the arc where the next one leaves it."""
+    vessels = sample.vessels
+    chain = []
+    for i, vid in enumerate(vessel_ids):
+        v = vessels[vid]
+        chain.append(ChainVessel.from_polyline(vid, v.points_rc, v.radius_px, None))
+        if i + 1 < len(vessel_ids):  # arc on the densified polyline equals arc on the original (vertices kept)
+            chain[-1].branch_arc = float(arc_length(v.points_rc)[vessels[vessel_ids[i + 1]].branch_index])
+    return chain
+
+
 def truth_from_phantom(sample, route) -> RouteTruth:
     """RouteTruth of a phantom ``TrueRoute`` of ``sample`` (a PhantomSample): each chain vessel with its whole
     projected centreline (a child's first point is its parent's branch point) and projected radius."""
-    vessels = sample.vessels
-    chain = []
-    for i, vid in enumerate(route.vessels):
-        v = vessels[vid]
-        branch = None
-        if i + 1 < len(route.vessels):
-            child = vessels[route.vessels[i + 1]]
-            branch = float(arc_length(v.points_rc)[child.branch_index])
-        chain.append(ChainVessel.from_polyline(vid, v.points_rc, v.radius_px, None))
-        if branch is not None:  # arc on the densified polyline equals arc on the original (vertices kept)
-            chain[-1].branch_arc = branch
+    chain = phantom_chain(sample, list(route.vessels))
     # The true route polyline is the concatenation of the used portions; its radius from the same vessels.
     radius = route_radius(sample, route)
     path = np.asarray(route.path_rc, dtype=np.float64)
@@ -190,6 +200,37 @@ def phantom_truth(case, sample) -> RouteTruth:
         if list(route.vessels) == list(case.route_labels):
             return truth_from_phantom(sample, route)
     raise ValueError(f"case {case.id}: no true route with vessels {case.route_labels} in {case.image}")
+
+
+def point_chains(sample, root: int, target_rc) -> list[list[ChainVessel]]:
+    """Every chain of the phantom's tree that a route from ``root``'s start to the pixel ``target_rc`` could walk
+    along: root -> ... -> v for each vessel v of the root's tree whose projected centreline passes within
+    r + ``COVER_MARGIN_PX`` + ``REACH_TOL_PX`` of the point (where a walk along v can end within the reach
+    tolerance). One chain where the point lies on one vessel only; more where it lies on several in 2D."""
+    target = np.asarray(target_rc, dtype=np.float64).reshape(2)
+    chains = []
+    for v in sample.vessels:
+        radius = np.broadcast_to(np.asarray(v.radius_px, np.float64), (len(v.points_rc),))
+        pts, rad = _densify_with(radius, np.asarray(v.points_rc, np.float64), _CENTRELINE_STEP_PX)
+        if not (np.linalg.norm(pts - target, axis=1) <= rad + COVER_MARGIN_PX + REACH_TOL_PX).any():
+            continue
+        ids = [v.id]
+        while sample.vessels[ids[0]].parent is not None:
+            ids.insert(0, sample.vessels[ids[0]].parent)
+        if ids[0] == root:
+            chains.append(phantom_chain(sample, ids))
+    return chains
+
+
+def vessel_walk(route_rc: np.ndarray | None, chains: Sequence[list[ChainVessel]], target_rc) -> bool:
+    """Vessel walk: the route is a topological success (:func:`topological_success`, the same rules) along *some*
+    chain of ``chains`` (:func:`point_chains`): it follows real vessels, switching only at real branch points, to
+    the target pixel, along the vessel meant or along another one that passes the same pixel in 2D. A jump from
+    one vessel to another where they only overlap fails it, as topological success does."""
+    target = np.asarray(target_rc, dtype=np.float64).reshape(2)
+    return any(
+        topological_success(route_rc, RouteTruth(chain, target, target[None], np.ones(1))).success for chain in chains
+    )
 
 
 def truth_from_polyline(path_rc: np.ndarray, labels: np.ndarray, radius_px: np.ndarray, target_rc=None) -> RouteTruth:
@@ -535,6 +576,9 @@ __all__ = [
     "Cluster",
     "truth_from_phantom",
     "phantom_truth",
+    "phantom_chain",
+    "point_chains",
+    "vessel_walk",
     "truth_from_polyline",
     "radius_along",
     "topological_success",

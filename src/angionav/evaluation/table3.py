@@ -99,6 +99,7 @@ def arrival(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
 
 
 _TRUTH: dict[str, Any] = {}
+_CHAINS: dict[str, Any] = {}
 _SAMPLES: dict[tuple, Any] = {}
 
 
@@ -137,6 +138,20 @@ def case_truth(case: Case, inputs: CaseInputs):
             mask = inputs.mask if inputs.mask is not None else np.ones(inputs.image.shape, bool)
             _TRUTH[case.id] = truth_from_polyline(path, labels, radius_along(path, mask), case.target_rc)
     return _TRUTH[case.id]
+
+
+def point_chains(case: Case):
+    """The chains of a phantom case's 3D tree that end at its target pixel (``route_metrics.point_chains``; cached
+    by case id), or None for a case without a 3D tree (ARCADE, user cases)."""
+    if not case.image.startswith("phantom:") or not case.route_labels:
+        return None
+    if case.id not in _CHAINS:
+        if len(_CHAINS) > 64:
+            _CHAINS.clear()
+        from angionav.evaluation.route_metrics import point_chains as chains_to
+
+        _CHAINS[case.id] = chains_to(phantom_sample(case), int(case.route_labels[0]), case.target_rc)
+    return _CHAINS[case.id]
 
 
 def _joined(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> np.ndarray:
@@ -268,13 +283,15 @@ def _graph_scale(inputs: CaseInputs, graph) -> float:
 
 def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, graph, kinds=None) -> dict:
     """Topological success, two-sided arrival (reached, precision, recall) of a route (image pixels, ends already
-    joined) and its per-junction transitions at the clusters of ``graph`` that the true route passes
-    (``j_<kind>_n`` / ``j_<kind>_ok``; ``kinds``: group -> kind, default "other")."""
+    joined), its vessel walk (phantom cases; None for others) and its per-junction transitions at the clusters of
+    ``graph`` that the true route passes (``j_<kind>_n`` / ``j_<kind>_ok``; ``kinds``: group -> kind, default
+    "other")."""
     from angionav.evaluation.route_metrics import (
         graph_clusters,
         junction_transitions,
         topological_success,
         two_sided_arrival,
+        vessel_walk,
     )
 
     out: dict[str, Any] = {f"j_{k}_{x}": 0 for k in KINDS for x in ("n", "ok")}
@@ -282,6 +299,7 @@ def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, 
         return {
             **out,
             "topological": False,
+            "vessel_walk": None,
             "arrival_two_sided": False,
             "reached": False,
             "precision": 0.0,
@@ -289,8 +307,10 @@ def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, 
         }
     truth = case_truth(case, inputs)
     arr = two_sided_arrival(route_rc, truth)
+    chains = point_chains(case)
     out.update(
         topological=bool(topological_success(route_rc, truth).success),
+        vessel_walk=None if chains is None else vessel_walk(route_rc, chains, case.target_rc),
         arrival_two_sided=bool(arr["arrival"]),
         reached=bool(arr["reached"]),
         precision=round(float(arr["precision"]), 4),
@@ -548,6 +568,8 @@ def run_cases(
         for flag, label in ((False, "clear_ends"), (True, "ambiguous_ends")):  # case_generation.AMBIGUOUS_END_PX
             sub = [r for r in mine if r["ambiguous_end"] is flag]
             _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
+        walks = [r["vessel_walk"] for r in mine if r.get("vessel_walk") is not None]
+        _put_rate(row, "vessel_walk", sum(walks), len(walks))
         for kind in (*KINDS, "all"):
             keys = KINDS if kind == "all" else (kind,)
             k = sum(r[f"j_{x}_ok"] for r in mine for x in keys)
@@ -799,6 +821,7 @@ def write_table3(
         "topological_x_cases",
         "topological_side_cases",
         "topological_clear_ends",
+        "vessel_walk",
         "arrival_two_sided",
         "transition_crossing-x",
         "transition_crossing-side",
@@ -823,6 +846,7 @@ def write_table3(
             "topological_side_cases": "Topological, side-by-side crossing cases",
             "topological_clear_ends": "Topological, cases whose ends lie on one vessel only",
             "topological_ambiguous_ends": "Topological, cases with an end on two vessels in 2D",
+            "vessel_walk": "Vessel walk to the target pixel, any vessel (phantom cases)",
             "arrival_two_sided": "Two-sided arrival (k / n, rate, 95% CI)",
             "transition_crossing-x": "Transitions at X-type crossings",
             "transition_crossing-side": "Transitions at side-by-side crossings",
