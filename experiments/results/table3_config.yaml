@@ -1,6 +1,6 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3
-commit: 50c0a58
+commit: 3fdd750
 config:
   paths:
     arcade: ../shared/data/arcade

@@ -1,7 +1,7 @@
 # Written by evaluate.py: rerun the command from the repository root to rebuild the table.
 command: python evaluate.py table=table3 name=table3_predicted 'table3.masks=[predicted]'
   table3.segmentation_run=models/phantom_scarunet512
-commit: 50c0a58
+commit: 3fdd750
 config:
   paths:
     arcade: ../shared/data/arcade
