@@ -59,6 +59,8 @@ gaps:                       # routes over a broken mask (angionav.graph.gaps); l
   connect_px: 150.0         # source and target still on different mask pieces: join the two pieces by a minimal path this long at most (0: off)
   vesselness_weight: 1.5    # where the mask does not carry the route: repair paths follow max(p, w * Sato vesselness of the image) (0: the model's p alone)
   # max_gap_px, min_gap_prob, reach_px, connect_px, vesselness_weight chosen on 190 ARCADE *train* routes (README)
+  same_piece_detour: 0.0    # also bridge a skeleton endpoint to its own mask piece where the way round inside the mask is longer than this x the straight distance + 20 px (0: off)
+  same_piece_min_prob: 0.1  # least mean vessel probability over such a bridge's off-mask pixels
   cost_factor: 3.0          # the planners pay this many times the length of a gap edge or extension
 
 hydra:

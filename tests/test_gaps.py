@@ -61,6 +61,45 @@ def test_gap_bridged_by_minimal_path_on_a_broken_vessel():
     assert 11 <= b.length_px <= 15
 
 
+def looped_break(faint=0.4):
+    """A vessel along row 50 broken at columns 100-108, whose far side still hangs on the same mask piece, far
+    round a loop (down column 196, back along row 138, up column 11): one piece, so no piece-joining gap edge."""
+    m = np.zeros((160, 220), bool)
+    m[49:52, 10:100] = m[49:52, 109:200] = m[49:140, 195:198] = m[137:140, 10:198] = m[49:140, 10:13] = True
+    probs = np.where(m, 0.95, 0.02)
+    probs[49:52, 100:109] = faint
+    return m, probs
+
+
+def test_same_piece_bridge_over_a_break_whose_sides_join_only_far_round():
+    mask, probs = looped_break()
+    assert G.find_gap_bridges(mask, probs, G.GapSettings()) == []  # off by default: pieces only
+    bridges = G.find_gap_bridges(mask, probs, G.GapSettings(same_piece_detour=3.0))
+    assert len(bridges) == 1  # the two endpoints facing each other give one bridge
+    off = bridges[0].path_rc[bridges[0].off_mask]
+    assert set(range(100, 109)) <= set(off[:, 1].tolist()) and off[:, 0].min() >= 49 and off[:, 0].max() <= 51
+    assert bridges[0].mean_prob == pytest.approx(0.4)
+    # too faint for a same-piece bridge (same_piece_min_prob 0.1), though enough for a piece-joining one (0.01)
+    mask, probs = looped_break(faint=0.05)
+    assert G.find_gap_bridges(mask, probs, G.GapSettings(same_piece_detour=3.0)) == []
+
+
+def test_same_piece_bridge_needs_a_detour_and_the_vessel_direction():
+    mask, probs = looped_break()
+    # a way round beside the break, within the search window (about 95 px against 10 px straight): near at
+    # detour 10 (limit 120 px), far at detour 3 (limit 50 px)
+    mask[49:60, 79:82] = mask[57:60, 79:128] = mask[49:60, 125:128] = True
+    probs = np.maximum(probs, 0.95 * mask)
+    assert G.find_gap_bridges(mask, probs, G.GapSettings(same_piece_detour=10.0)) == []
+    assert len(G.find_gap_bridges(mask, probs, G.GapSettings(same_piece_detour=3.0))) == 1
+    # a tip that points away from the other piece's pixels is not bridged to them
+    m = np.zeros((80, 80), bool)
+    m[10:13, 10:60] = m[10:60, 57:60] = m[57:60, 20:60] = True  # a U, its lower arm ending at column 20
+    p = np.where(m, 0.95, 0.02)
+    p[20:57, 18:23] = 0.5  # a faint stripe from that tip up to the upper arm, at right angles to the tip's vessel
+    assert G.find_gap_bridges(m, p, G.GapSettings(same_piece_detour=3.0)) == []
+
+
 def test_no_gap_edge_where_the_image_shows_no_vessel():
     _, probs = broken_vessel(faint=0.001)  # below the default min_gap_prob (0.01)
     assert G.find_gap_bridges(probs >= 0.5, probs, G.GapSettings()) == []

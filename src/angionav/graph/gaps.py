@@ -65,6 +65,13 @@ class GapSettings:
             of the image (Sato ridges, :func:`vesselness_probability`), so that thin distal vessels the model gives
             almost no probability still guide them; computed only when a point is off the mask or the points lie on
             different pieces; 0: the model's probabilities alone. The reported mean probabilities are the model's.
+        same_piece_detour: also bridge a skeleton endpoint to its *own* mask piece where the piece joins the two sides
+            only far round (a break in a vessel whose far side still hangs on the tree through an overlap with another
+            vessel): a pixel of the endpoint's piece is a target when the way to it inside the closed mask is longer
+            than this many times the straight distance + 20 px (or leaves the search window); such a bridge is kept
+            when it leaves the endpoint's lumen within 8 px, heads within 60 degrees of the vessel's own direction and its off-mask pixels
+            carry a mean probability of at least ``same_piece_min_prob``; 0: off (bridges only join pieces).
+        same_piece_min_prob: least mean vessel probability over a same-piece bridge's off-mask pixels.
         paint_radius: half-width (px) of the painted path.
         step_cost: cost added to every pixel step, so that among equally likely paths the shorter wins.
         prob_floor: probabilities are clipped here before the log.
@@ -81,6 +88,8 @@ class GapSettings:
     cost_factor: float = 3.0
     connect_px: float = 150.0
     vesselness_weight: float = 1.5
+    same_piece_detour: float = 0.0
+    same_piece_min_prob: float = 0.1
     paint_radius: int = 1
     step_cost: float = 0.05
     prob_floor: float = 1e-4
@@ -205,7 +214,7 @@ def find_gap_bridges(
     closed = close_mask(mask, closing_radius)
     skel = skeleton_of(closed)
     labels, n = ndimage.label(closed, structure=_EIGHT)
-    if n < 2:
+    if n < 2 and settings.same_piece_detour <= 0:
         return []
     neighbours = ndimage.convolve(skel.astype(np.uint8), _EIGHT.astype(np.uint8), mode="constant") - 1
     endpoints = np.argwhere(skel & (neighbours == 1))
@@ -237,7 +246,78 @@ def find_gap_bridges(
         if ra != rb:
             parent[ra] = rb
             accepted.append(bridge)
+    if settings.same_piece_detour > 0:
+        accepted += _same_piece_bridges(closed, skel, labels, endpoints, probs, cost, settings, half)
     return accepted
+
+
+def _own_direction(skel: np.ndarray, e: np.ndarray, steps: int = 8) -> np.ndarray | None:
+    """Unit (row, col) direction in which the skeleton leaves endpoint ``e`` outwards (from ``steps`` px back)."""
+    prev, cur = None, (int(e[0]), int(e[1]))
+    for _ in range(steps):
+        r, c = cur
+        nxt = [
+            (r + dr, c + dc)
+            for dr in (-1, 0, 1)
+            for dc in (-1, 0, 1)
+            if (dr or dc)
+            and 0 <= r + dr < skel.shape[0]
+            and 0 <= c + dc < skel.shape[1]
+            and skel[r + dr, c + dc]
+            and (r + dr, c + dc) != prev
+        ]
+        if len(nxt) != 1:
+            break
+        prev, cur = cur, nxt[0]
+    v = np.asarray(e, np.float64) - np.asarray(cur, np.float64)
+    norm = float(np.linalg.norm(v))
+    return None if norm < 2 else v / norm
+
+
+def _same_piece_bridges(closed, skel, labels, endpoints, probs, cost, settings: GapSettings, half: int):
+    """``settings.same_piece_detour`` bridges (see GapSettings): at most one per endpoint."""
+    from skimage.graph import MCP_Geometric
+
+    out, taken = [], np.zeros(closed.shape, bool)
+    inside = np.where(closed, 1.0, np.inf)
+    for e in endpoints:
+        own = labels[e[0], e[1]]
+        win = _window(e, half, closed.shape)
+        r0, c0 = win[0].start, win[1].start
+        mcp = MCP_Geometric(inside[win], fully_connected=True)
+        geo, _ = mcp.find_costs([(int(e[0]) - r0, int(e[1]) - c0)])
+        rr, cc = np.mgrid[win[0], win[1]]
+        straight = np.hypot(rr - e[0], cc - e[1])
+        far = ~(geo <= settings.same_piece_detour * straight + 20.0)  # inf (outside the window's mask) counts as far
+        # the path may leave the mask only near the endpoint (8 px of lumen) and must end on the far part of its piece
+        targets = np.zeros_like(skel)
+        targets[win] = closed[win] & (labels[win] == own) & far
+        local = cost.copy()
+        local[win] = np.where(closed[win] & ~far & (geo > 8.0), np.inf, cost[win])
+        found = minimal_path(local, e, targets, win)
+        if found is None:
+            continue
+        path, _ = found
+        off = ~closed[path[:, 0], path[:, 1]]
+        if not off.any():
+            continue
+        length = _arc(path, off)
+        mean_p = float(probs[path[off, 0], path[off, 1]].mean())
+        if length > settings.max_gap_px or mean_p < settings.same_piece_min_prob:
+            continue
+        direction = _own_direction(skel, e)
+        first_off = path[np.flatnonzero(off)[-1]] if len(path) > 1 else path[-1]
+        heading = np.asarray(first_off, np.float64) - np.asarray(e, np.float64)
+        if direction is None or np.linalg.norm(heading) < 1 or heading @ direction < 0.5 * np.linalg.norm(heading):
+            continue
+        cells = path[off]
+        if 2 * taken[cells[:, 0], cells[:, 1]].sum() >= len(cells):
+            continue  # two endpoints facing each other across one break: one bridge
+        near = np.zeros_like(taken)
+        near[cells[:, 0], cells[:, 1]] = True
+        taken |= ndimage.binary_dilation(near, iterations=2)
+        out.append(BridgePath(GAP, path, off, mean_p, length))
+    return out
 
 
 def extend_point(
