@@ -69,8 +69,9 @@ class GapSettings:
             only far round (a break in a vessel whose far side still hangs on the tree through an overlap with another
             vessel): a pixel of the endpoint's piece is a target when the way to it inside the closed mask is longer
             than this many times the straight distance + 20 px (or leaves the search window); such a bridge is kept
-            when it leaves the endpoint's lumen within 8 px, heads within 60 degrees of the vessel's own direction and its off-mask pixels
-            carry a mean probability of at least ``same_piece_min_prob``; 0: off (bridges only join pieces).
+            when it leaves the endpoint's lumen within 8 px, heads within 60 degrees of the vessel's own direction
+            and its off-mask pixels carry a mean probability of at least ``same_piece_min_prob``; 0: off (bridges
+            only join pieces).
         same_piece_min_prob: least mean vessel probability over a same-piece bridge's off-mask pixels.
         paint_radius: half-width (px) of the painted path.
         step_cost: cost added to every pixel step, so that among equally likely paths the shorter wins.
@@ -306,8 +307,8 @@ def _same_piece_bridges(closed, skel, labels, endpoints, probs, cost, settings: 
         if length > settings.max_gap_px or mean_p < settings.same_piece_min_prob:
             continue
         direction = _own_direction(skel, e)
-        first_off = path[np.flatnonzero(off)[-1]] if len(path) > 1 else path[-1]
-        heading = np.asarray(first_off, np.float64) - np.asarray(e, np.float64)
+        far_end = path[np.flatnonzero(off)[-1]]  # the last off-mask pixel: where the bridge lands
+        heading = np.asarray(far_end, np.float64) - np.asarray(e, np.float64)
         if direction is None or np.linalg.norm(heading) < 1 or heading @ direction < 0.5 * np.linalg.norm(heading):
             continue
         cells = path[off]
