@@ -201,6 +201,23 @@ def minimal_path(cost: np.ndarray, start_rc, targets: np.ndarray, window: tuple[
     return path, float(end_costs[best])
 
 
+def _bridge(cost, start_rc, targets, window, closed, probs, max_px: float, min_prob: float):
+    """(BridgePath, cost) of the minimal path from ``start_rc`` to ``targets`` when it leaves the closed mask, for at
+    most ``max_px`` and with a mean probability of at least ``min_prob`` there; else None."""
+    found = minimal_path(cost, start_rc, targets, window)
+    if found is None:
+        return None
+    path, total = found
+    off = ~closed[path[:, 0], path[:, 1]]
+    if not off.any():
+        return None
+    length = _arc(path, off)
+    mean_p = float(probs[path[off, 0], path[off, 1]].mean())
+    if length > max_px or mean_p < min_prob:
+        return None
+    return BridgePath(GAP, path, off, mean_p, length), total
+
+
 def _find(parent: list[int], a: int) -> int:
     while parent[a] != a:
         parent[a] = parent[parent[a]]
@@ -227,19 +244,12 @@ def find_gap_bridges(
         win = _window(e, half, mask.shape)
         others = np.zeros_like(skel)
         others[win] = skel[win] & (labels[win] != own) & (labels[win] > 0)
-        found = minimal_path(cost, e, others, win)
+        found = _bridge(cost, e, others, win, closed, probs, settings.max_gap_px, settings.min_gap_prob)
         if found is None:
             continue
-        path, total = found
-        off = ~closed[path[:, 0], path[:, 1]]
-        if not off.any():
-            continue
-        length = _arc(path, off)
-        mean_p = float(probs[path[off, 0], path[off, 1]].mean())
-        if length > settings.max_gap_px or mean_p < settings.min_gap_prob:
-            continue
-        end_label = labels[path[-1, 0], path[-1, 1]]
-        candidates.append((total, int(own), int(end_label), BridgePath(GAP, path, off, mean_p, length)))
+        bridge, total = found
+        end_label = labels[bridge.path_rc[-1, 0], bridge.path_rc[-1, 1]]
+        candidates.append((total, int(own), int(end_label), bridge))
     parent = list(range(n + 1))
     accepted = []
     for _, a, b, bridge in sorted(candidates, key=lambda t: t[0]):
@@ -295,17 +305,10 @@ def _same_piece_bridges(closed, skel, labels, endpoints, probs, cost, settings: 
         targets[win] = closed[win] & (labels[win] == own) & far
         local = cost.copy()
         local[win] = np.where(closed[win] & ~far & (geo > 8.0), np.inf, cost[win])
-        found = minimal_path(local, e, targets, win)
+        found = _bridge(local, e, targets, win, closed, probs, settings.max_gap_px, settings.same_piece_min_prob)
         if found is None:
             continue
-        path, _ = found
-        off = ~closed[path[:, 0], path[:, 1]]
-        if not off.any():
-            continue
-        length = _arc(path, off)
-        mean_p = float(probs[path[off, 0], path[off, 1]].mean())
-        if length > settings.max_gap_px or mean_p < settings.same_piece_min_prob:
-            continue
+        path, off = found[0].path_rc, found[0].off_mask
         direction = _own_direction(skel, e)
         far_end = path[np.flatnonzero(off)[-1]]  # the last off-mask pixel: where the bridge lands
         heading = np.asarray(far_end, np.float64) - np.asarray(e, np.float64)
@@ -317,7 +320,7 @@ def _same_piece_bridges(closed, skel, labels, endpoints, probs, cost, settings: 
         near = np.zeros_like(taken)
         near[cells[:, 0], cells[:, 1]] = True
         taken |= ndimage.binary_dilation(near, iterations=2)
-        out.append(BridgePath(GAP, path, off, mean_p, length))
+        out.append(found[0])
     return out
 
 
