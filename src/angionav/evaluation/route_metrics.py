@@ -57,6 +57,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
+from angionav.planning.metrics import length_weights
 from angionav.planning.phantom_truth import route_radius
 
 COVER_MARGIN_PX = 4.0
@@ -390,16 +391,6 @@ def topological_success(route_rc: np.ndarray | None, truth: RouteTruth) -> Topol
 # Two-sided arrival
 
 
-def _weights(pts: np.ndarray) -> np.ndarray:
-    if len(pts) < 2:
-        return np.ones(len(pts))
-    step = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    w = np.zeros(len(pts))
-    w[:-1] += step / 2
-    w[1:] += step / 2
-    return w
-
-
 def coverage_both_ways(route_rc: np.ndarray, truth: RouteTruth) -> tuple[float, float]:
     """(precision, recall): the fraction of the route's arc length within max(2 px, r) of the true route, and of
     the true route's arc length within max(2 px, r) of the route (r: the true route's local radius)."""
@@ -407,11 +398,11 @@ def coverage_both_ways(route_rc: np.ndarray, truth: RouteTruth) -> tuple[float, 
     tol_true = np.maximum(truth.radius_px, ARRIVAL_MIN_TOL_PX)
     d, j = truth.tree.query(route)
     ok = d <= tol_true[j]
-    w = _weights(route)
+    w = length_weights(route)
     precision = float(w[ok].sum() / w.sum()) if w.sum() > 0 else float(ok.all())
     d2, _ = cKDTree(route).query(truth.path_rc)
     ok2 = d2 <= tol_true
-    w2 = _weights(truth.path_rc)
+    w2 = length_weights(truth.path_rc)
     recall = float(w2[ok2].sum() / w2.sum()) if w2.sum() > 0 else float(ok2.all())
     return precision, recall
 
