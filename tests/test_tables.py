@@ -15,7 +15,6 @@ from angionav.evaluation.tables import (
     aggregate_seeds,
     describe_constants,
     format_mean_std,
-    git_commit,
     latex_escape,
     rate_cell,
     rate_row,
@@ -23,6 +22,7 @@ from angionav.evaluation.tables import (
     wilson_interval,
     write_table,
 )
+from angionav.runs import git_commit
 
 
 def assert_wellformed(tex: str, n_rows: int) -> list[list[str]]:

@@ -595,7 +595,7 @@ def evaluate_closed_loop(cfg) -> tuple[Path, Path]:
     from omegaconf import OmegaConf
 
     import angionav
-    from angionav.evaluation.tables import git_commit
+    from angionav.runs import git_commit
 
     opts = OmegaConf.to_container(cfg.closed_loop, resolve=True)
     commit = git_commit(Path(angionav.__file__).resolve().parent)  # the code that runs: read before it runs

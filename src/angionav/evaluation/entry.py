@@ -14,8 +14,7 @@ from angionav.data.errors import DatasetError
 from angionav.errors import AngionavError
 from angionav.evaluation.segmentation_eval import SPLITS, evaluate_segmentation, write_segmentation_table
 from angionav.evaluation.table3 import PlanningRequestError
-from angionav.evaluation.tables import git_commit
-from angionav.runs import RunError
+from angionav.runs import RunError, git_commit
 
 log = logging.getLogger(__name__)
 

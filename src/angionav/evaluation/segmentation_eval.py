@@ -27,10 +27,9 @@ from angionav.evaluation.tables import (
     describe_constants,
     describe_provenance,
     format_mean_std,
-    git_commit,
     write_table,
 )
-from angionav.runs import find_runs, open_run, read_overrides
+from angionav.runs import find_runs, git_commit, open_run, read_overrides
 
 log = logging.getLogger(__name__)
 

@@ -18,8 +18,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from angionav.runs import git_commit  # noqa: F401  (provenance; re-exported for the table writers)
-
 Row = Mapping[str, Any]
 _UNICODE_LATEX = {"±": r"$\pm$", "×": r"$\times$", "–": "--", "<": r"\textless{}", ">": r"\textgreater{}"}
 """What pandas' LaTeX escaping leaves alone but an OT1-encoded paper would mis-set, applied after it."""

@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = Path(args.out)
     tracker.save(out, {"heldout": report})
-    from angionav.evaluation.tables import git_commit
+    from angionav.runs import git_commit
 
     t, r = tracker.config["training"], tracker.config["training"]["render"]
     card = CARD.format(
@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         sigma=t["sigma_px"],
         crop=t["crop_px"],
         train_s=t["train_s"],
-        commit=git_commit("."),
+        commit=git_commit(),  # the code that trained it, wherever the working directory is
         torch=torch.__version__,
         miss_px=report["miss_px"],
         full_median=report["full"]["median_px"],
