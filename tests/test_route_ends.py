@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from angionav.pipeline import Pipeline, _lumen_path
+from angionav.pipeline import Pipeline
+from angionav.planning.route_ends import lumen_path
 
 
 def tube(shape=(40, 120), rows=(16, 25), cols=(6, 110)) -> tuple[np.ndarray, np.ndarray]:
@@ -30,22 +31,22 @@ def test_route_reaches_a_target_at_the_vessel_tip():
 
 def test_lumen_path_stays_in_the_lumen_and_refuses_detours():
     _, mask = tube()
-    path = _lumen_path(mask, np.array([20, 100]), (23.0, 109.0))
+    path = lumen_path(mask, np.array([20, 100]), (23.0, 109.0))
     assert path is not None and tuple(path[0]) == (20, 100) and tuple(path[-1]) == (23, 109)
     assert mask[path[:, 0], path[:, 1]].all()
-    assert _lumen_path(mask, np.array([20, 100]), (20.4, 100.6)) is None  # already there
+    assert lumen_path(mask, np.array([20, 100]), (20.4, 100.6)) is None  # already there
     # a point 2 px off the mask: through the lumen to its nearest mask pixel, then a straight step off
-    off = _lumen_path(mask, np.array([20, 100]), (26.0, 108.0))
+    off = lumen_path(mask, np.array([20, 100]), (26.0, 108.0))
     assert (
         tuple(off[-1]) == (26, 108)
         and mask[off[:-2, 0], off[:-2, 1]].all()
         and not mask[off[-2:, 0], off[-2:, 1]].any()
     )
-    assert _lumen_path(mask, np.array([20, 100]), (35.0, 108.0)) is None  # 10 px off the mask: not a join
+    assert lumen_path(mask, np.array([20, 100]), (35.0, 108.0)) is None  # 10 px off the mask: not a join
     # a U: the lumen path round the bend is far longer than the gap across it, so no join
     u = np.zeros((60, 60), dtype=bool)
     u[5:15, 5:55] = u[5:55, 45:55] = u[45:55, 5:55] = True
-    assert _lumen_path(u, np.array([10, 10]), (50.0, 10.0)) is None
+    assert lumen_path(u, np.array([10, 10]), (50.0, 10.0)) is None
 
 
 def test_off_mask_reach_of_the_join_is_in_image_pixels_on_a_resized_grid():
@@ -58,5 +59,5 @@ def test_off_mask_reach_of_the_join_is_in_image_pixels_on_a_resized_grid():
     assert np.linalg.norm(end - (25.0, 100.0)) <= 1.0, end
     # with a reach of 3 model px (1.5 image px here) there is no join
     big = np.kron(mask, np.ones((2, 2), bool))
-    assert _lumen_path(big, np.array([39, 200]), (50.0, 200.0), 3.0) is None
-    assert _lumen_path(big, np.array([39, 200]), (50.0, 200.0), 6.0) is not None
+    assert lumen_path(big, np.array([39, 200]), (50.0, 200.0), 3.0) is None
+    assert lumen_path(big, np.array([39, 200]), (50.0, 200.0), 6.0) is not None
