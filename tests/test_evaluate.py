@@ -341,13 +341,13 @@ def test_table3_predicted_masks_with_one_segmenter_per_dataset(sweep, three_case
 
     scar_run, unet_run = find_runs(sweep)[:2]
     loaded = []
-    real = T._load_segmenter
+    real = T.load_segmenter
 
     def recording(run, tta="none"):
         loaded.append(run)
         return real(run, tta)
 
-    monkeypatch.setattr(T, "_load_segmenter", recording)
+    monkeypatch.setattr(T, "load_segmenter", recording)
     cases = {"phantom": three_cases, "other": three_cases, "again": three_cases}
     rows, _ = T.evaluate_table3(
         cases,

@@ -123,8 +123,8 @@ def test_per_group_configurations_agree_with_configuration_accuracy():
     """On a held-out phantom graph with noisy continuation scores (the truth with a fifth of the pairs flipped), the
     per-group records give, kind by kind, the counts of ``route_metrics.configuration_accuracy`` (an independent
     count over the transition rows)."""
+    from angionav.evaluation.case_scoring import cluster_kinds, phantom_sample
     from angionav.evaluation.route_metrics import configuration_accuracy
-    from angionav.evaluation.table3 import cluster_kinds, phantom_sample
     from angionav.graph import build_vessel_graph
     from angionav.graph.labels import label_phantom
     from angionav.planning.cases import load_inputs, read_cases

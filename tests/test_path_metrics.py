@@ -179,7 +179,8 @@ def test_table3_scores_each_planner_on_a_case_file(tmp_path):
 
 def test_a_new_scorer_is_one_more_entry(tmp_path):
     """Adding a metric to Table III: one function in the scorers mapping gives its columns in every row."""
-    from angionav.evaluation.table3 import SCORERS, Variant, run_cases
+    from angionav.evaluation.case_scoring import SCORERS
+    from angionav.evaluation.table3 import Variant, run_cases
     from angionav.planning.cases import read_cases
 
     path, _ = crossing_case_file(tmp_path)

@@ -31,7 +31,8 @@ def reference_outcomes(case) -> dict[str, tuple]:
     """method -> (topological, two-sided arrival, reached, junctions (kind, correct)...) computed directly."""
     from angionav.data.phantom.generate import generate_phantom
     from angionav.evaluation import route_metrics as R
-    from angionav.evaluation.table3 import cluster_kinds, planner_options
+    from angionav.evaluation.case_scoring import cluster_kinds
+    from angionav.evaluation.table3 import planner_options
     from angionav.graph import build_vessel_graph
     from angionav.planning import PLANNERS, PlanningError, plan_route
     from angionav.planning.planners import plan_with_pixel_costs
@@ -145,7 +146,8 @@ def test_table3_topological_rows_equal_the_direct_computation(tmp_path):
 def test_pixel_cost_routes_of_the_pipeline_know_the_answer():
     """The ceiling's route function, run by Pipeline on a ground-truth mask, follows the true route; the random walk
     is seeded by the case (same case, same route)."""
-    from angionav.evaluation.table3 import Variant, pixel_cost_route, run_cases
+    from angionav.evaluation.case_scoring import pixel_cost_route
+    from angionav.evaluation.table3 import Variant, run_cases
     from angionav.planning.cases import read_cases
 
     case = read_cases(CASES)[0]

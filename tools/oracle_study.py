@@ -55,7 +55,7 @@ def _arc_ends(graph, sample, sets, tol_px: float = 3.0) -> dict:
 
 def directed_label_scores(case, inputs, graph, reach_px: float = 15.0, slack: int = 2):
     """GraphScores whose continuation a -> b is 0.95 when a route may travel distally from a into b, else 0.05."""
-    from angionav.evaluation.table3 import phantom_sample
+    from angionav.evaluation.case_scoring import phantom_sample
     from angionav.graph.build import transition_pairs
     from angionav.graph.labels import label_phantom
     from angionav.planning.scores import label_scores
@@ -95,7 +95,7 @@ def directed_label_scores(case, inputs, graph, reach_px: float = 15.0, slack: in
 
 def vessel_state_route(case, inputs, reach_px: float = 60.0):
     """A Pipeline ``route_fn``: the shortest route over (piece, node, vessel) states (module docstring)."""
-    from angionav.evaluation.table3 import case_truth, phantom_sample
+    from angionav.evaluation.case_scoring import case_truth, phantom_sample
     from angionav.planning.errors import PlanningError
     from angionav.planning.heuristic import JunctionRules
     from angionav.planning.planners import _finish
@@ -137,6 +137,7 @@ def vessel_state_route(case, inputs, reach_px: float = 60.0):
 
 
 def main(argv=None) -> int:
+    from angionav.evaluation import case_scoring
     from angionav.evaluation import table3 as t3
     from angionav.evaluation.ranking_data import collect
     from angionav.evaluation.route_metrics import join_ends
@@ -150,13 +151,13 @@ def main(argv=None) -> int:
     parser.add_argument("--reasoning-run", default="models/phantom_gat")
     args = parser.parse_args(argv)
     cases = [c for c in t3.read_case_set(args.cases) if c.is_crossing_case]
-    reasoner = t3._load_reasoner(args.reasoning_run)
+    reasoner = t3.load_reasoner(args.reasoning_run)
     records = collect(cases, reasoner, args.k)
     rows = [  # cases the pipeline refuses (a point outside the image) count as failures, as in Table III
         ("gat_transitions", sum(r["ok"][0] for r in records), len(cases)),
         (f"gat_transitions, any of {args.k}", sum(any(r["ok"]) for r in records), len(cases)),
     ]
-    for name, fn in (("labels (undirected)", t3.oracle_scores), ("labels (directed)", directed_label_scores)):
+    for name, fn in (("labels (undirected)", case_scoring.oracle_scores), ("labels (directed)", directed_label_scores)):
         _, per = t3.run_cases(cases, t3.Variant(name, ["gat_transitions"], True, fn, None, reasoner))
         rows.append((name, sum(p["topological"] for p in per), len(per)))
     pipe = Pipeline(None, dict(reasoner.graph_cfg), None, planner="dijkstra")
@@ -175,7 +176,9 @@ def main(argv=None) -> int:
         except Exception:  # the pipeline refuses the case (a point outside the image): a failure, as in Table III
             continue
         ok += bool(
-            t3.topological(case, inputs, join_ends(res.route_pixels_rc, case.source_rc, case.target_rc, res.mask))
+            case_scoring.topological(
+                case, inputs, join_ends(res.route_pixels_rc, case.source_rc, case.target_rc, res.mask)
+            )
         )
     rows.append((f"vessel states ({none} cases without such a route)", ok, n))
     print(f"{args.cases}: {len(cases)} crossing cases")

@@ -83,8 +83,8 @@ def run(
     from tqdm import tqdm
 
     from angionav.errors import AngionavError
+    from angionav.evaluation.case_scoring import arrival, arrival_two_sided, topological
     from angionav.evaluation.route_metrics import straight_line
-    from angionav.evaluation.table3 import arrival, arrival_two_sided, topological
     from angionav.pipeline import Pipeline
     from angionav.planning import PlanningError
     from angionav.planning.cases import load_inputs, read_cases

@@ -3,7 +3,7 @@
 Table III judges routes; this table judges what a scorer says at each junction, on the graphs the planners see (the
 ground-truth mask of every image of a phantom case file, built by the same ``Pipeline``). Every junction group
 (``graph.groups``: a junction node, or junctions joined by short bridges) is judged once per image, with its kind
-from the phantom's 3D truth (``table3.cluster_kinds``: X-type crossing, side-by-side crossing, bifurcation, other)
+from the phantom's 3D truth (``case_scoring.cluster_kinds``: X-type crossing, side-by-side crossing, bifurcation, other)
 and the truth of each pair of its arms (``graph.labels.label_phantom``: 1 when one vessel runs from one arm into the
 other):
 
@@ -78,7 +78,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
     """Per junction group of ``graph`` (of a phantom ``sample``): its kind and, per scorer, whether its
     configuration is right (``<scorer>_config``), its pairs right / in all (``<scorer>_pairs_ok`` / ``pairs``) and
     whether it calls the group a crossing (``<scorer>_crossing``)."""
-    from angionav.evaluation.table3 import cluster_kinds
+    from angionav.evaluation.case_scoring import cluster_kinds
     from angionav.graph.labels import CROSSING_TYPE, label_phantom
 
     lab = label_phantom(graph, sample)
@@ -122,7 +122,7 @@ def graph_junctions(graph, sample, scores, tags=None, seed: int = 0) -> list[dic
 def summarise(records: list[dict]) -> list[dict]:
     """One row per scorer: configuration accuracy per kind and over all groups, pair accuracy, crossing precision
     and recall (each k / n with its Wilson interval, as Table III's cells)."""
-    from angionav.evaluation.table3 import _put_rate
+    from angionav.evaluation.tables import put_rate
 
     rows = []
     for name in SCORERS:
@@ -130,14 +130,14 @@ def summarise(records: list[dict]) -> list[dict]:
         configured = name in CONFIGURED
         for kind in (*KINDS, "all"):
             mine = [r for r in records if kind in ("all", r["kind"])] if configured else []
-            _put_rate(row, f"config_{kind}", sum(r[f"{name}_config"] for r in mine), len(mine))
+            put_rate(row, f"config_{kind}", sum(r[f"{name}_config"] for r in mine), len(mine))
         mine = records if configured else []
-        _put_rate(row, "pairs", sum(r[f"{name}_pairs_ok"] for r in mine), sum(r["pairs"] for r in mine))
+        put_rate(row, "pairs", sum(r[f"{name}_pairs_ok"] for r in mine), sum(r["pairs"] for r in mine))
         judged = [r for r in records if r["kind"] != "other"]
         called = [r for r in judged if r[f"{name}_crossing"]]
         actual = [r for r in judged if r["kind"].startswith("crossing")]
-        _put_rate(row, "crossing_precision", sum(r["kind"].startswith("crossing") for r in called), len(called))
-        _put_rate(row, "crossing_recall", sum(r[f"{name}_crossing"] for r in actual), len(actual))
+        put_rate(row, "crossing_precision", sum(r["kind"].startswith("crossing") for r in called), len(called))
+        put_rate(row, "crossing_recall", sum(r[f"{name}_crossing"] for r in actual), len(actual))
         rows.append(row)
     return rows
 
@@ -156,18 +156,14 @@ def evaluate_junctions(
     ``skipped``: as ``table3.evaluate_table3``'s: None refuses a bad case line or an image that cannot be loaded;
     a list leaves them out with one line each and runs the rest."""
     from angionav.errors import AngionavError
-    from angionav.evaluation.table3 import (
-        PlanningRequestError,
-        _load_reasoner,
-        phantom_sample,
-        read_case_set,
-    )
+    from angionav.evaluation.case_scoring import phantom_sample
+    from angionav.evaluation.table3 import PlanningRequestError, load_reasoner, read_case_set
     from angionav.pipeline import Pipeline
     from angionav.planning import PlanningError
     from angionav.planning.cases import load_inputs
     from angionav.planning.scores import score_graph
 
-    reasoner = _load_reasoner(reasoning_run, choosers=False)
+    reasoner = load_reasoner(reasoning_run, choosers=False)
     graph_cfg = {**dict(reasoner.graph_cfg), **{k: v for k, v in dict(graph or {}).items() if v is not None}}
     pipe = Pipeline(None, graph_cfg, reasoner, planner="gat_transitions")  # as Table III's (null: the run's value)
     by_image: dict[str, list] = {}

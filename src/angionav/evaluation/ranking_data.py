@@ -62,6 +62,7 @@ def collect(
     graph of a predicted mask, as Table III's ``masks=predicted``), so that the candidates include routes along
     spurious or broken edges and the verifier learns to judge them."""
     from angionav.evaluation import table3 as t3
+    from angionav.evaluation.case_scoring import topological
     from angionav.evaluation.route_metrics import join_ends
     from angionav.pipeline import Pipeline
     from angionav.planning.cases import load_inputs
@@ -111,7 +112,7 @@ def collect(
             continue
         routes = found["routes"]
         ok = [
-            bool(t3.topological(case, inputs, join_ends(r.pixel_path, case.source_rc, case.target_rc, result.mask)))
+            bool(topological(case, inputs, join_ends(r.pixel_path, case.source_rc, case.target_rc, result.mask)))
             for r in routes
         ]
         feats = route_features(routes, result.graph, found["scores"], found["scores"].transition_geometry)
@@ -199,7 +200,7 @@ def calibrate(verifier, records: list[dict], held_records: list[dict]) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from angionav.evaluation.table3 import _load_reasoner, _load_segmenter, read_case_set
+    from angionav.evaluation.table3 import load_reasoner, load_segmenter, read_case_set
     from angionav.planning.ranking import fit_ranker
     from angionav.planning.verifier import fit_verifier
 
@@ -250,9 +251,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         masks = list(dict.fromkeys(args.masks))
         if "predicted" in masks and not args.segmentation_run:
             raise ValueError("--masks predicted needs --segmentation-run (e.g. models/phantom_scarunet512)")
-        reasoner = _load_reasoner(args.reasoning_run, choosers=False)  # it fits them: older files are not read
+        reasoner = load_reasoner(args.reasoning_run, choosers=False)  # it fits them: older files are not read
         segmenters = {
-            source: _load_segmenter(args.segmentation_run) if source == "predicted" else None for source in masks
+            source: load_segmenter(args.segmentation_run) if source == "predicted" else None for source in masks
         }
         cases = [c for spec in args.case_sets for c in read_case_set(spec)]
         gt_cases = [c for spec in args.ground_truth_case_sets for c in read_case_set(spec)]
@@ -322,13 +323,13 @@ def _calibrate_main(args) -> int:
     from pathlib import Path
 
     from angionav.errors import one_line
-    from angionav.evaluation.table3 import _load_reasoner, _load_segmenter, read_case_set
+    from angionav.evaluation.table3 import load_reasoner, load_segmenter, read_case_set
 
     try:
         masks = list(dict.fromkeys(args.masks))
         if "predicted" in masks and not args.segmentation_run:
             raise ValueError("--masks predicted needs --segmentation-run (e.g. models/phantom_scarunet512)")
-        reasoner = _load_reasoner(args.reasoning_run)
+        reasoner = load_reasoner(args.reasoning_run)
         verifier = getattr(reasoner, "verifier", None)
         if verifier is None:
             raise ValueError(f"{args.reasoning_run} has no route verifier (route_verifier.pt) to calibrate")
@@ -336,7 +337,7 @@ def _calibrate_main(args) -> int:
         held = [c for spec in args.holdout for c in read_case_set(spec)]
         records, held_records = [], []
         for source in masks:
-            segmenter = _load_segmenter(args.segmentation_run) if source == "predicted" else None
+            segmenter = load_segmenter(args.segmentation_run) if source == "predicted" else None
             records += collect(cases, reasoner, verifier.k, sequences=True, segmenter=segmenter)
             held_records += collect(held, reasoner, verifier.k, sequences=True, segmenter=segmenter) if held else []
         if not records:

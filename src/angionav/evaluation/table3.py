@@ -8,19 +8,19 @@ mapped back to the image's pixels, where the metrics compare it with the case's 
 A row is one *method* (:data:`METHODS`): a planner of ``planning.PLANNERS`` (options from ``conf/planner``), a
 sanity row (:data:`SANITY`: ``true_route``, the case's own true route, 100 % by construction; ``straight_line``
 from source to target; ``random_walk``, the cheapest route on random edge weights seeded by the case) or an
-uncapped ceiling of the graph (:data:`CEILINGS`: the route of least off-route length,
+uncapped ceiling of the graph (``case_scoring.CEILINGS``: the route of least off-route length,
 ``route_metrics.off_route_pixel_costs``, over node states, over (node, incoming edge) states, and over those
 states on the crossing-aware clusters of ``graph.crossings``). Planned rows, the random walk and the ceilings
 come out of the pipeline (the last two replace its search by ``plan_with_pixel_costs`` on the same graph);
 graph routes are judged with their ends joined to the case's points through the lumen (``join_ends``).
 
-A row counts successes over the cases for every scorer of :data:`SCORERS` (name -> function of
+A row counts successes over the cases for every scorer of ``case_scoring.SCORERS`` (name -> function of
 ``(case, inputs, route_rc) -> bool``), with 95 % Wilson intervals, and adds the topological success over the cases
 that pass a genuine X-type / side-by-side crossing (``meta.genuine_types``), over the cases whose source and target
 each lie on one vessel only and over those with an end on two vessels in 2D (``meta.ambiguous_end``: such a point does
 not say which vessel is meant), and the per-junction transition
 accuracy per cluster kind (phantom truth: crossing-x, crossing-side, bifurcation, other). A new metric is one more
-entry in SCORERS (and, to show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a
+entry in ``case_scoring.SCORERS`` (and, to show it in the LaTeX, in ``write_table3``'s ``metrics``). A row kind is a
 :class:`Variant` of ``evaluate_table3``: which methods, which cases, which scores. Every row carries its
 provenance: the evaluating commit and the id and config hash of the segmentation and reasoning runs.
 """
@@ -37,23 +37,31 @@ from typing import Any
 import numpy as np
 
 from angionav.errors import AngionavError
+from angionav.evaluation.case_scoring import (
+    CEILINGS,
+    KINDS,
+    MEASURED,
+    SCORERS,
+    Scorer,
+    case_truth,
+    cluster_kinds,
+    oracle_scores,
+    phantom_sample,
+    pixel_cost_route,
+    route_measures,
+)
 from angionav.evaluation.route_metrics import join_ends, straight_line
-from angionav.evaluation.tables import rate_row, write_rate_table
+from angionav.evaluation.tables import put_rate, rate_row, write_rate_table
 from angionav.pipeline import Pipeline
 from angionav.planning import PLANNERS, PlanningError
-from angionav.planning.cases import Case, CaseInputs, load_inputs
-from angionav.planning.metrics import disambiguation_success, route_coverage, target_arrival
+from angionav.planning.cases import Case, load_inputs
+from angionav.planning.metrics import route_coverage
 
 SANITY = ("true_route", "straight_line", "random_walk")
 """Sanity rows: the perfect route, the trivial baseline and chance (a random skeleton walk)."""
-CEILINGS = ("ceiling_node", "ceiling_state", "ceiling_crossing")
-"""The exact (uncapped) ceilings of the graph representations: node states, (node, incoming edge) states, and
-those states on the crossing-aware clusters."""
 METHODS = (*PLANNERS, *SANITY, *CEILINGS)
 GIVEN_ROUTES = ("true_route", "straight_line")
 """Methods whose route is given, not planned (the pipeline's graph only places the junction clusters)."""
-KINDS = ("crossing-x", "crossing-side", "bifurcation", "other")
-"""Junction cluster kinds of the per-junction transition accuracy."""
 
 PAPER_TABLE3 = {
     "dijkstra": {"disambiguation": (12, 20), "arrival": (11, 20)},
@@ -81,113 +89,6 @@ PLANNER_TITLES = {
 MASK_SOURCES = ("ground_truth", "predicted")
 
 
-def _labels(inputs: CaseInputs) -> np.ndarray:
-    # Without a label map vessel labels are unknown: on-route crossings are judged by the true route alone.
-    return inputs.label_map if inputs.label_map is not None else np.full(inputs.image.shape, -1, np.int64)
-
-
-def disambiguation(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
-    return bool(
-        disambiguation_success(
-            route_rc, _labels(inputs), case.crossings, set(case.route_labels), case.related_pairs(), case.true_route_rc
-        )
-    )
-
-
-def arrival(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
-    return bool(target_arrival(route_rc, case.true_route_rc, case.target_rc))
-
-
-_TRUTH: dict[str, Any] = {}
-_CHAINS: dict[str, Any] = {}
-_SAMPLES: dict[tuple, Any] = {}
-
-
-def phantom_sample(case: Case):
-    """The PhantomSample of a phantom case (the last few kept: the cases of one image share it)."""
-    import json
-
-    from angionav.data.phantom.generate import generate_phantom
-
-    config = case.meta.get("phantom_config")
-    key = (case.image, json.dumps(config, sort_keys=True))
-    if key not in _SAMPLES:
-        while len(_SAMPLES) >= 4:
-            _SAMPLES.pop(next(iter(_SAMPLES)))
-        _SAMPLES[key] = generate_phantom(int(case.image.split(":", 1)[1]), config)
-    return _SAMPLES[key]
-
-
-def case_truth(case: Case, inputs: CaseInputs):
-    """The RouteTruth of a case (cached by case id): a phantom case's vessel chain from its 3D truth, any other
-    case's from its true-route polyline cut into label runs (label map) with the mask's radius."""
-    if case.id not in _TRUTH:
-        if len(_TRUTH) > 64:
-            _TRUTH.clear()
-        from angionav.evaluation.route_metrics import radius_along, truth_from_polyline
-
-        if case.image.startswith("phantom:"):
-            from angionav.evaluation.route_metrics import phantom_truth
-
-            _TRUTH[case.id] = phantom_truth(case, phantom_sample(case))
-        else:
-            from angionav.planning.metrics import densify, path_labels
-
-            path = densify(case.true_route_rc, 1.0)
-            labels = path_labels(path, _labels(inputs))
-            mask = inputs.mask if inputs.mask is not None else np.ones(inputs.image.shape, bool)
-            _TRUTH[case.id] = truth_from_polyline(path, labels, radius_along(path, mask), case.target_rc)
-    return _TRUTH[case.id]
-
-
-def point_chains(case: Case):
-    """The chains of a phantom case's 3D tree that end at its target pixel (``route_metrics.point_chains``; cached
-    by case id), or None for a case without a 3D tree (ARCADE, user cases)."""
-    if not case.image.startswith("phantom:") or not case.route_labels:
-        return None
-    if case.id not in _CHAINS:
-        if len(_CHAINS) > 64:
-            _CHAINS.clear()
-        from angionav.evaluation.route_metrics import point_chains as chains_to
-
-        _CHAINS[case.id] = chains_to(phantom_sample(case), int(case.route_labels[0]), case.target_rc)
-    return _CHAINS[case.id]
-
-
-def _joined(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> np.ndarray:
-    from angionav.evaluation.route_metrics import join_ends
-
-    return route_rc if inputs.mask is None else join_ends(route_rc, case.source_rc, case.target_rc, inputs.mask)
-
-
-def topological(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
-    """Topological path success (``evaluation.route_metrics``), route ends joined through the lumen."""
-    from angionav.evaluation.route_metrics import topological_success
-
-    return bool(topological_success(_joined(case, inputs, route_rc), case_truth(case, inputs)).success)
-
-
-def arrival_two_sided(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
-    """Two-sided arrival (``evaluation.route_metrics``): reaches the target, 90 % precision and 90 % recall."""
-    from angionav.evaluation.route_metrics import two_sided_arrival
-
-    return bool(two_sided_arrival(_joined(case, inputs, route_rc), case_truth(case, inputs))["arrival"])
-
-
-Scorer = Callable[[Case, CaseInputs, np.ndarray], bool]
-MEASURED: dict[str, Scorer] = {"topological": topological, "arrival_two_sided": arrival_two_sided}
-"""Scorers that ``run_cases`` takes from one ``route_measures`` call per route (same definitions, computed once)."""
-SCORERS: dict[str, Scorer] = {
-    "topological": topological,
-    "arrival_two_sided": arrival_two_sided,
-    "disambiguation": disambiguation,
-    "arrival": arrival,
-}
-"""Table III's counted metrics: topological path success and two-sided arrival (primary; definitions in
-``evaluation.route_metrics``), the older pixel metrics disambiguation and arrival (secondary, ``planning.metrics``);
-a route that failed counts False for all."""
-
-
 class PlanningRequestError(ValueError):
     """A Table III request that cannot run as given (unknown planner, a missing run or case file)."""
 
@@ -206,142 +107,6 @@ class Variant:
     reasoner: Any = None
     reasoning_run: str | Path | None = None
     route_mapper: Any = None
-
-
-def oracle_scores(case: Case, inputs: CaseInputs, graph):
-    """GraphScores from the ground-truth graph labels of a phantom or ARCADE case (see ``label_scores``)."""
-    from angionav.planning.scores import label_scores
-
-    if case.image.startswith("phantom:"):
-        from angionav.graph.labels import label_phantom
-
-        return label_scores(label_phantom(graph, phantom_sample(case)))
-    if inputs.label_map is None:
-        raise ValueError(f"case {case.id} has no label map: no ground-truth scores")
-    from angionav.data.arcade import SYNTAX_NAMES, SYNTAX_PARENT
-    from angionav.graph.labels import label_arcade
-
-    return label_scores(label_arcade(graph, inputs.label_map, SYNTAX_NAMES, SYNTAX_PARENT))
-
-
-def _seed_of(case_id: str) -> int:
-    import hashlib
-
-    return int(hashlib.sha1(case_id.encode()).hexdigest()[:8], 16)
-
-
-def pixel_cost_route(method: str, case: Case, inputs: CaseInputs) -> Callable:
-    """The pipeline's ``route_fn`` of a random walk or a ceiling: ``plan_with_pixel_costs`` on the pipeline's
-    graph with random edge weights (``random_walk``, seeded by the case id) or the uncapped off-route pixel costs
-    (the ceilings: 1 per skeleton pixel farther than r + 4 px from the true route, 1e-3 on it; a long, wholly wrong
-    edge costs more than a short one)."""
-    from angionav.evaluation.route_metrics import off_route_pixel_costs, random_pixel_costs
-    from angionav.planning.planners import plan_with_pixel_costs
-
-    if method not in ("random_walk", *CEILINGS):
-        raise ValueError(f"'{method}' is not a pixel-cost method")
-
-    def route(graph, source_rc, target_rc, snap_tolerance_px):
-        if method == "random_walk":
-            costs, search, clusters = random_pixel_costs(graph.edge_paths, _seed_of(case.id)), "node", "graph"
-        else:
-            costs = off_route_pixel_costs(graph.edge_paths, _graph_truth(case, inputs, graph))
-            search = "node" if method == "ceiling_node" else "transition"
-            clusters = "crossing" if method == "ceiling_crossing" else "graph"
-        return plan_with_pixel_costs(
-            graph, source_rc, target_rc, costs, search=search, snap_tolerance_px=snap_tolerance_px, clusters=clusters
-        )
-
-    return route
-
-
-def cluster_kinds(graph, sample, tags: list[dict] | None = None) -> dict[int, str]:
-    """group index -> "bifurcation", "crossing-x", "crossing-side" or "other" from the phantom's truth
-    (``graph.labels.label_phantom`` node types; a crossing group takes the type of the nearest crossing tag)."""
-    from angionav.graph.labels import BIFURCATION_TYPE, CROSSING_TYPE, label_phantom
-
-    lab = label_phantom(graph, sample)
-    out = {}
-    centres = np.array([c.rc for c in sample.crossings]).reshape(-1, 2)
-    for g, grp in enumerate(graph.groups):
-        t = int(lab.node_type[grp.nodes[0]])
-        if t == CROSSING_TYPE and len(centres):
-            rc = graph.node_rc[grp.nodes].mean(0)
-            near = int(np.argmin(np.linalg.norm(centres - rc, axis=1)))
-            kind = tags[near]["type"] if tags else "x"
-            out[g] = "crossing-x" if kind == "x" else "crossing-side"
-        elif t == BIFURCATION_TYPE:
-            out[g] = "bifurcation"
-        else:
-            out[g] = "other"
-    return out
-
-
-def _graph_scale(inputs: CaseInputs, graph) -> float:
-    return float((np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)).mean())
-
-
-def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, graph, kinds=None) -> dict:
-    """Topological success, two-sided arrival (reached, precision, recall) of a route (image pixels, ends already
-    joined), its vessel walk (phantom cases; None for others) and its per-junction transitions at the clusters of
-    ``graph`` that the true route passes (``j_<kind>_n`` / ``j_<kind>_ok``; ``kinds``: group -> kind, default
-    "other")."""
-    from angionav.evaluation.route_metrics import (
-        graph_clusters,
-        junction_transitions,
-        topological_success,
-        two_sided_arrival,
-        vessel_walk,
-    )
-
-    out: dict[str, Any] = {f"j_{k}_{x}": 0 for k in KINDS for x in ("n", "ok")}
-    if case.true_route_rc is None:
-        return {
-            **out,
-            "topological": False,
-            "vessel_walk": None,
-            "arrival_two_sided": False,
-            "reached": False,
-            "precision": 0.0,
-            "recall": 0.0,
-        }
-    truth = case_truth(case, inputs)
-    arr = two_sided_arrival(route_rc, truth)
-    chains = point_chains(case)
-    out.update(
-        topological=bool(topological_success(route_rc, truth).success),
-        vessel_walk=None if chains is None else vessel_walk(route_rc, chains, case.target_rc),
-        arrival_two_sided=bool(arr["arrival"]),
-        reached=bool(arr["reached"]),
-        precision=round(float(arr["precision"]), 4),
-        recall=round(float(arr["recall"]), 4),
-    )
-    if graph is not None:
-        truth_g = _graph_truth(case, inputs, graph)
-        route_g = None if route_rc is None else np.asarray(route_rc, np.float64) * _graph_scale(inputs, graph)
-        for j in junction_transitions(route_g, truth_g, graph_clusters(graph, truth_g, kinds)):
-            out[f"j_{j['kind']}_n"] += 1
-            out[f"j_{j['kind']}_ok"] += int(j["correct"])
-    return out
-
-
-def _graph_truth(case: Case, inputs: CaseInputs, graph):
-    """The case's RouteTruth in the graph's pixel grid (the pipeline builds the graph on the image's own grid
-    for ground-truth masks; a segmenter's grid is scaled)."""
-    from angionav.evaluation.route_metrics import ChainVessel, RouteTruth
-
-    truth = case_truth(case, inputs)
-    scale = np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)
-    if np.allclose(scale, 1.0):
-        return truth
-    s = float(scale.mean())
-    chain = [
-        ChainVessel.from_polyline(
-            v.label, v.points_rc * scale, v.radius_px * s, None if v.branch_arc is None else v.branch_arc * s
-        )
-        for v in truth.chain
-    ]
-    return RouteTruth(chain, truth.target_rc * scale, truth.path_rc * scale, truth.radius_px * s)
 
 
 def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[str, dict]:
@@ -365,23 +130,6 @@ def planner_options(folder: str | Path | None, planners: Sequence[str]) -> dict[
         if path is not None and path.is_file():
             out[name] = dict(OmegaConf.to_container(OmegaConf.load(path).get("options") or {}, resolve=True))
     return out
-
-
-def _put_rate(row: dict, name: str, k: int, n: int) -> None:
-    """``<name>_successes``, ``_n``, ``_rate``, ``_lo``, ``_hi`` and the formatted cell (``– / 0`` when n = 0)."""
-    from angionav.evaluation.tables import rate_cell, wilson_interval
-
-    lo, hi = wilson_interval(k, n) if n else (float("nan"), float("nan"))
-    row.update(
-        {
-            f"{name}_successes": int(k),
-            f"{name}_n": int(n),
-            f"{name}_rate": k / n if n else float("nan"),
-            f"{name}_lo": lo,
-            f"{name}_hi": hi,
-            name: rate_cell(k, n) if n else "– / 0",
-        }
-    )
 
 
 def run_cases(
@@ -564,16 +312,16 @@ def run_cases(
         row = rate_row(title, {name: sum(r[name] for r in mine) for name in scorers}, len(mine))
         for t, label in (("x", "x_cases"), ("side", "side_cases")):
             sub = [r for r in mine if t in r["types"].split("+")]
-            _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
+            put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
         for flag, label in ((False, "clear_ends"), (True, "ambiguous_ends")):  # case_generation.AMBIGUOUS_END_PX
             sub = [r for r in mine if r["ambiguous_end"] is flag]
-            _put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
+            put_rate(row, f"topological_{label}", sum(r.get("topological", False) for r in sub), len(sub))
         walks = [r["vessel_walk"] for r in mine if r.get("vessel_walk") is not None]
-        _put_rate(row, "vessel_walk", sum(walks), len(walks))
+        put_rate(row, "vessel_walk", sum(walks), len(walks))
         for kind in (*KINDS, "all"):
             keys = KINDS if kind == "all" else (kind,)
             k = sum(r[f"j_{x}_ok"] for r in mine for x in keys)
-            _put_rate(row, f"transition_{kind}", k, sum(r[f"j_{x}_n"] for r in mine for x in keys))
+            put_rate(row, f"transition_{kind}", k, sum(r[f"j_{x}_n"] for r in mine for x in keys))
         paper = {} if variant.name else PAPER_TABLE3.get(method, {})
         row.update(
             dataset=dataset or mine[0]["dataset"],
@@ -609,7 +357,7 @@ def segmentation_runs(segmentation_run, datasets: Sequence[str]) -> dict[str, An
     return {d: segmentation_run for d in datasets}
 
 
-def _load_segmenter(path, tta: str = "none"):
+def load_segmenter(path, tta: str = "none"):
     from angionav.runs import open_run
     from angionav.segmentation.inference import Segmenter
 
@@ -618,7 +366,7 @@ def _load_segmenter(path, tta: str = "none"):
     return seg
 
 
-def _load_route_mapper(path):
+def load_route_mapper(path):
     from angionav.reasoning.route_map import RouteMapper
 
     try:
@@ -627,7 +375,7 @@ def _load_route_mapper(path):
         raise PlanningRequestError(f"table3.route_run: {err}") from None
 
 
-def _load_reasoner(path, choosers: bool = True):
+def load_reasoner(path, choosers: bool = True):
     from angionav.reasoning.loading import Reasoner
     from angionav.runs import open_run
 
@@ -751,11 +499,9 @@ def evaluate_table3(
                 f"or one per dataset: {{dataset: run}}); none for {', '.join(lacking)}"
             )
     chosen_sets = {dataset: read_case_set(path, skipped)[: max_cases or None] for dataset, path in cases.items()}
-    reasoner = _load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
-    mapper = _load_route_mapper(route_run) if "route_map" in planners else None
-    loaded = (
-        {run: _load_segmenter(run, tta) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
-    )
+    reasoner = load_reasoner(reasoning_run) if any(p.startswith("gat") for p in planners) else None
+    mapper = load_route_mapper(route_run) if "route_map" in planners else None
+    loaded = {run: load_segmenter(run, tta) for run in dict.fromkeys(seg_runs.values())} if "predicted" in masks else {}
     options = planner_options(planner_conf, PLANNERS)
     rows: list[dict[str, Any]] = []
     per_case: list[dict[str, Any]] = []
@@ -778,7 +524,7 @@ def evaluate_table3(
                 )
             gat = ["gat", "gat_transitions"]  # the comparisons' runs need no ranker
             for label, run in (compare or {}).items():
-                variants.append(Variant(label, gat, True, None, options, _load_reasoner(run)))
+                variants.append(Variant(label, gat, True, None, options, load_reasoner(run)))
             if diagnostics and source == "ground_truth":
                 variants.append(Variant("ground-truth labels", gat, True, oracle_scores, options, reasoner))
             for variant in variants:

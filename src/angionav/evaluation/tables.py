@@ -292,3 +292,18 @@ def write_rate_table(
     return write_table(
         rows, name, out_dir, columns=columns, headers={**RATE_HEADERS, **dict(headers or {})}, caption=caption
     )
+
+
+def put_rate(row: dict, name: str, k: int, n: int) -> None:
+    """``<name>_successes``, ``_n``, ``_rate``, ``_lo``, ``_hi`` and the formatted cell (``– / 0`` when n = 0)."""
+    lo, hi = wilson_interval(k, n) if n else (float("nan"), float("nan"))
+    row.update(
+        {
+            f"{name}_successes": int(k),
+            f"{name}_n": int(n),
+            f"{name}_rate": k / n if n else float("nan"),
+            f"{name}_lo": lo,
+            f"{name}_hi": hi,
+            name: rate_cell(k, n) if n else "– / 0",
+        }
+    )
