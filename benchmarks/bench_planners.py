@@ -123,7 +123,7 @@ def main() -> None:
             clusters = time_ms(lambda: crossing_clusters(graph), args.repeats)
             times["crossing_clusters"] += clusters
             if getattr(rsn, "verifier", None) is not None:
-                from angionav.planning import verifier as V
+                from angionav.planning import route_evidence as V
 
                 def graph_maps():
                     V._MAPS.clear()

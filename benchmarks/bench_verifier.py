@@ -21,7 +21,8 @@ import torch
 from _timing import interleaved, write_rows
 
 from angionav.planning.ranking import ROUTE_FEATURES
-from angionav.planning.verifier import SEQUENCE_CHANNELS, RouteVerifier, _network
+from angionav.planning.route_evidence import SEQUENCE_CHANNELS
+from angionav.planning.verifier import RouteVerifier, _network
 
 
 def padded_scores(verifier: RouteVerifier, net, seqs, feats) -> torch.Tensor:

@@ -13,14 +13,8 @@ from test_planners import SRC, TGT, TRUE_EDGES, crossing_scores
 from angionav.planning import PlanningError, plan_route
 from angionav.planning.planners import plan_routes
 from angionav.planning.ranking import ROUTE_FEATURES, route_features
-from angionav.planning.verifier import (
-    SEQUENCE_CHANNELS,
-    RouteVerifier,
-    evidence_maps,
-    fit_verifier,
-    junction_positions,
-    route_sequence,
-)
+from angionav.planning.route_evidence import SEQUENCE_CHANNELS, evidence_maps, junction_positions, route_sequence
+from angionav.planning.verifier import RouteVerifier, fit_verifier
 
 CH = {name: i for i, name in enumerate(SEQUENCE_CHANNELS)}
 
@@ -218,7 +212,7 @@ def test_a_fitted_verifier_chooses_the_straight_route_through_the_crossing():
     graph, scores = crossing_graph(), crossing_scores()
     image = np.where(graph.mask, 0.5, 0.9)
     cands = plan_routes(graph, SRC, TGT, planner="gat_transitions", scores=scores, k=4)
-    from angionav.planning.verifier import candidate_sequences
+    from angionav.planning.route_evidence import candidate_sequences
 
     seqs = candidate_sequences(cands, graph, image, SRC, TGT)
     feats = route_features(cands, graph, scores, scores.transition_geometry)
@@ -309,7 +303,7 @@ def test_candidate_sequences_on_a_crop_equal_those_on_the_whole_image():
     from angionav.graph import build_vessel_graph
     from angionav.planning.cases import read_cases
     from angionav.planning.phantom_truth import phantom_arrays
-    from angionav.planning.verifier import candidate_sequences
+    from angionav.planning.route_evidence import candidate_sequences
 
     case = read_cases(Path(__file__).resolve().parents[1] / "experiments" / "cases" / "phantom_crossings_test.jsonl")[0]
     image, mask, _, _ = phantom_arrays(int(case.image.split(":")[1]))
@@ -334,7 +328,7 @@ def test_image_evidence_is_computed_once_per_graph_and_image():
 
     from planning_graphs import make_graph
 
-    from angionav.planning import verifier as V
+    from angionav.planning import route_evidence as V
 
     image, mask = _tube_image()
     graph = make_graph([(32, 4), (32, 90)], [(0, 1, [])], shape=mask.shape)

@@ -56,7 +56,7 @@ def collect(
     segmenter=None,
 ) -> list[dict]:
     """Per crossing case: dict(case, masks, feats (K', F), ok (K',) bool, costs), with ``sequences`` also seqs (the
-    K' candidates' ``planning.verifier.route_sequence``); cases the pipeline refuses are skipped.
+    K' candidates' ``planning.route_evidence.route_sequence``); cases the pipeline refuses are skipped.
 
     ``segmenter``: None plans on the case's ground-truth mask; a ``Segmenter`` lets it segment the image first (the
     graph of a predicted mask, as Table III's ``masks=predicted``), so that the candidates include routes along
@@ -68,7 +68,7 @@ def collect(
     from angionav.planning.cases import load_inputs
     from angionav.planning.planners import plan_routes
     from angionav.planning.ranking import route_features
-    from angionav.planning.verifier import candidate_sequences
+    from angionav.planning.route_evidence import candidate_sequences
 
     options = t3.planner_options("conf/planner", ["gat_transitions"]).get("gat_transitions", {})
     options.pop("snap_tolerance_px", None)
