@@ -15,8 +15,24 @@ from typing import Any
 
 import numpy as np
 
+from angionav.evaluation.route_metrics import (
+    ChainVessel,
+    RouteTruth,
+    graph_clusters,
+    join_ends,
+    junction_transitions,
+    off_route_pixel_costs,
+    phantom_truth,
+    radius_along,
+    random_pixel_costs,
+    topological_success,
+    truth_from_polyline,
+    two_sided_arrival,
+    vessel_walk,
+)
+from angionav.evaluation.route_metrics import point_chains as chains_to
 from angionav.planning.cases import Case, CaseInputs
-from angionav.planning.metrics import disambiguation_success, target_arrival
+from angionav.planning.metrics import densify, disambiguation_success, path_labels, target_arrival
 
 CEILINGS = ("ceiling_node", "ceiling_state", "ceiling_crossing")
 """The exact (uncapped) ceilings of the graph representations: node states, (node, incoming edge) states, and
@@ -68,15 +84,9 @@ def case_truth(case: Case, inputs: CaseInputs):
     if case.id not in _TRUTH:
         if len(_TRUTH) > 64:
             _TRUTH.clear()
-        from angionav.evaluation.route_metrics import radius_along, truth_from_polyline
-
         if case.image.startswith("phantom:"):
-            from angionav.evaluation.route_metrics import phantom_truth
-
             _TRUTH[case.id] = phantom_truth(case, phantom_sample(case))
         else:
-            from angionav.planning.metrics import densify, path_labels
-
             path = densify(case.true_route_rc, 1.0)
             labels = path_labels(path, _labels(inputs))
             mask = inputs.mask if inputs.mask is not None else np.ones(inputs.image.shape, bool)
@@ -92,29 +102,21 @@ def point_chains(case: Case):
     if case.id not in _CHAINS:
         if len(_CHAINS) > 64:
             _CHAINS.clear()
-        from angionav.evaluation.route_metrics import point_chains as chains_to
-
         _CHAINS[case.id] = chains_to(phantom_sample(case), int(case.route_labels[0]), case.target_rc)
     return _CHAINS[case.id]
 
 
 def _joined(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> np.ndarray:
-    from angionav.evaluation.route_metrics import join_ends
-
     return route_rc if inputs.mask is None else join_ends(route_rc, case.source_rc, case.target_rc, inputs.mask)
 
 
 def topological(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
     """Topological path success (``evaluation.route_metrics``), route ends joined through the lumen."""
-    from angionav.evaluation.route_metrics import topological_success
-
     return bool(topological_success(_joined(case, inputs, route_rc), case_truth(case, inputs)).success)
 
 
 def arrival_two_sided(case: Case, inputs: CaseInputs, route_rc: np.ndarray) -> bool:
     """Two-sided arrival (``evaluation.route_metrics``): reaches the target, 90 % precision and 90 % recall."""
-    from angionav.evaluation.route_metrics import two_sided_arrival
-
     return bool(two_sided_arrival(_joined(case, inputs, route_rc), case_truth(case, inputs))["arrival"])
 
 
@@ -159,7 +161,6 @@ def pixel_cost_route(method: str, case: Case, inputs: CaseInputs) -> Callable:
     graph with random edge weights (``random_walk``, seeded by the case id) or the uncapped off-route pixel costs
     (the ceilings: 1 per skeleton pixel farther than r + 4 px from the true route, 1e-3 on it; a long, wholly wrong
     edge costs more than a short one)."""
-    from angionav.evaluation.route_metrics import off_route_pixel_costs, random_pixel_costs
     from angionav.planning.planners import plan_with_pixel_costs
 
     if method not in ("random_walk", *CEILINGS):
@@ -210,14 +211,6 @@ def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, 
     joined), its vessel walk (phantom cases; None for others) and its per-junction transitions at the clusters of
     ``graph`` that the true route passes (``j_<kind>_n`` / ``j_<kind>_ok``; ``kinds``: group -> kind, default
     "other")."""
-    from angionav.evaluation.route_metrics import (
-        graph_clusters,
-        junction_transitions,
-        topological_success,
-        two_sided_arrival,
-        vessel_walk,
-    )
-
     out: dict[str, Any] = {f"j_{k}_{x}": 0 for k in KINDS for x in ("n", "ok")}
     if case.true_route_rc is None:
         return {
@@ -252,8 +245,6 @@ def route_measures(case: Case, inputs: CaseInputs, route_rc: np.ndarray | None, 
 def graph_truth(case: Case, inputs: CaseInputs, graph):
     """The case's RouteTruth in the graph's pixel grid (the pipeline builds the graph on the image's own grid
     for ground-truth masks; a segmenter's grid is scaled)."""
-    from angionav.evaluation.route_metrics import ChainVessel, RouteTruth
-
     truth = case_truth(case, inputs)
     scale = np.asarray(graph.shape, float) / np.asarray(inputs.image.shape, float)
     if np.allclose(scale, 1.0):
