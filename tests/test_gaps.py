@@ -11,7 +11,8 @@ from torch import nn
 
 from angionav.errors import PointError
 from angionav.graph import gaps as G
-from angionav.pipeline import Pipeline, write_outputs
+from angionav.outputs import write_outputs
+from angionav.pipeline import Pipeline
 from angionav.plan_cli import summary
 from angionav.planning import PlanningError
 from angionav.segmentation.inference import Segmenter

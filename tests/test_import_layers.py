@@ -28,7 +28,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("angionav.data", "angionav.visualize"),
     ("angionav.graph", "angionav.segmentation"),
     ("angionav.planning", "angionav.reasoning"),
-    ("angionav.pipeline", "angionav.settings"),
+    ("angionav.pipeline", "angionav.settings", "angionav.outputs"),
     ("angionav.evaluation", "angionav.sim"),
     ("angionav.train",),
     ("angionav.demo", "angionav.cli", "angionav.plan_cli", "angionav.segment_cli"),

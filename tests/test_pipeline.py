@@ -12,7 +12,8 @@ import torch
 from omegaconf import OmegaConf
 from scipy import ndimage
 
-from angionav.pipeline import Pipeline, PipelineResult, write_outputs
+from angionav.outputs import write_outputs
+from angionav.pipeline import Pipeline, PipelineResult
 from angionav.segmentation.inference import Segmenter
 
 ARCADE_HELP = "real ARCADE data not found (../shared/data/arcade from the repo root)"

@@ -204,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(min(2, torch.get_num_threads()))
     root = Path(args.root)
     try:
-        from angionav.pipeline import Pipeline, write_outputs
+        from angionav.outputs import write_outputs
+        from angionav.pipeline import Pipeline
         from angionav.planning.case_generation import phantom_cases, phantom_inputs
         from angionav.reasoning.loading import Reasoner
         from angionav.segmentation.inference import Segmenter

@@ -61,7 +61,7 @@ class _Names:
         self.used: set[str] = set()
 
     def __call__(self, name: str) -> str:
-        from angionav.pipeline import safe_stem
+        from angionav.outputs import safe_stem
 
         stem, k = safe_stem(name), 1
         while (stem if k == 1 else f"{stem}-{k}").lower() in self.used:
@@ -76,7 +76,7 @@ def _cases(cfg: DictConfig) -> tuple[list[dict], list[str]]:
 
     Single mode: the command line's image. Batch mode: every line of ``cfg.cases``; a bad line is reported
     with its line number and the others go on. Output stems: ``<image name>_<ext>_<planner>`` or
-    ``<case id>_<planner>``, sanitised (:func:`angionav.pipeline.safe_stem`) and made unique in the run.
+    ``<case id>_<planner>``, sanitised (:func:`angionav.outputs.safe_stem`) and made unique in the run.
     """
     from angionav.errors import ConfigError
 
@@ -175,7 +175,8 @@ def run(cfg: DictConfig) -> int:
     """
     from angionav.data.io import sniff_format
     from angionav.errors import AngionavError
-    from angionav.pipeline import Pipeline, write_outputs
+    from angionav.outputs import write_outputs
+    from angionav.pipeline import Pipeline
     from angionav.settings import check_out_dir, validate_plan
 
     try:
