@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +11,7 @@ import numpy as np
 import torch
 from omegaconf import OmegaConf
 
+from angionav.errors import RunError, one_line
 from angionav.reasoning.data import select_features
 from angionav.runs import open_run
 
@@ -109,7 +111,6 @@ class Reasoner:
         sizes = tuple(graph_cfg.get("patch_sizes", (32, 64, 96)))
         embedder = None
         if use_patches:
-            from angionav.errors import RunError, one_line
             from angionav.graph.dataset import patch_embedder
 
             encoder = str(cfg.data.get("patch_encoder", "resnet18"))
@@ -120,7 +121,6 @@ class Reasoner:
         ranker = None
         ranker_path = Path(run.dir) / RANKER_FILE
         if choosers and ranker_path.is_file():
-            from angionav.errors import RunError, one_line
             from angionav.planning.ranking import RouteRanker
 
             try:
@@ -130,7 +130,6 @@ class Reasoner:
         verifier = None
         verifier_path = Path(run.dir) / VERIFIER_FILE
         if choosers and verifier_path.is_file():
-            from angionav.errors import RunError, one_line
             from angionav.planning.verifier import RouteVerifier
 
             try:
@@ -139,8 +138,6 @@ class Reasoner:
                 raise RunError(f"reasoning run {run.dir} has an unreadable {VERIFIER_FILE} ({one_line(exc)})") from None
             calibration = Path(run.dir) / CALIBRATION_FILE
             if calibration.is_file():
-                import json
-
                 try:
                     verifier.temperature = float(json.loads(calibration.read_text())["temperature"])
                     if not verifier.temperature > 0:
@@ -151,9 +148,6 @@ class Reasoner:
                     ) from None
         planning_graph = Path(run.dir) / PLANNING_GRAPH_FILE
         if planning_graph.is_file():
-            import json
-
-            from angionav.errors import RunError, one_line
             from angionav.graph.dataset import build_kwargs, graph_settings
 
             try:
