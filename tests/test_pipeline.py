@@ -12,8 +12,8 @@ import torch
 from omegaconf import OmegaConf
 from scipy import ndimage
 
-from angionav.outputs import write_outputs
-from angionav.pipeline import Pipeline, PipelineResult
+from angionav.outputs import PipelineResult, write_outputs
+from angionav.pipeline import Pipeline
 from angionav.segmentation.inference import Segmenter
 
 ARCADE_HELP = "real ARCADE data not found (../shared/data/arcade from the repo root)"
@@ -200,7 +200,7 @@ def test_demo_reuses_a_run_made_from_the_same_settings(tmp_path: Path) -> None:
 
 def test_decision_flags_follow_the_probability() -> None:
     from angionav.data.resize import Resize
-    from angionav.pipeline import _decisions
+    from angionav.outputs import route_decisions
     from angionav.planning import PlannedRoute
 
     path = np.array([[10, c] for c in range(0, 21)] + [[10 + k, 20 + k] for k in range(1, 15)])
@@ -209,7 +209,7 @@ def test_decision_flags_follow_the_probability() -> None:
         for g, p in enumerate((0.1, 0.55, 0.9, None))
     ]
     route = PlannedRoute("gat", 0.0, [], [], path, path.astype(float), 0.0, decisions)
-    out = _decisions(route, Resize((64, 64), (32, 32)), margin=0.15)
+    out = route_decisions(route, Resize((64, 64), (32, 32)), margin=0.15)
     assert [(d.uncertain, d.unlikely) for d in out] == [(False, True), (True, False), (False, False), (False, False)]
     assert [d.kind for d in out] == ["bifurcation", "crossing", "bifurcation", "bifurcation"]
     assert out[0].rc == pytest.approx((20.5, 40.5))  # model grid (32 px) -> image grid (64 px)

@@ -4,14 +4,14 @@
 graph on the model's grid, scores it with the reasoning model when there is one, plans the route, and maps
 everything back to the image's own pixels. Users speak ``[x, y]`` (x = column); inside it is (row, col).
 Every user mistake raises an :class:`~angionav.errors.AngionavError` (or the planners' ``PlanningError``)
-with a one-line message; :func:`angionav.outputs.write_outputs` writes the overlay PNG and the JSON record.
+with a one-line message. What a call returns, :class:`~angionav.outputs.PipelineResult`, and
+:func:`~angionav.outputs.write_outputs`, which writes its overlay PNG and JSON record, live in ``outputs``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -23,6 +23,7 @@ from angionav.errors import ConfigError, NoVesselsError, PointError
 from angionav.graph.build import build_vessel_graph
 from angionav.graph.gaps import GapSettings
 from angionav.graph.types import VesselGraph
+from angionav.outputs import PipelineResult, route_decisions
 from angionav.planning import (
     PLANNERS,
     GraphScores,
@@ -82,160 +83,6 @@ def check_vessel_like(mask: np.ndarray, source: str, how: str) -> None:
             f"{span:.0%} of the image (at least {MIN_TREE_SPAN:.0%} expected; {n} fragments): "
             "pure noise or not an angiogram"
         )
-
-
-@dataclass
-class CrossingDecision:
-    """What the route did at one junction group it passed.
-
-    Attributes:
-        rc: (row, col) image pixels of the junction group.
-        kind: "crossing" (apparent, the route should pass straight on) or "bifurcation".
-        decision: e.g. "straight on" or "branch left 35 deg".
-        probability: the model's probability for the continuation taken (None without a model).
-        uncertain: True when ``|probability - 0.5| < uncertain_margin``: an operator should look here.
-        unlikely: True when ``probability <= 0.5 - uncertain_margin``: the model advises against the continuation
-            the route had to take (often a gap in the mask); an operator should look here too.
-    """
-
-    rc: tuple[float, float]
-    kind: str
-    decision: str
-    probability: float | None
-    uncertain: bool
-    unlikely: bool = False
-
-
-@dataclass
-class PipelineResult:
-    """Everything one ``plan`` call produced; coordinates are the image's own (row, col) pixels.
-
-    Attributes:
-        image: (H, W) float32 in [0, 1]; mask: (H, W) bool vessel mask (given or segmented).
-        graph: the VesselGraph on the model grid (``resize`` maps between the grids).
-        route: the planner's PlannedRoute (model grid).
-        route_rc: (K, 2) float smoothed route; route_pixels_rc: (K', 2) int skeleton pixels of the route.
-        length: route arc length, in ``length_unit`` ("mm" when the spacing is known, else "px").
-        crossings: one CrossingDecision per junction group passed.
-        timings: stage -> seconds ("load", "segmentation", "gaps", "graph", "patches", "gat", "planning", "total").
-        off_mask: the route's stretches over gap edges or point extensions (``angionav.graph.gaps``), each
-            {"kind", "mean_prob", "length_px" (image pixels), "rc" ((K, 2) image pixels)}.
-        gap_edges: gap edges added to the graph (used by the route or not).
-        via_rc: the via points the route passes, in order (``plan``'s ``via_xy``).
-        settings: what made the route (``Pipeline.settings``): the mask's origin, the segmenter's run id, threshold,
-            tiling, test-time augmentation and runtime, the reasoning run's id, the planner's options, the gap and
-            graph settings.
-    """
-
-    source: str
-    image: np.ndarray
-    mask: np.ndarray
-    graph: VesselGraph
-    route: PlannedRoute
-    route_rc: np.ndarray
-    route_pixels_rc: np.ndarray
-    source_rc: tuple[float, float]
-    target_rc: tuple[float, float]
-    length: float
-    length_unit: str
-    spacing: tuple[float, float] | None
-    spacing_source: str
-    resize: Resize
-    crossings: list[CrossingDecision]
-    frame: int = 0
-    timings: dict[str, float] = field(default_factory=dict)
-    off_mask: list[dict] = field(default_factory=list)
-    gap_edges: int = 0
-    settings: dict = field(default_factory=dict)
-    via_rc: list[tuple[float, float]] = field(default_factory=list)
-
-    def to_json(self) -> dict:
-        """The JSON record: points as [x, y] image pixels, lengths in ``length_unit``."""
-        xy = lambda rc: [round(float(rc[1]), 2), round(float(rc[0]), 2)]  # noqa: E731
-        g = self.graph
-        return {
-            "image": self.source,
-            "frame": self.frame,
-            "image_size_wh": [self.image.shape[1], self.image.shape[0]],
-            "model_grid_wh": [self.resize.model_shape[1], self.resize.model_shape[0]],
-            "spacing_mm": None if self.spacing is None else list(self.spacing),
-            "spacing_source": self.spacing_source,
-            "planner": self.route.planner,
-            "choice_probability": (
-                None if self.route.choice_probability is None else round(self.route.choice_probability, 4)
-            ),
-            "source_xy": xy(self.source_rc),
-            "target_xy": xy(self.target_rc),
-            "via_xy": [xy(rc) for rc in self.via_rc],
-            "length": round(self.length, 3),
-            "length_unit": self.length_unit,
-            "route_xy": [xy(p) for p in self.route_rc],
-            "route_pixels_xy": [[int(c), int(r)] for r, c in self.route_pixels_rc],
-            "nodes": [int(n) for n in self.route.nodes],
-            "nodes_xy": [xy(self.resize.rc_to_original(g.node_rc[n])) for n in self.route.nodes],
-            "crossings": [
-                {
-                    "xy": xy(c.rc),
-                    "kind": c.kind,
-                    "decision": c.decision,
-                    "probability": None if c.probability is None else round(c.probability, 4),
-                    "uncertain": c.uncertain,
-                    "unlikely": c.unlikely,
-                }
-                for c in self.crossings
-            ],
-            "uncertain_crossings": sum(c.uncertain for c in self.crossings),
-            "unlikely_crossings": sum(c.unlikely for c in self.crossings),
-            "off_mask": [
-                {
-                    "kind": p["kind"],
-                    "mean_prob": round(p["mean_prob"], 4),
-                    "length_px": round(p["length_px"], 2),
-                    "start_xy": xy(p["rc"][0]),
-                    "end_xy": xy(p["rc"][-1]),
-                }
-                for p in self.off_mask
-            ],
-            "gap_edges_in_graph": self.gap_edges,
-            "settings": self.settings,
-            "timings_s": {k: round(v, 5) for k, v in self.timings.items()},
-        }
-
-
-def _turn(path_rc: np.ndarray, rc: np.ndarray, reach: int) -> str:
-    """'straight on' or 'branch left/right N deg': direction change of the route around ``rc`` (row, col)."""
-    i = int(np.argmin(np.linalg.norm(path_rc - rc, axis=1)))
-    a, b = path_rc[max(0, i - reach)], path_rc[min(len(path_rc) - 1, i + reach)]
-    d_in, d_out = path_rc[i] - a, b - path_rc[i]
-    if np.linalg.norm(d_in) < 1e-6 or np.linalg.norm(d_out) < 1e-6:
-        return "straight on"
-    cos = float(np.dot(d_in, d_out) / (np.linalg.norm(d_in) * np.linalg.norm(d_out)))
-    angle = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
-    if angle < 20.0:
-        return "straight on"
-    # (row, col) with rows pointing down: a positive cross product (x right, y down) is a right turn.
-    cross = d_in[1] * d_out[0] - d_in[0] * d_out[1]
-    return f"branch {'right' if cross > 0 else 'left'} {angle:.0f} deg"
-
-
-def _decisions(route: PlannedRoute, resize: Resize, margin: float) -> list[CrossingDecision]:
-    """The planner's junction decisions in image pixels, with the turn taken and the uncertainty flag."""
-    reach = max(4, int(round(12 * max(resize.factor))))
-    path = route.pixel_path.astype(np.float64)
-    out = []
-    for d in route.decisions:
-        p = d.get("probability")
-        out.append(
-            CrossingDecision(
-                rc=tuple(float(v) for v in resize.rc_to_original(d["rc"])),
-                kind="crossing" if d.get("is_crossing_predicted") else "bifurcation",
-                decision=_turn(path, np.asarray(d["rc"]), reach),
-                probability=p,
-                uncertain=p is not None and abs(p - 0.5) < margin,
-                unlikely=p is not None and p <= 0.5 - margin,
-            )
-        )
-    return out
 
 
 def _via_names(via_xy: list) -> list[tuple[str, object]]:
@@ -711,7 +558,7 @@ class Pipeline:
         route_rc = resize.rc_to_original(route.smoothed_path)
         steps = np.diff(route.pixel_path.astype(np.float64), axis=0) * np.asarray(spacing_model)
         length = float(np.linalg.norm(steps, axis=1).sum())
-        crossings = _decisions(route, resize, self.uncertain_margin)
+        crossings = route_decisions(route, resize, self.uncertain_margin)
         off_mask = []
         if kind_map is not None:
             from angionav.graph.gaps import route_off_mask_parts
