@@ -12,7 +12,7 @@ import torch
 from omegaconf import OmegaConf
 from scipy import ndimage
 
-from angionav.outputs import PipelineResult, write_outputs
+from angionav.outputs import PipelineResult, route_decisions, write_outputs
 from angionav.pipeline import Pipeline
 from angionav.segmentation.inference import Segmenter
 
@@ -200,7 +200,6 @@ def test_demo_reuses_a_run_made_from_the_same_settings(tmp_path: Path) -> None:
 
 def test_decision_flags_follow_the_probability() -> None:
     from angionav.data.resize import Resize
-    from angionav.outputs import route_decisions
     from angionav.planning import PlannedRoute
 
     path = np.array([[10, c] for c in range(0, 21)] + [[10 + k, 20 + k] for k in range(1, 15)])
